@@ -1,0 +1,91 @@
+cmake_minimum_required(VERSION 3.16)
+
+# The version lives in include/sparsepose/version.hpp; CMake reads it from there (one source of truth).
+file(STRINGS "${CMAKE_CURRENT_SOURCE_DIR}/include/sparsepose/version.hpp" _sp_version_lines
+     REGEX "#define SPARSEPOSE_VERSION_(MAJOR|MINOR|PATCH) ")
+foreach(_line ${_sp_version_lines})
+  if(_line MATCHES "#define SPARSEPOSE_VERSION_(MAJOR|MINOR|PATCH) ([0-9]+)")
+    set(_sp_${CMAKE_MATCH_1} ${CMAKE_MATCH_2})
+  endif()
+endforeach()
+
+project(sparsepose VERSION ${_sp_MAJOR}.${_sp_MINOR}.${_sp_PATCH} LANGUAGES CXX)
+
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(SPARSEPOSE_MAIN_PROJECT ON)
+else()
+  set(SPARSEPOSE_MAIN_PROJECT OFF)
+endif()
+
+option(SPARSEPOSE_BUILD_TESTS "Build the doctest suites" ${SPARSEPOSE_MAIN_PROJECT})
+option(SPARSEPOSE_BUILD_TOOLS "Build the sparsepose command-line tool" ${SPARSEPOSE_MAIN_PROJECT})
+option(SPARSEPOSE_BUILD_EXAMPLES "Build the examples" ${SPARSEPOSE_MAIN_PROJECT})
+option(SPARSEPOSE_BUILD_BENCHMARKS "Build the benchmarks in bench/" ${SPARSEPOSE_MAIN_PROJECT})
+option(SPARSEPOSE_USE_OPENMP "Use OpenMP threads (OFF: single-threaded, same results)" ON)
+option(SPARSEPOSE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(SPARSEPOSE_NATIVE "Compile tools/tests/benchmarks with -march=native (never set on the library target)" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.10 REQUIRED)
+
+add_library(sparsepose INTERFACE)
+add_library(sparsepose::sparsepose ALIAS sparsepose)
+target_compile_features(sparsepose INTERFACE cxx_std_17)
+target_include_directories(sparsepose INTERFACE
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(sparsepose INTERFACE Eigen3::Eigen nlohmann_json::nlohmann_json)
+if(SPARSEPOSE_USE_OPENMP)
+  find_package(OpenMP REQUIRED)
+  target_link_libraries(sparsepose INTERFACE OpenMP::OpenMP_CXX)
+endif()
+
+# Settings for the project's own targets only (never leaked to consumers of the INTERFACE target).
+add_library(sparsepose_dev INTERFACE)
+target_link_libraries(sparsepose_dev INTERFACE sparsepose)
+target_compile_options(sparsepose_dev INTERFACE
+  $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic>)
+target_compile_definitions(sparsepose_dev INTERFACE
+  SPARSEPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+if(SPARSEPOSE_NATIVE)
+  target_compile_options(sparsepose_dev INTERFACE -march=native)
+endif()
+if(SPARSEPOSE_SANITIZE)
+  target_compile_options(sparsepose_dev INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                         -fno-sanitize-recover=all)
+  target_link_options(sparsepose_dev INTERFACE -fsanitize=address,undefined)
+endif()
+
+if(SPARSEPOSE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SPARSEPOSE_BUILD_TOOLS)
+  add_subdirectory(tools)
+endif()
+if(SPARSEPOSE_BUILD_EXAMPLES)
+  add_subdirectory(examples)
+endif()
+if(SPARSEPOSE_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
+
+# ---- install + export + find_package(sparsepose) ----
+install(TARGETS sparsepose EXPORT sparseposeTargets)
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT sparseposeTargets NAMESPACE sparsepose::
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/sparsepose)
+configure_package_config_file(cmake/sparseposeConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/sparseposeConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/sparsepose)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/sparseposeConfigVersion.cmake
+  COMPATIBILITY SameMajorVersion ARCH_INDEPENDENT)
+install(FILES ${PROJECT_BINARY_DIR}/sparseposeConfig.cmake ${PROJECT_BINARY_DIR}/sparseposeConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/sparsepose)

@@ -1,0 +1,16 @@
+#pragma once
+// The one gradient-check table: every op, layer, loss and model joins it here.
+// `sparsepose gradcheck` and tests/test_gradcheck_table.cpp both run exactly this list.
+#include <vector>
+
+#include "core/gradcheck_cases.hpp"
+
+namespace sparsepose {
+
+inline std::vector<GradcheckCase> gradcheck_table() {
+    std::vector<GradcheckCase> table;
+    add_core_gradcheck_cases(table);
+    return table;
+}
+
+}  // namespace sparsepose

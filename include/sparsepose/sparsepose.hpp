@@ -1,0 +1,21 @@
+#pragma once
+// sparsepose: full-body motion reconstruction from a VR headset and two controllers.
+// The umbrella header: includes the whole library.
+#if __cplusplus < 201703L && !(defined(_MSVC_LANG) && _MSVC_LANG >= 201703L)
+#error "sparsepose needs C++17 or newer"
+#endif
+#include <Eigen/Core>
+#if !EIGEN_VERSION_AT_LEAST(3, 4, 0)
+#error "sparsepose needs Eigen 3.4 or newer"
+#endif
+
+#include "version.hpp"
+#include "core/error.hpp"
+#include "core/shape.hpp"
+#include "core/tensor.hpp"
+#include "core/parallel.hpp"
+#include "core/rng.hpp"
+#include "core/gemm.hpp"
+#include "core/tape.hpp"
+#include "core/ops.hpp"
+#include "core/gradcheck.hpp"

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Installs the Debian packages sparsepose needs, only those missing (apt-get, through sudo when not root).
+set -euo pipefail
+pkgs=(g++ clang libomp-dev cmake ninja-build libeigen3-dev doctest-dev nlohmann-json3-dev)
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ "${#missing[@]}" -gt 0 ]; then
+  echo "installing: ${missing[*]}"
+  SUDO=""
+  [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}"
+fi

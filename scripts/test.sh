@@ -1,0 +1,74 @@
+#!/usr/bin/env bash
+# The test command of README.md (and of CI, through .ci/run). On a fresh Debian machine it installs what
+# is missing, then builds and tests five ways:
+#   1. g++ Release: every test (unit and long), tools, examples, benchmarks built;
+#   2. the installed package: `cmake --install` to a staging prefix, then examples/consumer builds
+#      against find_package(sparsepose) and runs;
+#   3. clang++ Release: unit tests;
+#   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: unit tests;
+#   5. g++ without OpenMP (single-threaded): unit tests.
+# Ends with one line "N passed, N failed" over all ctest runs. Exit status 0 only if everything passed.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/deps.sh || exit 1
+jobs=$(nproc 2>/dev/null || echo 2)
+total_pass=0
+total_fail=0
+status=0
+
+# run_ctest DIR [ctest args...]: runs ctest and adds its counts to the totals.
+run_ctest() {
+  local dir=$1; shift
+  local log; log=$(mktemp)
+  (cd "$dir" && ctest --output-on-failure -j"$jobs" "$@") 2>&1 | tee "$log"
+  local line; line=$(grep -E "tests passed, [0-9]+ tests? failed out of [0-9]+" "$log" | tail -1)
+  if [ -z "$line" ]; then
+    echo "ctest in $dir printed no summary"; status=1; total_fail=$((total_fail + 1))
+  else
+    local failed total
+    failed=$(echo "$line" | sed -E 's/.* ([0-9]+) tests? failed out of ([0-9]+).*/\1/')
+    total=$(echo "$line" | sed -E 's/.* ([0-9]+) tests? failed out of ([0-9]+).*/\2/')
+    total_pass=$((total_pass + total - failed)); total_fail=$((total_fail + failed))
+    [ "$failed" -eq 0 ] || status=1
+  fi
+  rm -f "$log"
+}
+
+# build NAME CMAKE_ARGS...: configures and builds in build-test/NAME; counts a build failure as a failure.
+build() {
+  local name=$1; shift
+  echo "=== build $name"
+  if ! { cmake -S . -B "build-test/$name" -G Ninja "$@" >/dev/null && cmake --build "build-test/$name" -j"$jobs"; }; then
+    echo "build $name FAILED"; status=1; total_fail=$((total_fail + 1)); return 1
+  fi
+}
+
+if build gcc -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release; then
+  echo "=== test gcc (all)"
+  run_ctest build-test/gcc
+  echo "=== installed package + consumer"
+  rm -rf build-test/stage build-test/consumer
+  if cmake --install build-test/gcc --prefix "$PWD/build-test/stage" >/dev/null &&
+     cmake -S examples/consumer -B build-test/consumer -G Ninja -DCMAKE_PREFIX_PATH="$PWD/build-test/stage" >/dev/null &&
+     cmake --build build-test/consumer -j"$jobs" && build-test/consumer/consumer; then
+    echo "consumer: OK"; total_pass=$((total_pass + 1))
+  else
+    echo "consumer: FAILED"; status=1; total_fail=$((total_fail + 1))
+  fi
+fi
+if build clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_BUILD_BENCHMARKS=OFF; then
+  echo "=== test clang (unit)"
+  run_ctest build-test/clang -L unit
+fi
+if build asan -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
+     -DSPARSEPOSE_SANITIZE=ON -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
+  echo "=== test asan+ubsan (unit)"
+  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 run_ctest build-test/asan -L unit
+fi
+if build noomp -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_USE_OPENMP=OFF \
+     -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
+  echo "=== test without OpenMP (unit)"
+  run_ctest build-test/noomp -L unit
+fi
+echo "${total_pass} passed, ${total_fail} failed"
+exit $status

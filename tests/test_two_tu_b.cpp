@@ -1,0 +1,7 @@
+#include <sparsepose/sparsepose.hpp>
+
+int two_tu_b_value() {
+    sparsepose::Tensor<double> t(sparsepose::Shape{7});
+    t.fill(1.0);
+    return static_cast<int>(t.array().sum());
+}
