@@ -8,9 +8,11 @@ tests/data/npy/      well-formed files in the variants numpy can produce (v1/v2/
 tests/data/bad_npz/  malformed files, one defect each, named after the defect.
 The output is deterministic; the files are committed so the tests do not need Python.
 """
+import io
 import os
 import struct
 import zipfile
+import zlib
 
 ROOT = os.path.dirname(os.path.abspath(__file__))
 GOOD = os.path.join(ROOT, "npy")
@@ -84,6 +86,84 @@ def main():
     write(BAD, "npy_huge_shape.npy", npy(hdr("<f8", (4294967296, 4294967296, 16)), f8(1)))
     write(BAD, "npy_negative_dim.npy", npy("{'descr': '<f8', 'fortran_order': False, 'shape': (-1, 3), }", f8(1)))
     write(BAD, "npy_deep_nesting.npy", npy("{'descr': '<f8', 'fortran_order': False, 'shape': " + "(" * 50 + ")" * 50 + ", }", f8(1)))
+    # ---- .npz ----
+    a = npy(hdr("<f8", (2,)), f8(1.0, 2.0))
+    b = npy(hdr("<U4", ()), u32("male", 4))
+    write(GOOD, "stored.npz", stored_zip([("a.npy", a), ("gender.npy", b)]))
+    write(GOOD, "zip64.npz", zip64_zip([("a.npy", a), ("gender.npy", b)]))
+    write(GOOD, "numpy_style_force_zip64.npz", python_zip([("a.npy", a), ("gender.npy", b)], force_zip64=True))
+    write(GOOD, "empty.npz", stored_zip([]))
+    good = stored_zip([("a.npy", a), ("gender.npy", b)])
+    write(BAD, "npz_not_a_zip.npz", b"this is not a zip archive, just text that is long enough\n")
+    write(BAD, "npz_is_npy.npz", a)
+    write(BAD, "npz_truncated.npz", good[: len(good) // 2])
+    write(BAD, "npz_deflate.npz", python_zip([("a.npy", a)], compression=zipfile.ZIP_DEFLATED))
+    write(BAD, "npz_bzip2.npz", python_zip([("a.npy", a)], compression=zipfile.ZIP_BZIP2))
+    corrupt = bytearray(good)
+    corrupt[30 + len("a.npy") + 64 + 3] ^= 0x40  # one bit of a's data
+    write(BAD, "npz_crc_mismatch.npz", bytes(corrupt))
+    write(BAD, "npz_bad_npy_entry.npz", stored_zip([("a.npy", a[:-3])]))
+    write(BAD, "npz_duplicate_entry.npz", stored_zip([("a.npy", a), ("a.npy", a)]))
+    write(BAD, "npz_encrypted.npz", stored_zip([("a.npy", a)], cd_flags=1))
+    write(BAD, "npz_cd_out_of_range.npz", stored_zip([("a.npy", a)], cd_offset_delta=1000))
+    write(BAD, "npz_entry_count_lies.npz", stored_zip([("a.npy", a)], count_override=5000))
+    write(BAD, "npz_data_past_end.npz", stored_zip([("a.npy", a)], size_delta=40))
+    write(BAD, "npz_bad_local_header.npz", stored_zip([("a.npy", a)], local_sig=b"PK\x09\x09"))
+    write(BAD, "npz_multi_disk.npz", stored_zip([("a.npy", a)], disk=1))
+
+
+def stored_zip(entries, cd_flags=0, cd_offset_delta=0, count_override=None, size_delta=0,
+               local_sig=b"PK\x03\x04", disk=0):
+    """A stored zip written field by field (so single fields can be broken)."""
+    out = bytearray()
+    cd = bytearray()
+    for name, data in entries:
+        nm = name.encode()
+        crc = zlib.crc32(data) & 0xFFFFFFFF
+        off = len(out)
+        out += local_sig + struct.pack("<HHHHHIIIHH", 20, 0, 0, 0, 0x21, crc, len(data), len(data), len(nm), 0) + nm + data
+        cd += struct.pack("<IHHHHHHIIIHHHHHII", 0x02014B50, 20, 20, cd_flags, 0, 0, 0x21, crc,
+                          len(data) + size_delta, len(data) + size_delta, len(nm), 0, 0, 0, 0, 0, off) + nm
+    n = len(entries) if count_override is None else count_override
+    cd_off = len(out)
+    out += cd
+    out += struct.pack("<IHHHHIIH", 0x06054B50, disk, disk, n, n, len(cd), cd_off + cd_offset_delta, 0)
+    return bytes(out)
+
+
+def zip64_zip(entries):
+    """A stored zip that uses the zip64 records throughout (sizes and offsets in the extra field)."""
+    out = bytearray()
+    cd = bytearray()
+    for name, data in entries:
+        nm = name.encode()
+        crc = zlib.crc32(data) & 0xFFFFFFFF
+        off = len(out)
+        lextra = struct.pack("<HHQQ", 1, 16, len(data), len(data))
+        out += b"PK\x03\x04" + struct.pack("<HHHHHIIIHH", 45, 0, 0, 0, 0x21, crc, 0xFFFFFFFF, 0xFFFFFFFF,
+                                           len(nm), len(lextra)) + nm + lextra + data
+        cextra = struct.pack("<HHQQQ", 1, 24, len(data), len(data), off)
+        cd += struct.pack("<IHHHHHHIIIHHHHHII", 0x02014B50, 45, 45, 0, 0, 0, 0x21, crc, 0xFFFFFFFF, 0xFFFFFFFF,
+                          len(nm), len(cextra), 0, 0, 0, 0, 0xFFFFFFFF) + nm + cextra
+    cd_off = len(out)
+    out += cd
+    z64 = len(out)
+    out += struct.pack("<IQHHIIQQQQ", 0x06064B50, 44, 45, 45, 0, 0, len(entries), len(entries), len(cd), cd_off)
+    out += struct.pack("<IIQI", 0x07064B50, 0, z64, 1)
+    out += struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, 0xFFFF, 0xFFFF, 0xFFFFFFFF, 0xFFFFFFFF, 0)
+    return bytes(out)
+
+
+def python_zip(entries, compression=zipfile.ZIP_STORED, force_zip64=False):
+    """What Python's zipfile (and so numpy's savez / savez_compressed) writes."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=compression) as z:
+        for name, data in entries:
+            info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = compression
+            with z.open(info, "w", force_zip64=force_zip64) as f:
+                f.write(data)
+    return buf.getvalue()
 
 
 if __name__ == "__main__":
