@@ -1,0 +1,85 @@
+#pragma once
+// Activations: tanh, sigmoid, relu, gelu (exact erf form) and gelu_tanh (PyTorch approximate='tanh').
+//
+// Shapes: x: any shape  ->  out: the same shape.
+// Backward: gx += g * f'(x), element-wise. Threads: split above kParallelElements (elementwise.hpp);
+// nothing here reduces, so results do not depend on the thread count.
+#include <cmath>
+
+#include "unary.hpp"
+
+namespace sparsepose {
+
+namespace detail {
+// Logistic function without overflow for large |x|.
+template <class T>
+T stable_sigmoid(T v) {
+    if (v >= T(0)) return T(1) / (T(1) + std::exp(-v));
+    const T e = std::exp(v);
+    return e / (T(1) + e);
+}
+template <class T>
+inline constexpr T kSqrt1_2 = T(0.70710678118654752440084436210484903928483593768847);
+template <class T>
+inline constexpr T kInvSqrt2Pi = T(0.39894228040143267793994605993438186847585863116493);
+template <class T>
+inline constexpr T kSqrt2OverPi = T(0.79788456080286535587989211986876373695171726232987);
+template <class T>
+inline constexpr T kGeluTanhCoef = T(0.044715);
+}  // namespace detail
+
+// op: tanh
+// out = tanh(x); d/dx = 1 - out^2
+template <class T>
+Var<T> tanh(const Var<T>& x) {
+    return detail::unary_map("tanh", x, [](T v) { return std::tanh(v); }, [](T, T y) { return T(1) - y * y; });
+}
+
+// op: sigmoid
+// out = 1 / (1 + exp(-x)); d/dx = out (1 - out)
+template <class T>
+Var<T> sigmoid(const Var<T>& x) {
+    return detail::unary_map("sigmoid", x, [](T v) { return detail::stable_sigmoid(v); },
+                             [](T, T y) { return y * (T(1) - y); });
+}
+
+// op: relu
+// out = max(x, 0); d/dx = 1 for x > 0, else 0 (0 at the kink, as PyTorch)
+template <class T>
+Var<T> relu(const Var<T>& x) {
+    return detail::unary_map("relu", x, [](T v) { return v > T(0) ? v : T(0); },
+                             [](T v, T) { return v > T(0) ? T(1) : T(0); });
+}
+
+// op: gelu
+// out = x Phi(x) = 0.5 x (1 + erf(x / sqrt 2)); d/dx = Phi(x) + x phi(x), phi(x) = exp(-x^2/2) / sqrt(2 pi)
+template <class T>
+Var<T> gelu(const Var<T>& x) {
+    return detail::unary_map(
+        "gelu", x, [](T v) { return T(0.5) * v * (T(1) + std::erf(v * detail::kSqrt1_2<T>)); },
+        [](T v, T) {
+            const T cdf = T(0.5) * (T(1) + std::erf(v * detail::kSqrt1_2<T>));
+            return cdf + v * detail::kInvSqrt2Pi<T> * std::exp(T(-0.5) * v * v);
+        });
+}
+
+// op: gelu_tanh
+// out = 0.5 x (1 + tanh(u)), u = sqrt(2/pi) (x + 0.044715 x^3)  (PyTorch approximate='tanh');
+// d/dx = 0.5 (1 + t) + 0.5 x (1 - t^2) sqrt(2/pi) (1 + 3 * 0.044715 x^2), t = tanh(u)
+template <class T>
+Var<T> gelu_tanh(const Var<T>& x) {
+    return detail::unary_map(
+        "gelu_tanh", x,
+        [](T v) {
+            const T u = detail::kSqrt2OverPi<T> * (v + detail::kGeluTanhCoef<T> * v * v * v);
+            return T(0.5) * v * (T(1) + std::tanh(u));
+        },
+        [](T v, T) {
+            const T u = detail::kSqrt2OverPi<T> * (v + detail::kGeluTanhCoef<T> * v * v * v);
+            const T t = std::tanh(u);
+            const T du = detail::kSqrt2OverPi<T> * (T(1) + T(3) * detail::kGeluTanhCoef<T> * v * v);
+            return T(0.5) * (T(1) + t) + T(0.5) * v * (T(1) - t * t) * du;
+        });
+}
+
+}  // namespace sparsepose
