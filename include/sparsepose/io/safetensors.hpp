@@ -1,0 +1,505 @@
+#pragma once
+// Safetensors files: reading (F16, BF16, F32, F64, converted to float or double) and writing (F32, F64).
+// The byte layout and every rule the reader enforces are specified in weights_format.md at the repo root.
+//
+//   bytes [0, 8)        N: header length, unsigned 64-bit little-endian
+//   bytes [8, 8 + N)    header: one JSON object, UTF-8, padded with spaces (our writer: to a multiple of 8)
+//                       { "<tensor name>": {"dtype": "F32", "shape": [d0, d1, ...], "data_offsets": [begin, end]},
+//                         ...,
+//                         "__metadata__": {"<key>": "<string value>", ...} }   (optional)
+//   bytes [8 + N, end)  data: every tensor's raw little-endian row-major bytes; `data_offsets` are relative to
+//                       the start of the data, the tensors tile it exactly (from 0, no holes, no overlaps,
+//                       nothing after the last one).
+//
+// Note [no aliasing]: SafetensorsFile keeps the file's bytes; tensor<T>() always copies (and converts) into a
+// fresh Tensor<T>, so nothing aliases the file buffer and byte order is handled on any host.
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <set>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "../core/error.hpp"
+#include "../core/tensor.hpp"
+
+namespace sparsepose::io {
+
+// The safetensors limit on the header length (safetensors' MAX_HEADER_SIZE).
+inline constexpr uint64_t kMaxHeaderBytes = 100000000;
+
+enum class DType { F16, BF16, F32, F64 };
+
+inline const char* dtype_name(DType d) {
+    switch (d) {
+        case DType::F16: return "F16";
+        case DType::BF16: return "BF16";
+        case DType::F32: return "F32";
+        case DType::F64: return "F64";
+    }
+    return "?";
+}
+inline uint64_t dtype_size(DType d) {
+    switch (d) {
+        case DType::F16:
+        case DType::BF16: return 2;
+        case DType::F32: return 4;
+        case DType::F64: return 8;
+    }
+    return 0;
+}
+inline std::optional<DType> parse_dtype(const std::string& s) {
+    if (s == "F16") return DType::F16;
+    if (s == "BF16") return DType::BF16;
+    if (s == "F32") return DType::F32;
+    if (s == "F64") return DType::F64;
+    return std::nullopt;
+}
+// The dtype a Tensor<T> is written as by default (exact).
+template <class T>
+constexpr DType native_dtype() {
+    return std::is_same<T, float>::value ? DType::F32 : DType::F64;
+}
+
+// One tensor of the header. Offsets are relative to the start of the data section.
+struct TensorEntry {
+    std::string name;
+    DType dtype = DType::F32;
+    std::vector<int64_t> shape;
+    uint64_t begin = 0, end = 0;
+
+    int64_t numel() const {
+        int64_t n = 1;
+        for (int64_t d : shape) n *= d;
+        return n;
+    }
+    std::string shape_str() const {
+        std::string s = "[";
+        for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
+        return s + "]";
+    }
+};
+
+namespace detail {
+
+inline uint64_t load_le(const unsigned char* p, int bytes) {
+    uint64_t v = 0;
+    for (int i = bytes - 1; i >= 0; --i) v = (v << 8) | p[i];
+    return v;
+}
+inline void store_le(unsigned char* p, uint64_t v, int bytes) {
+    for (int i = 0; i < bytes; ++i) p[i] = static_cast<unsigned char>((v >> (8 * i)) & 0xffu);
+}
+inline float bits_to_float(uint32_t b) {
+    float f;
+    std::memcpy(&f, &b, 4);
+    return f;
+}
+inline double bits_to_double(uint64_t b) {
+    double d;
+    std::memcpy(&d, &b, 8);
+    return d;
+}
+// IEEE binary16 -> binary32 (exact: every half value is a float value), including subnormals, inf, NaN.
+inline float half_to_float(uint16_t h) {
+    const uint32_t sign = static_cast<uint32_t>(h & 0x8000u) << 16;
+    const uint32_t exp = (h >> 10) & 0x1fu;
+    const uint32_t mant = h & 0x3ffu;
+    if (exp == 0) {
+        const float v = std::ldexp(static_cast<float>(mant), -24);
+        return sign ? -v : v;
+    }
+    if (exp == 31) return bits_to_float(sign | 0x7f800000u | (mant << 13));
+    return bits_to_float(sign | ((exp + 112u) << 23) | (mant << 13));
+}
+// bfloat16 is the top half of a binary32.
+inline float bf16_to_float(uint16_t h) { return bits_to_float(static_cast<uint32_t>(h) << 16); }
+
+// Parser callback state: detects a key repeated inside one JSON object (nlohmann keeps only one of them).
+struct DuplicateKeyScan {
+    std::vector<std::set<std::string>> open;  // keys seen so far in each enclosing object
+    std::vector<std::string> path;            // the key under which each open object sits ("" for the root)
+    std::string pending_key;
+    std::optional<std::string> duplicate;  // the repeated key
+    std::string duplicate_parent;          // "" when it is a top-level (tensor) name
+};
+
+}  // namespace detail
+
+class SafetensorsFile {
+public:
+    SafetensorsFile() = default;
+
+    // Reads and validates a whole file; throws sparsepose::Error naming the file (and tensor) on any problem.
+    static SafetensorsFile open(const std::string& path) {
+        std::ifstream in(path, std::ios::binary);
+        if (!in) fail("safetensors '", path, "': cannot open the file (", std::strerror(errno), ")");
+        std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        if (in.bad()) fail("safetensors '", path, "': read error");
+        return from_bytes(std::move(bytes), path);
+    }
+
+    // Validates bytes already in memory; `label` (usually the path) names them in messages.
+    static SafetensorsFile from_bytes(std::string bytes, const std::string& label) {
+        SafetensorsFile f;
+        f.label_ = label;
+        f.bytes_ = std::make_shared<std::string>(std::move(bytes));
+        f.parse();
+        return f;
+    }
+
+    const std::string& label() const { return label_; }
+    // Tensors in data order (by offset).
+    const std::vector<TensorEntry>& entries() const { return entries_; }
+    std::vector<std::string> names() const {
+        std::vector<std::string> n;
+        for (const auto& e : entries_) n.push_back(e.name);
+        return n;
+    }
+    bool contains(const std::string& name) const { return index_.count(name) != 0; }
+    const TensorEntry& entry(const std::string& name) const {
+        auto it = index_.find(name);
+        if (it == index_.end()) fail("safetensors '", label_, "': no tensor named '", name, "'");
+        return entries_[it->second];
+    }
+
+    const std::map<std::string, std::string>& metadata() const { return metadata_; }
+    bool has_metadata(const std::string& key) const { return metadata_.count(key) != 0; }
+    const std::string& metadata(const std::string& key) const {
+        auto it = metadata_.find(key);
+        if (it == metadata_.end()) fail("safetensors '", label_, "': __metadata__ has no entry '", key, "'");
+        return it->second;
+    }
+    std::string metadata_or(const std::string& key, const std::string& fallback) const {
+        auto it = metadata_.find(key);
+        return it == metadata_.end() ? fallback : it->second;
+    }
+
+    // Copies one tensor out, converted to T. A finite value that does not fit T (F64 -> float overflow) is an
+    // error, not a silent inf. Ranks above kMaxDims are an error (Tensor holds at most 6 dims).
+    template <class T>
+    Tensor<T> tensor(const std::string& name) const {
+        const TensorEntry& e = entry(name);
+        if (static_cast<int>(e.shape.size()) > kMaxDims)
+            fail("safetensors '", label_, "': tensor '", name, "' has rank ", e.shape.size(), " ", e.shape_str(),
+                 "; at most ", kMaxDims, " dims are supported");
+        Tensor<T> t(Shape(e.shape));
+        read_into(e, t.data());
+        return t;
+    }
+
+    // Converts the entry's data into dst (numel() elements).
+    template <class T>
+    void read_into(const TensorEntry& e, T* dst) const {
+        const unsigned char* src = data_begin() + e.begin;
+        const int64_t n = e.numel();
+        switch (e.dtype) {
+            case DType::F16:
+                for (int64_t i = 0; i < n; ++i)
+                    dst[i] = static_cast<T>(detail::half_to_float(static_cast<uint16_t>(detail::load_le(src + 2 * i, 2))));
+                break;
+            case DType::BF16:
+                for (int64_t i = 0; i < n; ++i)
+                    dst[i] = static_cast<T>(detail::bf16_to_float(static_cast<uint16_t>(detail::load_le(src + 2 * i, 2))));
+                break;
+            case DType::F32:
+                for (int64_t i = 0; i < n; ++i)
+                    dst[i] = static_cast<T>(detail::bits_to_float(static_cast<uint32_t>(detail::load_le(src + 4 * i, 4))));
+                break;
+            case DType::F64:
+                for (int64_t i = 0; i < n; ++i) {
+                    const double v = detail::bits_to_double(detail::load_le(src + 8 * i, 8));
+                    dst[i] = static_cast<T>(v);
+                    if (std::isfinite(v) && !std::isfinite(dst[i]))
+                        fail("safetensors '", label_, "': tensor '", e.name, "' element ", i, " = ", v,
+                             " does not fit in float");
+                }
+                break;
+        }
+    }
+
+private:
+    const unsigned char* data_begin() const {
+        return reinterpret_cast<const unsigned char*>(bytes_->data()) + 8 + header_len_;
+    }
+
+    static std::string trimmed(std::string s) {
+        while (!s.empty() && s.back() == ' ') s.pop_back();
+        return s;
+    }
+
+    template <class... Parts>
+    [[noreturn]] void bad(Parts&&... parts) const {
+        fail("safetensors '", label_, "': ", std::forward<Parts>(parts)...);
+    }
+
+    void parse() {
+        const std::string& b = *bytes_;
+        const uint64_t size = b.size();
+        if (size < 8) bad("file is ", size, " bytes, shorter than the 8-byte header length field");
+        const uint64_t n = detail::load_le(reinterpret_cast<const unsigned char*>(b.data()), 8);
+        if (n > kMaxHeaderBytes) bad("header length ", n, " is larger than the 100 MB limit (", kMaxHeaderBytes, " bytes)");
+        if (n > size - 8) bad("header length ", n, " is larger than the rest of the file (", size - 8, " bytes after the length field)");
+        header_len_ = n;
+        const std::string header = b.substr(8, static_cast<size_t>(n));
+        if (header.empty() || header[0] != '{')
+            bad("header is not a JSON object (it must start with '{', found ",
+                header.empty() ? std::string("an empty header") : "'" + trimmed(header.substr(0, 16)) + "'", ")");
+
+        detail::DuplicateKeyScan scan;
+        using Ev = nlohmann::json::parse_event_t;
+        auto cb = [&scan](int /*depth*/, Ev ev, nlohmann::json& j) -> bool {
+            switch (ev) {
+                case Ev::object_start:
+                    scan.open.emplace_back();
+                    scan.path.push_back(scan.pending_key);
+                    break;
+                case Ev::object_end:
+                    if (!scan.open.empty()) {
+                        scan.open.pop_back();
+                        scan.path.pop_back();
+                    }
+                    break;
+                case Ev::key: {
+                    const std::string k = j.get<std::string>();
+                    scan.pending_key = k;
+                    if (!scan.open.empty() && !scan.open.back().insert(k).second && !scan.duplicate) {
+                        scan.duplicate = k;
+                        scan.duplicate_parent = scan.open.size() == 1 ? std::string() : scan.path.back();
+                    }
+                    break;
+                }
+                default: break;
+            }
+            return true;
+        };
+        nlohmann::json h;
+        try {
+            h = nlohmann::json::parse(header, cb);
+        } catch (const nlohmann::json::exception& e) {
+            bad("header is not valid JSON: ", e.what());
+        }
+        if (!h.is_object()) bad("header is not a JSON object (found a JSON ", h.type_name(), ")");
+        if (scan.duplicate) {
+            if (scan.duplicate_parent.empty()) bad("duplicate tensor name '", *scan.duplicate, "' in the header");
+            bad("duplicate key '", *scan.duplicate, "' inside '", scan.duplicate_parent, "' in the header");
+        }
+
+        const uint64_t data_size = size - 8 - n;
+        for (auto it = h.begin(); it != h.end(); ++it) {
+            const std::string& name = it.key();
+            if (name == "__metadata__") {
+                parse_metadata(it.value());
+                continue;
+            }
+            entries_.push_back(parse_entry(name, it.value()));
+        }
+        for (const auto& e : entries_)
+            if (e.end > data_size)
+                bad("tensor '", e.name, "': data_offsets [", e.begin, ", ", e.end, "] run past the end of the data (",
+                    data_size, " bytes after the header)");
+        std::stable_sort(entries_.begin(), entries_.end(), [](const TensorEntry& a, const TensorEntry& c) {
+            return a.begin != c.begin ? a.begin < c.begin : a.end < c.end;
+        });
+        uint64_t pos = 0;
+        const TensorEntry* prev = nullptr;
+        for (const auto& e : entries_) {
+            if (e.begin < pos)
+                bad("tensor '", e.name, "': data_offsets [", e.begin, ", ", e.end, "] overlap tensor '", prev->name,
+                    "' [", prev->begin, ", ", prev->end, "]");
+            if (e.begin > pos)
+                bad("tensor '", e.name, "': data_offsets start at ", e.begin, " but ",
+                    prev ? "the previous tensor '" + prev->name + "' ends at " : std::string("the data starts at "), pos,
+                    ": a hole of ", e.begin - pos, " bytes");
+            pos = e.end;
+            prev = &e;
+        }
+        if (pos != data_size)
+            bad(data_size - pos, " trailing bytes after the last tensor", prev ? " '" + prev->name + "'" : std::string(),
+                " (data section is ", data_size, " bytes, tensors cover ", pos, ")");
+        for (size_t i = 0; i < entries_.size(); ++i) index_[entries_[i].name] = i;
+    }
+
+    void parse_metadata(const nlohmann::json& m) {
+        if (!m.is_object()) bad("__metadata__ must be an object of strings, found a JSON ", m.type_name());
+        for (auto it = m.begin(); it != m.end(); ++it) {
+            if (!it.value().is_string())
+                bad("__metadata__ value of '", it.key(), "' must be a string, found a JSON ", it.value().type_name(),
+                    " (", it.value().dump(), ")");
+            metadata_[it.key()] = it.value().get<std::string>();
+        }
+    }
+
+    TensorEntry parse_entry(const std::string& name, const nlohmann::json& j) const {
+        if (!j.is_object()) bad("tensor '", name, "': entry must be an object, found a JSON ", j.type_name());
+        TensorEntry e;
+        e.name = name;
+        auto dt = j.find("dtype");
+        if (dt == j.end() || !dt->is_string()) bad("tensor '", name, "': missing or non-string \"dtype\"");
+        const auto parsed = parse_dtype(dt->get<std::string>());
+        if (!parsed)
+            bad("tensor '", name, "': unknown or unsupported dtype '", dt->get<std::string>(),
+                "' (supported: F16, BF16, F32, F64)");
+        e.dtype = *parsed;
+
+        auto sh = j.find("shape");
+        if (sh == j.end() || !sh->is_array()) bad("tensor '", name, "': missing or non-array \"shape\"");
+        uint64_t numel = 1;
+        for (const auto& d : *sh) {
+            if (!d.is_number_unsigned())
+                bad("tensor '", name, "': shape ", sh->dump(), " must hold non-negative integers");
+            const uint64_t v = d.get<uint64_t>();
+            if (v > static_cast<uint64_t>(std::numeric_limits<int64_t>::max()) ||
+                (v != 0 && numel > static_cast<uint64_t>(std::numeric_limits<int64_t>::max()) / v))
+                bad("tensor '", name, "': shape ", sh->dump(), " has an element count that overflows 64 bits");
+            numel *= v;
+            e.shape.push_back(static_cast<int64_t>(v));
+        }
+        const uint64_t esize = dtype_size(e.dtype);
+        if (numel > static_cast<uint64_t>(std::numeric_limits<int64_t>::max()) / esize)
+            bad("tensor '", name, "': shape ", sh->dump(), " x ", esize, " bytes (", dtype_name(e.dtype),
+                ") overflows 64 bits");
+        const uint64_t nbytes = numel * esize;
+
+        auto off = j.find("data_offsets");
+        if (off == j.end() || !off->is_array() || off->size() != 2 || !(*off)[0].is_number_unsigned() ||
+            !(*off)[1].is_number_unsigned())
+            bad("tensor '", name, "': \"data_offsets\" must be two non-negative integers [begin, end], found ",
+                off == j.end() ? std::string("nothing") : off->dump());
+        e.begin = (*off)[0].get<uint64_t>();
+        e.end = (*off)[1].get<uint64_t>();
+        if (e.end < e.begin) bad("tensor '", name, "': data_offsets [", e.begin, ", ", e.end, "] end before they begin");
+        if (e.end - e.begin != nbytes)
+            bad("tensor '", name, "': shape ", e.shape_str(), " ", dtype_name(e.dtype), " needs ", nbytes,
+                " bytes but data_offsets [", e.begin, ", ", e.end, "] hold ", e.end - e.begin);
+        return e;
+    }
+
+    std::string label_;
+    std::shared_ptr<const std::string> bytes_;
+    uint64_t header_len_ = 0;
+    std::vector<TensorEntry> entries_;
+    std::map<std::string, size_t> index_;
+    std::map<std::string, std::string> metadata_;
+};
+
+// Builds a safetensors file in memory and writes it. Tensors are copied (converted) when added.
+// Layout follows the safetensors writer: data sorted by dtype size (largest first), then by name, offsets
+// contiguous from 0; header = compact JSON padded with spaces to a multiple of 8 bytes.
+class SafetensorsWriter {
+public:
+    void set_metadata(const std::string& key, const std::string& value) { metadata_[key] = value; }
+
+    // Adds a tensor stored as `dtype` (F32 or F64). Names must be unique and not "__metadata__".
+    template <class T>
+    void add(const std::string& name, const T* data, const Shape& shape, DType dtype) {
+        static_assert(std::is_floating_point<T>::value, "SafetensorsWriter::add: floating-point data only");
+        if (name.empty()) fail("SafetensorsWriter: empty tensor name");
+        if (name == "__metadata__") fail("SafetensorsWriter: '__metadata__' is reserved and cannot name a tensor");
+        for (const auto& p : pending_)
+            if (p.name == name) fail("SafetensorsWriter: duplicate tensor name '", name, "'");
+        if (dtype != DType::F32 && dtype != DType::F64)
+            fail("SafetensorsWriter: tensor '", name, "': writing ", dtype_name(dtype), " is not supported (F32, F64 only)");
+        Pending p;
+        p.name = name;
+        p.dtype = dtype;
+        p.shape = shape.to_vector();
+        const int64_t n = shape.numel();
+        const int w = static_cast<int>(dtype_size(dtype));
+        p.bytes.resize(static_cast<size_t>(n) * static_cast<size_t>(w));
+        auto* out = reinterpret_cast<unsigned char*>(&p.bytes[0]);
+        for (int64_t i = 0; i < n; ++i) {
+            if (dtype == DType::F32) {
+                const float f = static_cast<float>(data[i]);
+                if (std::isfinite(data[i]) && !std::isfinite(f))
+                    fail("SafetensorsWriter: tensor '", name, "' element ", i, " = ", data[i], " does not fit in F32");
+                uint32_t b;
+                std::memcpy(&b, &f, 4);
+                detail::store_le(out + 4 * i, b, 4);
+            } else {
+                const double d = static_cast<double>(data[i]);
+                uint64_t b;
+                std::memcpy(&b, &d, 8);
+                detail::store_le(out + 8 * i, b, 8);
+            }
+        }
+        pending_.push_back(std::move(p));
+    }
+    template <class T>
+    void add(const std::string& name, const Tensor<T>& t, DType dtype) {
+        add(name, t.data(), t.shape(), dtype);
+    }
+    // Stored in T's own dtype (exact).
+    template <class T>
+    void add(const std::string& name, const Tensor<T>& t) {
+        add(name, t.data(), t.shape(), native_dtype<T>());
+    }
+
+    // The complete file.
+    std::string to_bytes() const {
+        std::vector<const Pending*> order;
+        for (const auto& p : pending_) order.push_back(&p);
+        std::sort(order.begin(), order.end(), [](const Pending* a, const Pending* b) {
+            if (dtype_size(a->dtype) != dtype_size(b->dtype)) return dtype_size(a->dtype) > dtype_size(b->dtype);
+            return a->name < b->name;
+        });
+        nlohmann::json h = nlohmann::json::object();
+        uint64_t off = 0;
+        for (const Pending* p : order) {
+            h[p->name] = {{"dtype", dtype_name(p->dtype)}, {"shape", p->shape}, {"data_offsets", {off, off + p->bytes.size()}}};
+            off += p->bytes.size();
+        }
+        if (!metadata_.empty()) h["__metadata__"] = metadata_;
+        std::string header = h.dump();
+        header.append((8 - header.size() % 8) % 8, ' ');
+        std::string out(8, '\0');
+        detail::store_le(reinterpret_cast<unsigned char*>(&out[0]), header.size(), 8);
+        out += header;
+        out.reserve(out.size() + off);
+        for (const Pending* p : order) out += p->bytes;
+        return out;
+    }
+
+    // Writes to `path` through a temporary file in the same directory, renamed into place at the end, so an
+    // interrupted write never leaves a truncated file under the final name.
+    void write(const std::string& path) const {
+        const std::string bytes = to_bytes();
+        const std::string tmp = path + ".tmp";
+        {
+            std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+            if (!out) fail("safetensors '", path, "': cannot open '", tmp, "' for writing (", std::strerror(errno), ")");
+            out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+            out.flush();
+            if (!out) {
+                std::remove(tmp.c_str());
+                fail("safetensors '", path, "': write error");
+            }
+        }
+        if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+            std::remove(tmp.c_str());
+            fail("safetensors '", path, "': cannot rename the temporary file into place (", std::strerror(errno), ")");
+        }
+    }
+
+private:
+    struct Pending {
+        std::string name;
+        DType dtype;
+        std::vector<int64_t> shape;
+        std::string bytes;
+    };
+    std::vector<Pending> pending_;
+    std::map<std::string, std::string> metadata_;
+};
+
+}  // namespace sparsepose::io
