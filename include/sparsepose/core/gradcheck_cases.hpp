@@ -152,6 +152,49 @@ inline void add_core_op_gradcheck_cases(std::vector<GradcheckCase>& table) {
     }
     table.push_back(make_case("stack", "large axis 1 2 x [64, 130]", many({{64, 130}, {64, 130}}),
                               [](const Vars& v) { return stack(v, 1); }, big));
+
+    // Indexing (repeated indices: the backward must sum them).
+    table.push_back(make_case("index_select", "axis 0 [4, 3] (2, 0, 2, 3)", uni({4, 3}, -1, 1),
+                              [](const Vars& v) { return index_select(v[0], 0, {2, 0, 2, 3}); }));
+    table.push_back(make_case("index_select", "axis -1 [2, 3, 4] (3, 1, 1)", uni({2, 3, 4}, -1, 1),
+                              [](const Vars& v) { return index_select(v[0], -1, {3, 1, 1}); }));
+    std::vector<int64_t> many_idx;
+    for (int64_t k = 0; k < 400; ++k) many_idx.push_back((k * 7) % 300);
+    table.push_back(make_case("index_select", "large [300, 260] axis 0, 400 indices", uni(rows_large, -1, 1),
+                              [many_idx](const Vars& v) { return index_select(v[0], 0, many_idx); }, big));
+    auto gather_case = [&](std::string label, Shape xs, int dim, Shape is, GradcheckOptions opt) {
+        IndexTensor index(is, std::vector<int64_t>(static_cast<size_t>(is.numel())));
+        const int d = xs.normalize(dim);
+        for (size_t e = 0; e < index.values.size(); ++e)
+            index.values[e] = static_cast<int64_t>((e * 5 + e / 3) % static_cast<size_t>(xs[d]));
+        table.push_back(make_case("gather", label, uni(xs, -1, 1),
+                                  [index, dim](const Vars& v) { return gather(v[0], dim, index); }, opt));
+    };
+    gather_case("dim 1 [3, 4] index [3, 6]", {3, 4}, 1, {3, 6}, GradcheckOptions());
+    gather_case("dim 0 [3, 4] index [2, 2]", {3, 4}, 0, {2, 2}, GradcheckOptions());
+    gather_case("dim -1 [2, 3, 5] index [2, 2, 4]", {2, 3, 5}, -1, {2, 2, 4}, GradcheckOptions());
+    gather_case("large dim 1 [300, 260] index [300, 300]", rows_large, 1, {300, 300}, big);
+
+    // Distances and errors.
+    GradcheckFn cosf = [](const Vars& v) { return cosine_similarity(v[0], v[1]); };
+    table.push_back(make_case("cosine_similarity", "tiny [3, 5]", many({{3, 5}, {3, 5}}), cosf));
+    table.push_back(make_case("cosine_similarity", "1-D [6] -> []", many({{6}, {6}}), cosf));
+    table.push_back(make_case("cosine_similarity", "clamped: norms ~1e-5, eps 1e-8 [2, 3]",
+                              [](Rng& r) {
+                                  return Inputs{{"a", random_tensor(r, Shape{2, 3}, 5e-6, 1.5e-5)},
+                                                {"b", random_tensor(r, Shape{2, 3}, -1.5e-5, -5e-6)}};
+                              },
+                              cosf));
+    table.push_back(make_case("cosine_similarity", "large [300, 260]", many({rows_large, rows_large}), cosf, big));
+    GradcheckFn l2f = [](const Vars& v) { return l2_norm_rows(v[0]); };
+    table.push_back(make_case("l2_norm_rows", "tiny [3, 5]", uni({3, 5}, -1, 1), l2f));
+    table.push_back(make_case("l2_norm_rows", "large [300, 260]", uni(rows_large, -1, 1), l2f, big));
+    GradcheckFn sqf = [](const Vars& v) { return squared_error(v[0], v[1]); };
+    GradcheckFn msef = [](const Vars& v) { return mse(v[0], v[1]); };
+    table.push_back(make_case("squared_error", "tiny [3, 4]", many({tiny, tiny}), sqf));
+    table.push_back(make_case("squared_error", "large [256, 260]", many({large, large}), sqf, big));
+    table.push_back(make_case("mse", "tiny [3, 4]", many({tiny, tiny}), msef));
+    table.push_back(make_case("mse", "large [256, 260]", many({large, large}), msef, big));
 }
 
 inline void add_core_gradcheck_cases(std::vector<GradcheckCase>& table) {

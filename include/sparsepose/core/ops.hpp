@@ -10,3 +10,5 @@
 #include "ops/layer_norm.hpp"
 #include "ops/shape_ops.hpp"
 #include "ops/dropout.hpp"
+#include "ops/index.hpp"
+#include "ops/distance.hpp"
