@@ -4,12 +4,14 @@
 #include <vector>
 
 #include "core/gradcheck_cases.hpp"
+#include "body/gradcheck_cases.hpp"
 
 namespace sparsepose {
 
 inline std::vector<GradcheckCase> gradcheck_table() {
     std::vector<GradcheckCase> table;
     add_core_gradcheck_cases(table);
+    body::add_body_gradcheck_cases(table);
     return table;
 }
 

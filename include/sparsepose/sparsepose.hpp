@@ -19,3 +19,7 @@
 #include "core/tape.hpp"
 #include "core/ops.hpp"
 #include "core/gradcheck.hpp"
+#include "body/rotations.hpp"
+#include "body/rotation_ops.hpp"
+#include "body/skeleton.hpp"
+#include "body/forward_kinematics.hpp"
