@@ -385,8 +385,9 @@ inline std::vector<std::string> NpyArray::to_strings() const {
     return out;
 }
 
-// Parses a complete .npy image. `what` names the file (or "archive.npz:entry.npy") in messages.
-inline NpyArray parse_npy(const unsigned char* data, size_t size, const std::string& what) {
+// Parses the header of a .npy image: dtype and shape (bytes left empty) and the offset at which the
+// data starts. `size` may be just the leading part of the image (the header must be complete).
+inline NpyArray parse_npy_header(const unsigned char* data, size_t size, const std::string& what, size_t* data_offset) {
     static const unsigned char magic[6] = {0x93, 'N', 'U', 'M', 'P', 'Y'};
     if (size < 10) fail("npy ", what, ": truncated (", size, " bytes, a .npy file has at least 10)");
     if (std::memcmp(data, magic, 6) != 0) fail("npy ", what, ": wrong magic (not a .npy file)");
@@ -437,7 +438,7 @@ inline NpyArray parse_npy(const unsigned char* data, size_t size, const std::str
     }
     if (!have_descr || !have_order || !have_shape)
         fail("npy ", what, ": header lacks ", !have_descr ? "'descr'" : !have_order ? "'fortran_order'" : "'shape'");
-    const int64_t itemsize = detail::npy_normalize_dtype(a.dtype, what);
+    detail::npy_normalize_dtype(a.dtype, what);
     if (fortran) {
         int nontrivial = 0;
         for (int64_t d : a.shape) nontrivial += d > 1;
@@ -445,18 +446,32 @@ inline NpyArray parse_npy(const unsigned char* data, size_t size, const std::str
             fail("npy ", what, ": Fortran-order arrays are not supported (shape ", a.shape_str(),
                  "); save np.ascontiguousarray(arr) instead");
     }
-    const size_t avail = size - header_start - header_len;
-    // numel * itemsize, with overflow checks against the bytes present.
-    uint64_t need = static_cast<uint64_t>(itemsize);
-    bool overflow = false;
+    *data_offset = header_start + header_len;
+    return a;
+}
+
+// Bytes of data a header announces (numel * itemsize), or throws if that overflows 64 bits.
+inline uint64_t npy_data_bytes(const NpyArray& a, const std::string& what) {
+    uint64_t need = static_cast<uint64_t>(a.itemsize());
     for (int64_t d : a.shape) {
-        if (d != 0 && need > std::numeric_limits<uint64_t>::max() / static_cast<uint64_t>(d)) overflow = true;
+        if (d != 0 && need > std::numeric_limits<uint64_t>::max() / static_cast<uint64_t>(d))
+            fail("npy ", what, ": data size mismatch: shape ", a.shape_str(), " of dtype '", a.dtype,
+                 "' needs more than 2^64 bytes");
         need *= static_cast<uint64_t>(d);
     }
-    if (overflow || need != avail)
-        fail("npy ", what, ": data size mismatch: shape ", a.shape_str(), " of dtype '", a.dtype, "' needs ",
-             overflow ? std::string("more than 2^64") : std::to_string(need), " bytes, the file has ", avail);
-    a.bytes.assign(data + header_start + header_len, data + size);
+    return need;
+}
+
+// Parses a complete .npy image. `what` names the file (or "archive.npz:entry.npy") in messages.
+inline NpyArray parse_npy(const unsigned char* data, size_t size, const std::string& what) {
+    size_t offset = 0;
+    NpyArray a = parse_npy_header(data, size, what, &offset);
+    const size_t avail = size - offset;
+    const uint64_t need = npy_data_bytes(a, what);
+    if (need != avail)
+        fail("npy ", what, ": data size mismatch: shape ", a.shape_str(), " of dtype '", a.dtype, "' needs ", need,
+             " bytes, the file has ", avail);
+    a.bytes.assign(data + offset, data + size);
     return a;
 }
 

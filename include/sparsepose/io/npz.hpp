@@ -83,8 +83,41 @@ public:
         return parse_npy(bytes.data(), bytes.size(), path_ + ":" + e->name);
     }
 
+    // dtype and shape of one array (bytes left empty), reading only the entry's .npy header.
+    NpyArray read_header(const std::string& name) const {
+        const Entry* e = find(name);
+        if (!e) fail("npz ", path_, ": no array '", name, "'");
+        const uint64_t data_offset = check_entry(*e);
+        std::ifstream in(path_, std::ios::binary);
+        if (!in) fail("npz ", path_, ": cannot open");
+        std::vector<unsigned char> head(static_cast<size_t>(std::min<uint64_t>(e->size, 1u << 16)));
+        read_at(in, data_offset, head.data(), head.size(), "npz " + path_ + ": entry '" + e->name + "'");
+        size_t offset = 0;
+        const std::string what = path_ + ":" + e->name;
+        NpyArray a = parse_npy_header(head.data(), head.size(), what, &offset);
+        if (npy_data_bytes(a, what) != e->size - offset)
+            fail("npy ", what, ": data size mismatch: shape ", a.shape_str(), " of dtype '", a.dtype, "' needs ",
+                 npy_data_bytes(a, what), " bytes, the entry has ", e->size - offset);
+        return a;
+    }
+
     // The raw bytes of one entry (CRC-checked).
     std::vector<unsigned char> read_entry(const Entry& e) const {
+        const uint64_t data_offset = check_entry(e);
+        std::ifstream in(path_, std::ios::binary);
+        if (!in) fail("npz ", path_, ": cannot open");
+        std::vector<unsigned char> buf(static_cast<size_t>(e.size));
+        read_at(in, data_offset, buf.data(), buf.size(), "npz " + path_ + ": entry '" + e.name + "' data");
+        const uint32_t crc = detail::crc32(buf.data(), buf.size());
+        if (crc != e.crc)
+            fail("npz ", path_, ": entry '", e.name, "': CRC-32 mismatch (stored ", e.crc, ", computed ", crc,
+                 "); the file is corrupt");
+        return buf;
+    }
+
+private:
+    // Validates an entry's method, flags and local header; returns the offset of its data.
+    uint64_t check_entry(const Entry& e) const {
         const std::string what = "npz " + path_ + ": entry '" + e.name + "'";
         if (e.flags & 0x1u) fail(what, " is encrypted");
         if (e.method == 8 || e.method == 9)
@@ -111,14 +144,9 @@ public:
         if (data_offset > cd_offset_ || e.size > cd_offset_ - data_offset)
             fail(what, ": data (", e.size, " bytes at offset ", data_offset,
                  ") runs into the central directory at offset ", cd_offset_, "; the file is truncated or corrupt");
-        std::vector<unsigned char> buf(static_cast<size_t>(e.size));
-        read_at(in, data_offset, buf.data(), buf.size(), what + " data");
-        const uint32_t crc = detail::crc32(buf.data(), buf.size());
-        if (crc != e.crc) fail(what, ": CRC-32 mismatch (stored ", e.crc, ", computed ", crc, "); the file is corrupt");
-        return buf;
+        return data_offset;
     }
 
-private:
     static std::string array_name(const std::string& entry) {
         if (entry.size() > 4 && entry.compare(entry.size() - 4, 4, ".npy") == 0) return entry.substr(0, entry.size() - 4);
         return entry;
