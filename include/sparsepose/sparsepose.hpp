@@ -19,6 +19,7 @@
 #include "core/tape.hpp"
 #include "core/ops.hpp"
 #include "core/gradcheck.hpp"
+#include "core/init.hpp"
 #include "body/rotations.hpp"
 #include "body/rotation_ops.hpp"
 #include "body/skeleton.hpp"

@@ -56,8 +56,8 @@ Tensor<T> softmax_forward(const char* op, const Tensor<T>& x, bool log_space) {
                 s += e;
             }
             if (log_space) {
-                const T ls = m + std::log(s);
-                for (int64_t j = 0; j < C; ++j) yr[j] = xr[j] - ls;
+                const T ls = std::log(s);  // (x - m) - log s: no cancellation against a large m
+                for (int64_t j = 0; j < C; ++j) yr[j] = (xr[j] - m) - ls;
             } else {
                 const T inv = T(1) / s;
                 for (int64_t j = 0; j < C; ++j) yr[j] *= inv;
@@ -93,7 +93,7 @@ Var<T> softmax(const Var<T>& x) {
 }
 
 // op: log_softmax
-// x: [..., C] -> out: [..., C]; out = x - max - log(sum exp(x - max)) over the last dim
+// x: [..., C] -> out: [..., C]; out = (x - max) - log(sum exp(x - max)) over the last dim
 template <class T>
 Var<T> log_softmax(const Var<T>& x) {
     Tensor<T> out = detail::softmax_forward("log_softmax", x.value(), true);
