@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "../core/rng.hpp"
 #include "../core/tape.hpp"
 
 namespace sparsepose::nn {
@@ -109,6 +110,10 @@ public:
     bool training() const { return training_; }
     void set_training(bool on) { training_ = on; }
 
+    // The model's generator: parameter initialisation draws from it at module construction, dropout in
+    // training. Reseed it before building a model for a reproducible init; save state() with checkpoints.
+    Rng& rng() { return rng_; }
+
 private:
     Tensor<T>& require_final(Tensor<T>& t) {
         if (!finalized_) fail("ParameterStore: finalize() has not been called");
@@ -124,6 +129,7 @@ private:
     Tensor<T> values_, grads_;
     bool finalized_ = false;
     bool training_ = true;
+    Rng rng_{0x5eed};
 };
 
 // Base of every layer: a store and a name prefix ("layers.2.") for its parameters.

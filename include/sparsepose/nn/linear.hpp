@@ -1,0 +1,60 @@
+#pragma once
+// nn::Linear: y = x W^T + b (PyTorch nn.Linear), over the fused core op linear().
+//
+// Shapes: x: [..., in]  weight: [out, in]  bias: [out]  ->  y: [..., out]
+// Parameters (state_dict names): `weight` [out, in], `bias` [out] (unless bias = false).
+// Init (PyTorch's reset_parameters): weight ~ kaiming_uniform(a = sqrt 5) = U(-1/sqrt(in), 1/sqrt(in)),
+// bias ~ U(-1/sqrt(in), 1/sqrt(in)), drawn from the store's rng (weight first, row-major, then bias).
+#include <cmath>
+
+#include "../core/ops.hpp"
+#include "init_util.hpp"
+#include "parameter_store.hpp"
+
+namespace sparsepose::nn {
+
+template <class T>
+class Linear : public Module<T> {
+public:
+    Linear(ParameterStore<T>& store, const std::string& prefix, int64_t in_features, int64_t out_features,
+           bool bias = true)
+        : Module<T>(store, prefix), in_(in_features), out_(out_features) {
+        if (in_features <= 0 || out_features <= 0)
+            fail("Linear '", prefix, "': in_features and out_features must be > 0, got ", in_features, " and ",
+                 out_features);
+        weight_ = &this->add_parameter("weight", Shape{out_features, in_features});
+        if (bias) bias_ = &this->add_parameter("bias", Shape{out_features});
+        reset_parameters();
+    }
+
+    // PyTorch's default init (see the header comment).
+    void reset_parameters() {
+        const double bound = 1.0 / std::sqrt(static_cast<double>(in_));
+        Rng& rng = this->store().rng();
+        fill_uniform(weight_->value, rng, -bound, bound);
+        if (bias_) fill_uniform(bias_->value, rng, -bound, bound);
+    }
+
+    // x: [..., in] -> [..., out]
+    Var<T> forward(const Var<T>& x) const {
+        if (x.rank() < 1 || x.dim(-1) != in_)
+            fail("Linear '", this->prefix(), "': input ", x.shape().str(), " does not end in in_features = ", in_);
+        return linear(x, weight_->var(), bias_ ? bias_->var() : Var<T>());
+    }
+
+    Parameter<T>& weight() const { return *weight_; }
+    bool has_bias() const { return bias_ != nullptr; }
+    Parameter<T>& bias() const {
+        if (!bias_) fail("Linear '", this->prefix(), "' has no bias");
+        return *bias_;
+    }
+    int64_t in_features() const { return in_; }
+    int64_t out_features() const { return out_; }
+
+private:
+    int64_t in_, out_;
+    Parameter<T>* weight_ = nullptr;
+    Parameter<T>* bias_ = nullptr;
+};
+
+}  // namespace sparsepose::nn

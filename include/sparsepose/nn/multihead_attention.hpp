@@ -1,0 +1,110 @@
+#pragma once
+// nn::MultiheadAttention: PyTorch's nn.MultiheadAttention with batch_first = True, over the fused
+// attention op (attention_op.hpp).
+//
+// Shapes: query [B, Tq, E], key and value [B, Tk, E]  ->  [B, Tq, E]     (E = embed_dim, d = E / heads)
+// Parameters (state_dict names): `in_proj_weight` [3E, E] (rows q | k | v), `in_proj_bias` [3E],
+//   `out_proj.weight` [E, E], `out_proj.bias` [E].
+// Init (PyTorch's _reset_parameters): in_proj_weight Xavier uniform, in_proj_bias 0, out_proj.weight
+//   nn.Linear's default, out_proj.bias 0.
+// Computation: q = query W_q^T + b_q, k = key W_k^T + b_k, v = value W_v^T + b_v; per head
+//   softmax(q k^T / sqrt(d) + mask) v (attention dropout in training); out = concat(heads) W_o^T + b_o.
+// The projections are arranged to do the least work: self attention (query, key and value the same Var)
+// is one GEMM with the whole in_proj into [B, T, 3E]; cross attention (key and value the same Var, e.g. a
+// decoder's memory) is one GEMM for q and one for k | v, with views of the weight rows (no copies).
+// Masks: see AttentionMask (key padding [B, Tk], boolean or additive [Tq, Tk], causal) and
+// Note [fully masked rows] in attention_op.hpp.
+#include "../core/ops.hpp"
+#include "attention_op.hpp"
+#include "init_util.hpp"
+#include "linear.hpp"
+#include "parameter_rows.hpp"
+
+namespace sparsepose::nn {
+
+template <class T>
+class MultiheadAttention : public Module<T> {
+public:
+    MultiheadAttention(ParameterStore<T>& store, const std::string& prefix, int64_t embed_dim, int64_t num_heads,
+                       double dropout = 0.0)
+        : Module<T>(store, prefix),
+          e_(embed_dim),
+          heads_(num_heads),
+          dropout_(dropout),
+          in_w_(&this->add_parameter("in_proj_weight", Shape{3 * embed_dim, embed_dim})),
+          in_b_(&this->add_parameter("in_proj_bias", Shape{3 * embed_dim})),
+          out_proj_(store, this->child("out_proj"), embed_dim, embed_dim) {
+        if (embed_dim <= 0 || num_heads <= 0 || embed_dim % num_heads != 0)
+            fail("MultiheadAttention '", prefix, "': embed_dim ", embed_dim, " must be a positive multiple of num_heads ",
+                 num_heads);
+        if (!(dropout >= 0.0 && dropout < 1.0))
+            fail("MultiheadAttention '", prefix, "': dropout must be in [0, 1), got ", dropout);
+        // PyTorch creates out_proj before drawing in_proj_weight; the order of draws here is ours.
+        fill_xavier_uniform(in_w_->value, store.rng());
+        in_b_->value.set_zero();
+        out_proj_.bias().value.set_zero();
+    }
+
+    // query [B, Tq, E], key / value [B, Tk, E] -> [B, Tq, E]
+    Var<T> forward(const Var<T>& query, const Var<T>& key, const Var<T>& value,
+                   const AttentionMask<T>& mask = AttentionMask<T>()) const {
+        check_input("query", query);
+        check_input("key", key);
+        check_input("value", value);
+        if (key.shape() != value.shape() || key.dim(0) != query.dim(0))
+            fail("MultiheadAttention '", this->prefix(), "': key ", key.shape().str(), " and value ",
+                 value.shape().str(), " must be [B, Tk, E] with the batch of query ", query.shape().str());
+        const AttentionDropout drop = attention_dropout();
+        Var<T> heads_out;
+        if (query.node() == key.node() && key.node() == value.node()) {
+            Var<T> qkv = linear(query, in_w_->var(), in_b_->var());  // [B, T, 3E]
+            heads_out = attention_qkv(qkv, heads_, mask, drop);
+        } else if (key.node() == value.node()) {
+            Var<T> q = linear(query, parameter_rows(*in_w_, 0, e_), parameter_rows(*in_b_, 0, e_));
+            Var<T> kv = linear(key, parameter_rows(*in_w_, e_, 3 * e_), parameter_rows(*in_b_, e_, 3 * e_));
+            heads_out = attention_q_kv(q, kv, heads_, mask, drop);
+        } else {
+            Var<T> q = linear(query, parameter_rows(*in_w_, 0, e_), parameter_rows(*in_b_, 0, e_));
+            Var<T> k = linear(key, parameter_rows(*in_w_, e_, 2 * e_), parameter_rows(*in_b_, e_, 2 * e_));
+            Var<T> v = linear(value, parameter_rows(*in_w_, 2 * e_, 3 * e_), parameter_rows(*in_b_, 2 * e_, 3 * e_));
+            heads_out = attention(q, k, v, heads_, mask, drop);
+        }
+        return out_proj_.forward(heads_out);
+    }
+
+    // Self attention: x [B, T, E] -> [B, T, E]
+    Var<T> self_attention(const Var<T>& x, const AttentionMask<T>& mask = AttentionMask<T>()) const {
+        return forward(x, x, x, mask);
+    }
+    // Cross attention: x [B, Tq, E] attends to memory [B, Tk, E] (any Tk >= 1).
+    Var<T> cross_attention(const Var<T>& x, const Var<T>& memory, const AttentionMask<T>& mask = AttentionMask<T>()) const {
+        return forward(x, memory, memory, mask);
+    }
+
+    int64_t embed_dim() const { return e_; }
+    int64_t num_heads() const { return heads_; }
+    double dropout() const { return dropout_; }
+
+private:
+    void check_input(const char* what, const Var<T>& v) const {
+        if (v.rank() != 3 || v.dim(2) != e_)
+            fail("MultiheadAttention '", this->prefix(), "': ", what, " must be [B, T, ", e_, "] (batch first), got ",
+                 v.shape().str());
+    }
+    AttentionDropout attention_dropout() const {
+        AttentionDropout d;
+        if (dropout_ > 0.0 && this->training()) {
+            d.p = dropout_;
+            d.rng = &this->store().rng();
+        }
+        return d;
+    }
+
+    int64_t e_, heads_;
+    double dropout_;
+    Parameter<T>* in_w_;
+    Parameter<T>* in_b_;
+    Linear<T> out_proj_;
+};
+
+}  // namespace sparsepose::nn

@@ -1,0 +1,97 @@
+#pragma once
+// nn::TransformerEncoderLayer and nn::TransformerEncoder (a stack with an optional final norm), as
+// PyTorch's (batch_first = True).
+//
+// Shapes: x [B, T, E] -> [B, T, E]; mask: the self-attention masks (key padding [B, T], [T, T], causal).
+// Parameters of a layer (state_dict names): self_attn.{in_proj_weight [3E, E], in_proj_bias [3E],
+//   out_proj.weight [E, E], out_proj.bias [E]}, linear1.{weight [F, E], bias [F]},
+//   linear2.{weight [E, F], bias [E]}, norm1.{weight, bias} [E], norm2.{weight, bias} [E].
+// Stack: layers.<i>.<layer names>, and norm.{weight, bias} when final_norm.
+// Post-norm (norm_first = false):  x = norm1(x + drop1(SA(x)));  x = norm2(x + drop2(FF(x)))
+// Pre-norm  (norm_first = true):   x = x + drop1(SA(norm1(x)));  x = x + drop2(FF(norm2(x)))
+// FF(x) = linear2(drop(act(linear1(x)))). Dropout is active in training mode only.
+#include <memory>
+#include <vector>
+
+#include "dropout.hpp"
+#include "layer_norm.hpp"
+#include "linear.hpp"
+#include "multihead_attention.hpp"
+#include "transformer_config.hpp"
+
+namespace sparsepose::nn {
+
+template <class T>
+class TransformerEncoderLayer : public Module<T> {
+public:
+    TransformerEncoderLayer(ParameterStore<T>& store, const std::string& prefix, const TransformerLayerConfig& cfg)
+        : Module<T>(store, prefix),
+          cfg_(validated(cfg, prefix)),
+          self_attn_(store, this->child("self_attn"), cfg.d_model, cfg.nhead, cfg.dropout),
+          linear1_(store, this->child("linear1"), cfg.d_model, cfg.dim_feedforward),
+          linear2_(store, this->child("linear2"), cfg.dim_feedforward, cfg.d_model),
+          norm1_(store, this->child("norm1"), cfg.d_model, cfg.layer_norm_eps),
+          norm2_(store, this->child("norm2"), cfg.d_model, cfg.layer_norm_eps),
+          drop_(store, cfg.dropout) {}
+
+    // x: [B, T, E] -> [B, T, E]
+    Var<T> forward(const Var<T>& x, const AttentionMask<T>& mask = AttentionMask<T>()) const {
+        if (x.rank() != 3 || x.dim(2) != cfg_.d_model)
+            fail("TransformerEncoderLayer '", this->prefix(), "': input must be [B, T, ", cfg_.d_model, "], got ",
+                 x.shape().str());
+        if (cfg_.norm_first) {
+            Var<T> h = norm1_.forward(x);
+            Var<T> y = add(x, drop_.forward(self_attn_.self_attention(h, mask)));
+            return add(y, drop_.forward(feed_forward(norm2_.forward(y))));
+        }
+        Var<T> y = norm1_.forward(add(x, drop_.forward(self_attn_.self_attention(x, mask))));
+        return norm2_.forward(add(y, drop_.forward(feed_forward(y))));
+    }
+
+    const TransformerLayerConfig& config() const { return cfg_; }
+
+private:
+    static const TransformerLayerConfig& validated(const TransformerLayerConfig& c, const std::string& prefix) {
+        c.validate("TransformerEncoderLayer '" + prefix + "'");
+        return c;
+    }
+    Var<T> feed_forward(const Var<T>& x) const {
+        return linear2_.forward(drop_.forward(apply_activation(cfg_.activation, linear1_.forward(x))));
+    }
+
+    TransformerLayerConfig cfg_;
+    MultiheadAttention<T> self_attn_;
+    Linear<T> linear1_, linear2_;
+    LayerNorm<T> norm1_, norm2_;
+    Dropout<T> drop_;
+};
+
+template <class T>
+class TransformerEncoder : public Module<T> {
+public:
+    TransformerEncoder(ParameterStore<T>& store, const std::string& prefix, const TransformerLayerConfig& cfg,
+                       int64_t num_layers, bool final_norm = false)
+        : Module<T>(store, prefix) {
+        if (num_layers <= 0) fail("TransformerEncoder '", prefix, "': num_layers must be > 0, got ", num_layers);
+        for (int64_t i = 0; i < num_layers; ++i)
+            layers_.push_back(std::make_unique<TransformerEncoderLayer<T>>(
+                store, this->child("layers." + std::to_string(i)), cfg));
+        if (final_norm) norm_ = std::make_unique<LayerNorm<T>>(store, this->child("norm"), cfg.d_model, cfg.layer_norm_eps);
+    }
+
+    // x: [B, T, E] -> [B, T, E]; the same mask for every layer.
+    Var<T> forward(const Var<T>& x, const AttentionMask<T>& mask = AttentionMask<T>()) const {
+        Var<T> h = x;
+        for (const auto& layer : layers_) h = layer->forward(h, mask);
+        return norm_ ? norm_->forward(h) : h;
+    }
+
+    int64_t num_layers() const { return static_cast<int64_t>(layers_.size()); }
+    const TransformerEncoderLayer<T>& layer(int64_t i) const { return *layers_.at(static_cast<size_t>(i)); }
+
+private:
+    std::vector<std::unique_ptr<TransformerEncoderLayer<T>>> layers_;
+    std::unique_ptr<LayerNorm<T>> norm_;
+};
+
+}  // namespace sparsepose::nn
