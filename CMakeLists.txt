@@ -23,7 +23,10 @@ option(SPARSEPOSE_BUILD_EXAMPLES "Build the examples" ${SPARSEPOSE_MAIN_PROJECT}
 option(SPARSEPOSE_BUILD_BENCHMARKS "Build the benchmarks in bench/" ${SPARSEPOSE_MAIN_PROJECT})
 option(SPARSEPOSE_USE_OPENMP "Use OpenMP threads (OFF: single-threaded, same results)" ON)
 option(SPARSEPOSE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
-option(SPARSEPOSE_NATIVE "Compile tools/tests/benchmarks with -march=native (never set on the library target)" OFF)
+# -march=native for our own tools/tests/benchmarks only: without it Eigen's GEMM uses SSE2 and runs at a
+# fraction of the machine's peak. ON by default for the top-level project; never set on the INTERFACE target.
+option(SPARSEPOSE_NATIVE "Compile tools/tests/benchmarks with -march=native (never set on the library target)"
+       ${SPARSEPOSE_MAIN_PROJECT})
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -55,7 +58,18 @@ target_compile_options(sparsepose_dev INTERFACE
 target_compile_definitions(sparsepose_dev INTERFACE
   SPARSEPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 if(SPARSEPOSE_NATIVE)
-  target_compile_options(sparsepose_dev INTERFACE -march=native)
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag(-march=native SPARSEPOSE_HAS_MARCH_NATIVE)
+  if(SPARSEPOSE_HAS_MARCH_NATIVE)
+    target_compile_options(sparsepose_dev INTERFACE -march=native)
+    # GCC 12 reports a false -Wmaybe-uninitialized inside its own AVX-512 intrinsics (_mm512_undefined_ps,
+    # GCC bug 105593, fixed in GCC 13) whenever Eigen's AVX-512 packet code is inlined; silence only that.
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+      target_compile_options(sparsepose_dev INTERFACE -Wno-maybe-uninitialized)
+    endif()
+  else()
+    message(STATUS "sparsepose: the compiler does not accept -march=native; building for its default ISA")
+  endif()
 endif()
 if(SPARSEPOSE_SANITIZE)
   target_compile_options(sparsepose_dev INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer

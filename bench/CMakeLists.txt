@@ -1,1 +1,5 @@
-# benchmarks
+# Benchmarks: programs that print tables, never tests (speed lives here). Built when
+# SPARSEPOSE_BUILD_BENCHMARKS is ON (the default for the top-level project); run them by hand, e.g.
+#   build/bench/bench_gemm
+add_executable(bench_gemm bench_gemm.cpp)
+target_link_libraries(bench_gemm PRIVATE sparsepose_dev)

@@ -1,0 +1,273 @@
+// bench_gemm: float32 speed of sparsepose::gemm on the models' shapes, against this machine's FMA peak.
+//
+//   bench_gemm [--reps N] [--min-ms MS] [--shape MxKxN] [--threads T]
+//
+// Prints, in this order:
+//  1. the float32 FMA peak measured with a small loop (independent accumulators, plain C++ the compiler
+//     vectorises), on 1 thread and on every thread of the team (the 2-core figure);
+//  2. per GEMM shape (M x K)(K x N) and layout: GFLOP/s of sparsepose::gemm at 1 and 2 threads and as a
+//     share of the 1-core / 2-core peak, plus plain single-thread Eigen (`c.noalias() = a * b`) measured in
+//     the same run and the ratio gemm(2 threads) / Eigen(1 thread);
+//  3. the per-op overhead of a tiny op through the tape (add of two [4] tensors), recording and under
+//     NoGradGuard, in ns/op.
+// Every figure is the median over --reps repetitions (default 11), each repetition running for at least
+// --min-ms milliseconds (default 30). Wall-clock on a shared 2-vCPU VM is noisy: check `uptime` first.
+// Each result of gemm is validated against gemm_ref (outside the timing) before it is timed.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <sparsepose/core/gemm.hpp>
+#include <sparsepose/core/ops/binary.hpp>
+#include <sparsepose/core/rng.hpp>
+#include <sparsepose/version.hpp>
+
+namespace sp = sparsepose;
+
+namespace {
+
+struct Options {
+    int reps = 11;
+    double min_ms = 30;
+    std::string shape;  // only this MxKxN when set
+    int threads = 2;    // the "2 threads" column
+};
+
+using Clock = std::chrono::steady_clock;
+
+// Keeps the optimiser from dropping a result.
+volatile float g_sink = 0;
+
+// Median seconds per call of fn, over opt.reps repetitions of at least opt.min_ms each.
+double time_per_call(const Options& opt, const std::function<void()>& fn) {
+    // Warm up (first touch, OpenMP thread creation) and size the inner loop.
+    fn();
+    int64_t inner = 1;
+    for (;;) {
+        auto t0 = Clock::now();
+        for (int64_t i = 0; i < inner; ++i) fn();
+        double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+        if (ms >= opt.min_ms / 4 || inner > (int64_t(1) << 30)) {
+            inner = std::max<int64_t>(1, int64_t(double(inner) * opt.min_ms / std::max(ms, 1e-3)));
+            break;
+        }
+        inner *= 4;
+    }
+    std::vector<double> per_call;
+    for (int r = 0; r < opt.reps; ++r) {
+        auto t0 = Clock::now();
+        for (int64_t i = 0; i < inner; ++i) fn();
+        per_call.push_back(std::chrono::duration<double>(Clock::now() - t0).count() / double(inner));
+    }
+    std::nth_element(per_call.begin(), per_call.begin() + per_call.size() / 2, per_call.end());
+    return per_call[per_call.size() / 2];
+}
+
+// ---- 1. FMA peak ----
+// kAcc independent accumulators: enough to cover FMA latency x pipes with the widest vectors
+// (e.g. 16 AVX-512 registers of 16 floats). acc = acc * m + a contracts to one FMA per element.
+constexpr int kAcc = 256;
+
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+float fma_loop(int64_t iters, float m, float a) {
+    float acc[kAcc];
+    for (int l = 0; l < kAcc; ++l) acc[l] = float(l) * 1e-3f;
+    for (int64_t i = 0; i < iters; ++i)
+        for (int l = 0; l < kAcc; ++l) acc[l] = acc[l] * m + a;
+    float s = 0;
+    for (int l = 0; l < kAcc; ++l) s += acc[l];
+    return s;
+}
+
+// GFLOP/s of fma_loop on `threads` threads at once (each thread runs its own loop).
+double fma_peak(const Options& opt, int threads) {
+    volatile float vm = 0.9999999f, va = 1e-7f;
+    const int64_t iters = 1 << 16;
+    double sec = time_per_call(opt, [&] {
+        float m = vm, a = va;
+#ifdef _OPENMP
+#pragma omp parallel num_threads(threads)
+#endif
+        {
+            float s = fma_loop(iters, m, a);
+#ifdef _OPENMP
+#pragma omp atomic
+#endif
+            g_sink += s;
+        }
+    });
+#ifndef _OPENMP
+    threads = 1;
+#endif
+    return 2.0 * kAcc * double(iters) * threads / sec / 1e9;
+}
+
+// ---- 2. GEMM shapes ----
+struct Shape3 {
+    int64_t M, K, N;
+    bool trans_b;  // B stored [N, K] (the linear layer's weight layout) instead of [K, N]
+    const char* what;
+};
+
+std::vector<float> random_vector(size_t n, sp::Rng& rng) {
+    std::vector<float> v(n);
+    for (auto& x : v) x = float(rng.uniform(-1, 1));
+    return v;
+}
+
+struct GemmRow {
+    Shape3 s;
+    double gflops_1 = 0, gflops_2 = 0, eigen_1 = 0;
+    double max_err = 0;
+};
+
+GemmRow bench_shape(const Options& opt, const Shape3& s) {
+    sp::Rng rng(7);
+    const int64_t M = s.M, K = s.K, N = s.N;
+    std::vector<float> A = random_vector(size_t(M * K), rng), B = random_vector(size_t(K * N), rng);
+    std::vector<float> C(size_t(M * N), 0.f), R(size_t(M * N), 0.f);
+    const int64_t ldb = s.trans_b ? K : N;
+    const double flops = 2.0 * double(M) * double(N) * double(K);
+    auto run = [&] { sp::gemm<float>(false, s.trans_b, M, N, K, 1.f, A.data(), K, B.data(), ldb, 0.f, C.data(), N); };
+
+    GemmRow row;
+    row.s = s;
+    // Validate outside the timing: gemm (at 2 threads) against the reference loop.
+    sp::set_num_threads(opt.threads);
+    run();
+    sp::gemm_ref<float>(false, s.trans_b, M, N, K, 1.f, A.data(), K, B.data(), ldb, 0.f, R.data(), N);
+    for (size_t i = 0; i < C.size(); ++i)
+        row.max_err = std::max(row.max_err, double(std::fabs(C[i] - R[i])) / (1.0 + std::fabs(double(R[i]))));
+
+    sp::set_num_threads(1);
+    row.gflops_1 = flops / time_per_call(opt, run) / 1e9;
+    sp::set_num_threads(opt.threads);
+    row.gflops_2 = flops / time_per_call(opt, run) / 1e9;
+
+    // Plain Eigen, one thread (what the engine would get without its own split).
+    sp::set_num_threads(1);
+    sp::ConstMatrixMap<float> a(A.data(), M, K);
+    sp::MatrixMap<float> c(C.data(), M, N);
+    if (!s.trans_b) {
+        sp::ConstMatrixMap<float> b(B.data(), K, N);
+        row.eigen_1 = flops / time_per_call(opt, [&] { c.noalias() = a * b; }) / 1e9;
+    } else {
+        sp::ConstMatrixMap<float> b(B.data(), N, K);
+        row.eigen_1 = flops / time_per_call(opt, [&] { c.noalias() = a * b.transpose(); }) / 1e9;
+    }
+    sp::set_num_threads(opt.threads);
+    g_sink = g_sink + C[0];
+    return row;
+}
+
+// ---- 3. per-op overhead through the tape ----
+double tape_overhead_ns(const Options& opt, bool record) {
+    auto x = sp::Var<float>::leaf(sp::Tensor<float>::full(sp::Shape{4}, 1.f), true);
+    auto y = sp::Var<float>::leaf(sp::Tensor<float>::full(sp::Shape{4}, 2.f), true);
+    constexpr int kOps = 256;  // ops per call; the tape is cleared after each batch (included in the time)
+    double sec = time_per_call(opt, [&] {
+        if (record) {
+            for (int i = 0; i < kOps; ++i) {
+                auto z = sp::add(x, y);
+                g_sink = g_sink + z.value()[0];
+            }
+            sp::Tape<float>::active().clear();
+        } else {
+            sp::NoGradGuard guard;
+            for (int i = 0; i < kOps; ++i) {
+                auto z = sp::add(x, y);
+                g_sink = g_sink + z.value()[0];
+            }
+        }
+    });
+    return sec / kOps * 1e9;
+}
+
+[[noreturn]] void usage(int code) {
+    std::printf(
+        "usage: bench_gemm [--reps N] [--min-ms MS] [--shape MxKxN] [--threads T]\n"
+        "  float32 FMA peak, GEMM GFLOP/s of the models' shapes at 1 and T (default 2) threads with their\n"
+        "  share of the peak, plain single-thread Eigen for reference, and the tape's per-op overhead.\n");
+    std::exit(code);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    Options opt;
+    for (int i = 1; i < argc; ++i) {
+        std::string a = argv[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= argc) usage(2);
+            return argv[++i];
+        };
+        if (a == "--help" || a == "-h") usage(0);
+        else if (a == "--reps") opt.reps = std::max(1, std::atoi(value().c_str()));
+        else if (a == "--min-ms") opt.min_ms = std::max(1.0, std::atof(value().c_str()));
+        else if (a == "--shape") opt.shape = value();
+        else if (a == "--threads") opt.threads = std::max(1, std::atoi(value().c_str()));
+        else {
+            std::fprintf(stderr, "bench_gemm: unknown argument '%s'\n", a.c_str());
+            usage(2);
+        }
+    }
+
+    std::printf("sparsepose %s bench_gemm: Eigen %d.%d.%d, OpenMP %s, %d-thread column, median of %d reps\n",
+                sp::version_string(), EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION,
+                sp::openmp_enabled() ? "on" : "off", opt.threads, opt.reps);
+    std::printf("ISA: %s\n", Eigen::SimdInstructionSetsInUse());
+
+    const double peak1 = fma_peak(opt, 1);
+    const double peak2 = fma_peak(opt, opt.threads);
+    std::printf("\nfloat32 FMA peak: %.1f GFLOP/s on 1 thread, %.1f GFLOP/s on %d threads\n\n", peak1, peak2,
+                opt.threads);
+
+    std::vector<Shape3> shapes = {
+        {61, 512, 512, false, "per-frame"},    {61, 512, 1024, false, "per-frame"},
+        {64, 118, 512, false, "per-frame"},    {1952, 512, 1024, false, "training"},
+        {512, 512, 2048, false, "training"},   {61, 512, 512, true, "linear fwd"},
+        {61, 512, 1024, true, "linear fwd"},   {64, 118, 512, true, "linear fwd"},
+    };
+    if (!opt.shape.empty()) {
+        Shape3 s{0, 0, 0, false, "custom"};
+        if (std::sscanf(opt.shape.c_str(), "%ldx%ldx%ld", &s.M, &s.K, &s.N) != 3 || s.M <= 0 || s.K <= 0 || s.N <= 0) {
+            std::fprintf(stderr, "bench_gemm: --shape wants MxKxN with positive sizes, got '%s'\n", opt.shape.c_str());
+            return 2;
+        }
+        shapes = {s, Shape3{s.M, s.K, s.N, true, "custom"}};
+    }
+
+    std::printf("%-22s %-11s %9s %7s %9s %7s %9s %7s  %s\n", "shape (MxK)(KxN)", "use", "1 thread", "%peak", "2 threads",
+                "%peak", "Eigen 1t", "ratio", "max rel err");
+    bool ok = true;
+    for (const auto& s : shapes) {
+        GemmRow r = bench_shape(opt, s);
+        char name[64];
+        std::snprintf(name, sizeof name, "(%ldx%ld)(%ldx%ld)%s", long(s.M), long(s.K), long(s.K), long(s.N),
+                      s.trans_b ? "^T" : "");
+        std::printf("%-22s %-11s %9.1f %6.1f%% %9.1f %6.1f%% %9.1f %6.2fx  %.1e\n", name, s.what, r.gflops_1,
+                    100 * r.gflops_1 / peak1, r.gflops_2, 100 * r.gflops_2 / peak2, r.eigen_1, r.gflops_2 / r.eigen_1,
+                    r.max_err);
+        if (!(r.max_err < 1e-4)) ok = false;
+    }
+    std::printf("(GFLOP/s = 2*M*N*K / time; %%peak against the 1-thread and %d-thread FMA peak above; ratio = gemm at %d "
+                "threads / Eigen at 1; ^T = B stored [N, K] as a linear weight)\n\n",
+                opt.threads, opt.threads);
+
+    sp::set_num_threads(1);
+    std::printf("tape overhead, add of two [4] tensors: %.0f ns/op recording, %.0f ns/op under NoGradGuard\n",
+                tape_overhead_ns(opt, true), tape_overhead_ns(opt, false));
+    if (!ok) {
+        std::printf("FAILED: gemm disagrees with gemm_ref\n");
+        return 1;
+    }
+    return 0;
+}
