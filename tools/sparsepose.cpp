@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "cli.hpp"
+#include "cmd_fixtures.hpp"
 #include "cmd_gradcheck.hpp"
 
 namespace {
@@ -12,6 +13,7 @@ std::vector<sparsepose::cli::Command> commands() {
     using namespace sparsepose::cli;
     return {
         gradcheck_command(),
+        fixtures_command(),
     };
 }
 
