@@ -1,0 +1,190 @@
+#pragma once
+// Reading a prepared dataset (data/dataset_format.hpp, docs/dataset_format.md) back.
+//
+//   Dataset ds = Dataset::open("prepared/");     // reads and validates the index only
+//   for (int64_t i : ds.indices("train")) {
+//       SequenceData s = ds.load(i);               // all arrays of one sequence, CRC-checked
+//       s.array("rot6d")  ->  [T, 22, 6] floats
+//   }
+//   std::vector<SequenceData> train = ds.load_split("train");
+//
+// open() checks the format name and version, that every array lies inside sequences.bin at a
+// 64-byte-aligned offset, that its first dimension is the sequence's frame count, and that the
+// required arrays (sparse, rot6d, trans, joints) have their documented shapes; load() checks the
+// CRC-32 of the sequence's bytes. Errors name the directory and the sequence.
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "../core/error.hpp"
+#include "../io/npz.hpp"  // crc32, load_le
+#include "dataset_format.hpp"
+
+namespace sparsepose::data {
+
+// The arrays of one loaded sequence, float32 C order.
+struct SequenceData {
+    SequenceRecord record;
+    std::map<std::string, std::vector<float>> arrays;
+
+    int64_t frames() const { return record.frames; }
+    const std::vector<float>& array(const std::string& name) const {
+        auto it = arrays.find(name);
+        if (it == arrays.end()) fail("dataset sequence '", record.name, "': no array '", name, "'");
+        return it->second;
+    }
+    // Values per frame of an array (product of the dims after the first).
+    int64_t width(const std::string& name) const {
+        const auto& shape = record.arrays.at(name).shape;
+        int64_t w = 1;
+        for (size_t i = 1; i < shape.size(); ++i) w *= shape[i];
+        return w;
+    }
+};
+
+class Dataset {
+public:
+    static Dataset open(const std::string& dir) {
+        Dataset d;
+        d.dir_ = dir;
+        const std::string index_path = dir + "/" + kDatasetIndexFile;
+        std::ifstream in(index_path);
+        if (!in) fail("dataset ", dir, ": cannot open '", index_path, "' (not a prepared dataset?)");
+        try {
+            in >> d.index_;
+        } catch (const std::exception& e) {
+            fail("dataset ", index_path, ": not valid JSON (", e.what(), ")");
+        }
+        if (!d.index_.is_object() || d.index_.value("format", std::string()) != kDatasetFormat)
+            fail("dataset ", index_path, ": not a ", kDatasetFormat, " index");
+        const int version = d.index_.value("version", -1);
+        if (version != kDatasetVersion)
+            fail("dataset ", index_path, ": format version ", version, " is not supported (this build reads ",
+                 kDatasetVersion, ")");
+        if (d.index_.value("dtype", std::string()) != "<f4") fail("dataset ", index_path, ": dtype must be '<f4'");
+        d.bin_path_ = dir + "/" + d.index_.value("data_file", std::string(kDatasetDataFile));
+        std::error_code ec;
+        const auto size = std::filesystem::file_size(d.bin_path_, ec);
+        if (ec) fail("dataset ", dir, ": cannot read '", d.bin_path_, "'");
+        const uint64_t declared = d.index_.value("data_bytes", uint64_t(0));
+        if (size != declared)
+            fail("dataset ", dir, ": '", d.bin_path_, "' has ", size, " bytes, the index says ", declared,
+                 " (truncated or from another run)");
+        {
+            std::ifstream b(d.bin_path_, std::ios::binary);
+            unsigned char magic[8] = {};
+            if (!b.read(reinterpret_cast<char*>(magic), 8) || std::memcmp(magic, kDatasetMagic, 8) != 0)
+                fail("dataset ", dir, ": '", d.bin_path_, "' has the wrong magic");
+        }
+        if (!d.index_.contains("sequences") || !d.index_.at("sequences").is_array())
+            fail("dataset ", index_path, ": no 'sequences' list");
+        for (const auto& j : d.index_.at("sequences")) {
+            SequenceRecord r = sequence_record_from_json(j, index_path);
+            d.validate(r, size);
+            if (!d.by_name_.emplace(r.name, static_cast<int64_t>(d.records_.size())).second)
+                fail("dataset ", index_path, ": sequence '", r.name, "' appears twice");
+            d.records_.push_back(std::move(r));
+        }
+        return d;
+    }
+
+    const nlohmann::json& index() const { return index_; }
+    const std::string& dir() const { return dir_; }
+    int64_t size() const { return static_cast<int64_t>(records_.size()); }
+    const SequenceRecord& record(int64_t i) const { return records_.at(static_cast<size_t>(i)); }
+    double fps() const { return index_.value("fps", 0.0); }
+    // Index of a sequence by name, or -1.
+    int64_t find(const std::string& name) const {
+        auto it = by_name_.find(name);
+        return it == by_name_.end() ? -1 : it->second;
+    }
+    // Sequence indices of a split ("train", "validation", "test"), in index order.
+    std::vector<int64_t> indices(const std::string& split) const {
+        if (split != "train" && split != "validation" && split != "test")
+            fail("dataset: unknown split '", split, "' (expected train, validation or test)");
+        std::vector<int64_t> out;
+        for (size_t i = 0; i < records_.size(); ++i)
+            if (records_[i].split == split) out.push_back(static_cast<int64_t>(i));
+        return out;
+    }
+
+    // Reads every array of sequence i and checks its CRC-32.
+    SequenceData load(int64_t i) const {
+        if (i < 0 || i >= size()) fail("dataset ", dir_, ": sequence index ", i, " is outside [0, ", size(), ")");
+        const SequenceRecord& r = records_[static_cast<size_t>(i)];
+        uint64_t first = UINT64_MAX, last = 0;
+        for (const auto& [k, a] : r.arrays) {
+            first = std::min(first, a.offset);
+            last = std::max(last, a.offset + a.bytes());
+        }
+        std::ifstream in(bin_path_, std::ios::binary);
+        if (!in) fail("dataset ", dir_, ": cannot open '", bin_path_, "'");
+        std::vector<unsigned char> buf(static_cast<size_t>(last - first));
+        in.seekg(static_cast<std::streamoff>(first));
+        if (!in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size())))
+            fail("dataset ", dir_, ": cannot read sequence '", r.name, "'");
+        const uint32_t crc = io::detail::crc32(buf.data(), buf.size());
+        if (crc != r.crc32)
+            fail("dataset ", dir_, ": sequence '", r.name, "' fails its CRC-32 check (stored ", r.crc32, ", computed ", crc,
+                 "); sequences.bin is corrupt");
+        SequenceData s;
+        s.record = r;
+        for (const auto& [k, a] : r.arrays) {
+            std::vector<float> v(static_cast<size_t>(a.numel()));
+            const unsigned char* p = buf.data() + (a.offset - first);
+            for (size_t e = 0; e < v.size(); ++e) {
+                const auto u = static_cast<uint32_t>(io::detail::load_le(p + 4 * e, 4));
+                std::memcpy(&v[e], &u, 4);
+            }
+            s.arrays[k] = std::move(v);
+        }
+        return s;
+    }
+
+    std::vector<SequenceData> load_split(const std::string& split) const {
+        std::vector<SequenceData> out;
+        for (int64_t i : indices(split)) out.push_back(load(i));
+        return out;
+    }
+
+private:
+    void validate(const SequenceRecord& r, uint64_t file_size) const {
+        const std::string what = "dataset " + dir_ + ": sequence '" + r.name + "'";
+        if (r.split != "train" && r.split != "validation" && r.split != "test")
+            fail(what, " has split '", r.split, "'");
+        if (r.frames < 1) fail(what, " has ", r.frames, " frames");
+        const std::map<std::string, std::vector<int64_t>> required = {
+            {"sparse", {r.frames, kSparseDim}}, {"rot6d", {r.frames, 22, 6}}, {"trans", {r.frames, 3}},
+            {"joints", {r.frames, 22, 3}}};
+        for (const auto& [k, shape] : required) {
+            auto it = r.arrays.find(k);
+            if (it == r.arrays.end()) fail(what, " lacks the array '", k, "'");
+            if (it->second.shape != shape)
+                fail(what, ": array '", k, "' has shape ", io::detail::shape_to_str(it->second.shape), ", expected ",
+                     io::detail::shape_to_str(shape));
+        }
+        for (const auto& [k, a] : r.arrays) {
+            for (int64_t d : a.shape)
+                if (d < 0 || d > (int64_t(1) << 40)) fail(what, ": array '", k, "' has a bad shape");
+            if (a.shape.empty() || a.shape[0] != r.frames)
+                fail(what, ": array '", k, "' does not have one row per frame");
+            if (a.offset % kDatasetAlign != 0 || a.offset < kDatasetAlign)
+                fail(what, ": array '", k, "' has a misaligned offset ", a.offset);
+            if (a.offset > file_size || a.bytes() > file_size - a.offset)
+                fail(what, ": array '", k, "' (", a.bytes(), " bytes at ", a.offset, ") lies past the end of the data file (",
+                     file_size, " bytes)");
+        }
+    }
+
+    std::string dir_, bin_path_;
+    nlohmann::json index_;
+    std::vector<SequenceRecord> records_;
+    std::map<std::string, int64_t> by_name_;
+};
+
+}  // namespace sparsepose::data
