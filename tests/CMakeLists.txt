@@ -34,3 +34,4 @@ sparsepose_add_test(test_body_forward_kinematics SOURCES test_body_forward_kinem
 sparsepose_add_test(test_ops SOURCES test_ops.cpp)
 sparsepose_add_test(test_body_rot6d_fixtures SOURCES test_body_rot6d_fixtures.cpp)
 sparsepose_add_test(test_fixtures_tool SOURCES test_fixtures_tool.cpp)
+sparsepose_add_test(test_optim SOURCES test_optim.cpp)

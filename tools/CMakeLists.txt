@@ -12,12 +12,22 @@ if(SPARSEPOSE_BUILD_TESTS)
   set_tests_properties(tool_version PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "sparsepose [0-9]+\\.[0-9]+")
   add_test(NAME tool_unknown_command COMMAND sparsepose_tool no-such-command)
   set_tests_properties(tool_unknown_command PROPERTIES LABELS unit WILL_FAIL TRUE)
+  # sparsepose fk: bad arguments exit non-zero (the exit-2 paths and the reference checks are in tests/test_cmd_fk.cpp).
+  add_test(NAME tool_fk_stride_zero COMMAND sparsepose_tool fk ${PROJECT_SOURCE_DIR}/data/amass_smplh/skel__CMU_01_01.npz
+           --stride 0 --out fk_unused.npy)
+  set_tests_properties(tool_fk_stride_zero PROPERTIES LABELS unit WILL_FAIL TRUE)
+  add_test(NAME tool_fk_past_end COMMAND sparsepose_tool fk ${PROJECT_SOURCE_DIR}/data/amass_smplh/skel__CMU_01_01.npz
+           --first 2751 --out fk_unused.npy)
+  set_tests_properties(tool_fk_past_end PROPERTIES LABELS unit WILL_FAIL TRUE)
   # Fixture parity (sparsepose fixtures). The optimizer / schedule / clipping subset runs now;
   # tool_fixtures_all covers every case and is DISABLED until the layer (tools/fixtures/layers.hpp),
   # functional-op and rot6d runners exist: then remove DISABLED (and keep tool_fixtures_optim or drop it).
   add_test(NAME tool_fixtures_optim COMMAND sparsepose_tool fixtures ${PROJECT_SOURCE_DIR}/tests/data/fixtures/torch
            --dtype both --filter adam --filter steplr --filter cosine_lr --filter clip_grad_norm)
   set_tests_properties(tool_fixtures_optim PROPERTIES LABELS unit)
+  add_test(NAME tool_fixtures_rot6d COMMAND sparsepose_tool fixtures ${PROJECT_SOURCE_DIR}/tests/data/fixtures/torch
+           --dtype both --filter rot6d)
+  set_tests_properties(tool_fixtures_rot6d PROPERTIES LABELS unit)
   add_test(NAME tool_fixtures_all COMMAND sparsepose_tool fixtures ${PROJECT_SOURCE_DIR}/tests/data/fixtures/torch --dtype both)
   set_tests_properties(tool_fixtures_all PROPERTIES LABELS unit DISABLED TRUE)
   add_test(NAME tool_fixtures_empty_dir COMMAND sparsepose_tool fixtures ${PROJECT_SOURCE_DIR}/tests/data/fixtures/empty)

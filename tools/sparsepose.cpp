@@ -5,6 +5,7 @@
 
 #include "cli.hpp"
 #include "cmd_fixtures.hpp"
+#include "cmd_fk.hpp"
 #include "cmd_gradcheck.hpp"
 
 namespace {
@@ -13,6 +14,7 @@ std::vector<sparsepose::cli::Command> commands() {
     using namespace sparsepose::cli;
     return {
         gradcheck_command(),
+        fk_command(),
         fixtures_command(),
     };
 }

@@ -261,24 +261,24 @@ public:
         validate(o, who.c_str());
 
         std::ostringstream missing, misshaped, unexpected;
-        int n_bad = 0;
+        int n_missing = 0, n_misshaped = 0, n_unexpected = 0;
         std::map<std::string, bool> expected;
         for (const auto& e : store_->entries()) {
-            for (const std::string& prefix : {"exp_avg.", "exp_avg_sq.", "step."}) {
+            for (const std::string prefix : {"exp_avg.", "exp_avg_sq.", "step."}) {
                 const std::string tn = prefix + e.name;
                 expected[tn] = true;
                 const std::vector<int64_t> shape = prefix == "step." ? std::vector<int64_t>{} : e.shape().to_vector();
                 if (!f.contains(tn)) {
-                    missing << (n_bad++ ? ", " : "") << "'" << tn << "'";
+                    missing << (n_missing++ ? ", " : "") << "'" << tn << "'";
                 } else if (f.entry(tn).shape != shape) {
-                    misshaped << (n_bad++ ? ", " : "") << "'" << tn << "' (file " << f.entry(tn).shape_str()
+                    misshaped << (n_misshaped++ ? ", " : "") << "'" << tn << "' (file " << f.entry(tn).shape_str()
                               << ", model " << Shape(shape).str() << ")";
                 }
             }
         }
         for (const auto& e : f.entries())
-            if (!expected.count(e.name)) unexpected << (n_bad++ ? ", " : "") << "'" << e.name << "'";
-        if (n_bad) {
+            if (!expected.count(e.name)) unexpected << (n_unexpected++ ? ", " : "") << "'" << e.name << "'";
+        if (n_missing + n_misshaped + n_unexpected > 0) {
             std::string msg = who + " does not match the model:";
             if (!missing.str().empty()) msg += " missing " + missing.str() + ";";
             if (!unexpected.str().empty()) msg += " unexpected " + unexpected.str() + ";";
