@@ -24,3 +24,8 @@
 #include "body/rotation_ops.hpp"
 #include "body/skeleton.hpp"
 #include "body/forward_kinematics.hpp"
+#include "io/safetensors.hpp"
+#include "io/weights.hpp"
+#include "optim/adam.hpp"
+#include "optim/lr_schedule.hpp"
+#include "optim/clip_grad.hpp"
