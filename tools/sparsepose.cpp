@@ -7,6 +7,7 @@
 #include "cmd_fixtures.hpp"
 #include "cmd_fk.hpp"
 #include "cmd_gradcheck.hpp"
+#include "cmd_prepare.hpp"
 
 namespace {
 
@@ -14,6 +15,7 @@ std::vector<sparsepose::cli::Command> commands() {
     using namespace sparsepose::cli;
     return {
         gradcheck_command(),
+        prepare_command(),
         fk_command(),
         fixtures_command(),
     };

@@ -138,7 +138,7 @@ public:
             std::vector<float> v(static_cast<size_t>(a.numel()));
             const unsigned char* p = buf.data() + (a.offset - first);
             for (size_t e = 0; e < v.size(); ++e) {
-                const auto u = static_cast<uint32_t>(io::detail::load_le(p + 4 * e, 4));
+                const auto u = static_cast<uint32_t>(io::detail::npy_load_le(p + 4 * e, 4));
                 std::memcpy(&v[e], &u, 4);
             }
             s.arrays[k] = std::move(v);

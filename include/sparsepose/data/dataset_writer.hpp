@@ -82,7 +82,7 @@ public:
             for (int64_t i = 0; i < ref.numel(); ++i) {
                 uint32_t u;
                 std::memcpy(&u, a.data + i, 4);
-                io::detail::store_le(bytes.data() + 4 * i, u, 4);
+                io::detail::npy_store_le(bytes.data() + 4 * i, u, 4);
             }
             crc = io::detail::crc32_update(crc, bytes.data(), bytes.size());
             write(bytes.data(), bytes.size());

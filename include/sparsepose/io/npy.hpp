@@ -57,12 +57,12 @@ struct NpyArray {
 
 namespace detail {
 
-inline uint64_t load_le(const unsigned char* p, int n) {
+inline uint64_t npy_load_le(const unsigned char* p, int n) {
     uint64_t v = 0;
     for (int i = n - 1; i >= 0; --i) v = (v << 8) | p[i];
     return v;
 }
-inline void store_le(unsigned char* p, uint64_t v, int n) {
+inline void npy_store_le(unsigned char* p, uint64_t v, int n) {
     for (int i = 0; i < n; ++i) {
         p[i] = static_cast<unsigned char>(v & 0xffu);
         v >>= 8;
@@ -311,7 +311,7 @@ inline std::vector<double> NpyArray::to_double() const {
     const unsigned char* p = bytes.data();
     const char k = kind();
     for (int64_t i = 0; i < n; ++i, p += w) {
-        const uint64_t raw = detail::load_le(p, static_cast<int>(w));
+        const uint64_t raw = detail::npy_load_le(p, static_cast<int>(w));
         double v = 0;
         if (k == 'f' && w == 8) {
             std::memcpy(&v, &raw, 8);
@@ -342,7 +342,7 @@ inline std::vector<int64_t> NpyArray::to_int64() const {
     std::vector<int64_t> out(static_cast<size_t>(n));
     const unsigned char* p = bytes.data();
     for (int64_t i = 0; i < n; ++i, p += w) {
-        const uint64_t raw = detail::load_le(p, static_cast<int>(w));
+        const uint64_t raw = detail::npy_load_le(p, static_cast<int>(w));
         int64_t v;
         if (k == 'i') {
             const int shift = 64 - 8 * static_cast<int>(w);
@@ -373,9 +373,9 @@ inline std::vector<std::string> NpyArray::to_strings() const {
             s.assign(reinterpret_cast<const char*>(p), static_cast<size_t>(len));
         } else {
             int64_t chars = w / 4;
-            while (chars > 0 && detail::load_le(p + 4 * (chars - 1), 4) == 0) --chars;
+            while (chars > 0 && detail::npy_load_le(p + 4 * (chars - 1), 4) == 0) --chars;
             for (int64_t c = 0; c < chars; ++c) {
-                const auto cp = static_cast<uint32_t>(detail::load_le(p + 4 * c, 4));
+                const auto cp = static_cast<uint32_t>(detail::npy_load_le(p + 4 * c, 4));
                 if (cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF))
                     fail("npy: to_strings(): element ", i, " holds an invalid code point ", cp);
                 detail::append_utf8(s, cp);
@@ -394,11 +394,11 @@ inline NpyArray parse_npy_header(const unsigned char* data, size_t size, const s
     const int major = data[6];
     size_t header_len = 0, header_start = 0;
     if (major == 1) {
-        header_len = static_cast<size_t>(detail::load_le(data + 8, 2));
+        header_len = static_cast<size_t>(detail::npy_load_le(data + 8, 2));
         header_start = 10;
     } else if (major == 2 || major == 3) {
         if (size < 12) fail("npy ", what, ": truncated header (", size, " bytes)");
-        header_len = static_cast<size_t>(detail::load_le(data + 8, 4));
+        header_len = static_cast<size_t>(detail::npy_load_le(data + 8, 4));
         header_start = 12;
     } else {
         fail("npy ", what, ": unsupported format version ", major, ".", static_cast<int>(data[7]),
@@ -514,7 +514,7 @@ inline std::vector<unsigned char> encode_npy(const NpyArray& a) {
     std::vector<unsigned char> out(10 + header.size() + a.bytes.size());
     const unsigned char pre[8] = {0x93, 'N', 'U', 'M', 'P', 'Y', 1, 0};
     std::memcpy(out.data(), pre, 8);
-    detail::store_le(out.data() + 8, header.size(), 2);
+    detail::npy_store_le(out.data() + 8, header.size(), 2);
     std::memcpy(out.data() + 10, header.data(), header.size());
     if (!a.bytes.empty()) std::memcpy(out.data() + 10 + header.size(), a.bytes.data(), a.bytes.size());
     return out;
@@ -542,7 +542,7 @@ inline NpyArray make_npy(const std::vector<int64_t>& shape, const double* data) 
     for (int64_t i = 0; i < n; ++i) {
         uint64_t raw;
         std::memcpy(&raw, data + i, 8);
-        detail::store_le(a.bytes.data() + 8 * i, raw, 8);
+        detail::npy_store_le(a.bytes.data() + 8 * i, raw, 8);
     }
     return a;
 }
@@ -557,7 +557,7 @@ inline NpyArray make_npy(const std::vector<int64_t>& shape, const float* data) {
     for (int64_t i = 0; i < n; ++i) {
         uint32_t raw;
         std::memcpy(&raw, data + i, 4);
-        detail::store_le(a.bytes.data() + 4 * i, raw, 4);
+        detail::npy_store_le(a.bytes.data() + 4 * i, raw, 4);
     }
     return a;
 }

@@ -134,10 +134,10 @@ private:
                  file_size_, " bytes)");
         unsigned char lh[30];
         read_at(in, e.local_header_offset, lh, 30, what + " local header");
-        if (detail::load_le(lh, 4) != 0x04034b50u)
+        if (detail::npy_load_le(lh, 4) != 0x04034b50u)
             fail(what, ": bad local header signature at offset ", e.local_header_offset);
-        const uint64_t name_len = detail::load_le(lh + 26, 2), extra_len = detail::load_le(lh + 28, 2);
-        const uint64_t local_method = detail::load_le(lh + 8, 2);
+        const uint64_t name_len = detail::npy_load_le(lh + 26, 2), extra_len = detail::npy_load_le(lh + 28, 2);
+        const uint64_t local_method = detail::npy_load_le(lh + 8, 2);
         if (local_method != e.method)
             fail(what, ": local header says compression method ", local_method, ", the central directory ", e.method);
         const uint64_t data_offset = e.local_header_offset + 30 + name_len + extra_len;
@@ -179,8 +179,8 @@ private:
         int64_t eocd = -1;
         for (int64_t i = static_cast<int64_t>(tail_len) - 22; i >= 0; --i) {
             const unsigned char* p = tail.data() + i;
-            if (detail::load_le(p, 4) == 0x06054b50u &&
-                static_cast<uint64_t>(i) + 22 + detail::load_le(p + 20, 2) == tail_len) {
+            if (detail::npy_load_le(p, 4) == 0x06054b50u &&
+                static_cast<uint64_t>(i) + 22 + detail::npy_load_le(p + 20, 2) == tail_len) {
                 eocd = i;
                 break;
             }
@@ -193,27 +193,27 @@ private:
         }
         const uint64_t eocd_pos = file_size_ - tail_len + static_cast<uint64_t>(eocd);
         const unsigned char* r = tail.data() + eocd;
-        uint64_t disk = detail::load_le(r + 4, 2), cd_disk = detail::load_le(r + 6, 2);
-        uint64_t n_disk = detail::load_le(r + 8, 2), n_total = detail::load_le(r + 10, 2);
-        uint64_t cd_size = detail::load_le(r + 12, 4), cd_offset = detail::load_le(r + 16, 4);
+        uint64_t disk = detail::npy_load_le(r + 4, 2), cd_disk = detail::npy_load_le(r + 6, 2);
+        uint64_t n_disk = detail::npy_load_le(r + 8, 2), n_total = detail::npy_load_le(r + 10, 2);
+        uint64_t cd_size = detail::npy_load_le(r + 12, 4), cd_offset = detail::npy_load_le(r + 16, 4);
         uint64_t cd_end_limit = eocd_pos;  // the directory must end before this
         // Zip64: a locator right before the end record points at the zip64 end record.
         if (eocd_pos >= 20) {
             unsigned char loc[20];
             read_at(in, eocd_pos - 20, loc, 20, what);
-            if (detail::load_le(loc, 4) == 0x07064b50u) {
-                const uint64_t z64_pos = detail::load_le(loc + 8, 8);
+            if (detail::npy_load_le(loc, 4) == 0x07064b50u) {
+                const uint64_t z64_pos = detail::npy_load_le(loc + 8, 8);
                 if (z64_pos > eocd_pos - 20 || eocd_pos - 20 - z64_pos < 56)
                     fail(what, ": zip64 end record offset ", z64_pos, " is out of range");
                 unsigned char z[56];
                 read_at(in, z64_pos, z, 56, what);
-                if (detail::load_le(z, 4) != 0x06064b50u) fail(what, ": bad zip64 end record signature");
-                disk = detail::load_le(z + 16, 4);
-                cd_disk = detail::load_le(z + 20, 4);
-                n_disk = detail::load_le(z + 24, 8);
-                n_total = detail::load_le(z + 32, 8);
-                cd_size = detail::load_le(z + 40, 8);
-                cd_offset = detail::load_le(z + 48, 8);
+                if (detail::npy_load_le(z, 4) != 0x06064b50u) fail(what, ": bad zip64 end record signature");
+                disk = detail::npy_load_le(z + 16, 4);
+                cd_disk = detail::npy_load_le(z + 20, 4);
+                n_disk = detail::npy_load_le(z + 24, 8);
+                n_total = detail::npy_load_le(z + 32, 8);
+                cd_size = detail::npy_load_le(z + 40, 8);
+                cd_offset = detail::npy_load_le(z + 48, 8);
                 cd_end_limit = z64_pos;
             }
         }
@@ -232,19 +232,19 @@ private:
         for (uint64_t k = 0; k < n_total; ++k) {
             if (cd.size() - pos < 46) fail(what, ": central directory entry ", k, " is truncated");
             const unsigned char* c = cd.data() + pos;
-            if (detail::load_le(c, 4) != 0x02014b50u)
+            if (detail::npy_load_le(c, 4) != 0x02014b50u)
                 fail(what, ": bad central directory signature at entry ", k);
             Entry e;
-            e.flags = static_cast<uint16_t>(detail::load_le(c + 8, 2));
-            e.method = static_cast<uint16_t>(detail::load_le(c + 10, 2));
-            e.crc = static_cast<uint32_t>(detail::load_le(c + 16, 4));
-            e.compressed_size = detail::load_le(c + 20, 4);
-            e.size = detail::load_le(c + 24, 4);
-            const size_t name_len = static_cast<size_t>(detail::load_le(c + 28, 2));
-            const size_t extra_len = static_cast<size_t>(detail::load_le(c + 30, 2));
-            const size_t comment_len = static_cast<size_t>(detail::load_le(c + 32, 2));
-            const uint64_t entry_disk = detail::load_le(c + 34, 2);
-            e.local_header_offset = detail::load_le(c + 42, 4);
+            e.flags = static_cast<uint16_t>(detail::npy_load_le(c + 8, 2));
+            e.method = static_cast<uint16_t>(detail::npy_load_le(c + 10, 2));
+            e.crc = static_cast<uint32_t>(detail::npy_load_le(c + 16, 4));
+            e.compressed_size = detail::npy_load_le(c + 20, 4);
+            e.size = detail::npy_load_le(c + 24, 4);
+            const size_t name_len = static_cast<size_t>(detail::npy_load_le(c + 28, 2));
+            const size_t extra_len = static_cast<size_t>(detail::npy_load_le(c + 30, 2));
+            const size_t comment_len = static_cast<size_t>(detail::npy_load_le(c + 32, 2));
+            const uint64_t entry_disk = detail::npy_load_le(c + 34, 2);
+            e.local_header_offset = detail::npy_load_le(c + 42, 4);
             if (cd.size() - pos - 46 < name_len + extra_len + comment_len)
                 fail(what, ": central directory entry ", k, " is truncated");
             e.name.assign(reinterpret_cast<const char*>(c + 46), name_len);
@@ -252,14 +252,14 @@ private:
             const unsigned char* x = c + 46 + name_len;
             size_t xp = 0;
             while (xp + 4 <= extra_len) {
-                const uint64_t id = detail::load_le(x + xp, 2), len = detail::load_le(x + xp + 2, 2);
+                const uint64_t id = detail::npy_load_le(x + xp, 2), len = detail::npy_load_le(x + xp + 2, 2);
                 if (xp + 4 + len > extra_len) fail(what, ": entry '", e.name, "' has a malformed extra field");
                 if (id == 1) {
                     const unsigned char* f = x + xp + 4;
                     uint64_t fp = 0;
                     auto take = [&](uint64_t& field) {
                         if (fp + 8 > len) fail(what, ": entry '", e.name, "' has a short zip64 extra field");
-                        field = detail::load_le(f + fp, 8);
+                        field = detail::npy_load_le(f + fp, 8);
                         fp += 8;
                     };
                     if (e.size == 0xFFFFFFFFu) take(e.size);
