@@ -1,0 +1,284 @@
+#pragma once
+// The run configuration file (docs/config.md is the reference for every key): the top-level fields,
+// the "model" part (sizes of the motion prior, the sparse motion encoder and the sequence model) and
+// the "loss" part (coefficients of Eq. 8, 11-13 and 15, the warm-up). The "train" part belongs to the
+// training stages: parse_config() keeps it as raw JSON (Config::train) for train/train_config.hpp.
+//
+//   { "format": "sparsepose-config", "version": 1, "name": "small", "seed": 1, "body": "neutral",
+//     "window": 60,
+//     "model": { "prior":  {"d_model", "layers", "heads", "feedforward", "dropout", "activation"},
+//                "sparse": {the same keys},
+//                "embedding_dim": 64,
+//                "sequence": {"hidden", "layers", "dropout", "motion_embedding"} },
+//     "loss":  { "rot", "pos", "vel", "motion", "prior_rot", "prior_pos", "prior_vel", "clip_text",
+//                "clip_image", "sparse_latent", "sparse_recon", "warmup" },
+//     "train": { ... } }
+//
+// Strictness: "format" and "version" are required; every other field is optional and defaults to the
+// paper's value (the structs below). Unknown keys, wrong JSON types and impossible values are errors
+// that name the file and the key path, e.g.
+//   "small.json: model.prior.heads: 3 does not divide d_model 64".
+// The sparse encoder's d_model must equal the prior's (its latent is matched to the prior's latent).
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "../body/skeleton.hpp"
+#include "../nn/transformer_config.hpp"
+#include "json_reader.hpp"
+
+namespace sparsepose::model {
+
+inline constexpr const char* kConfigFormat = "sparsepose-config";
+inline constexpr int kConfigVersion = 1;
+inline constexpr int64_t kMaxWindow = 100000;  // a sanity bound: a window is a few seconds of motion
+
+// One transformer stack: the full motion encoder and decoder ("prior") or the sparse encoder ("sparse").
+// Paper: 8 post-norm layers, d 512, 4 heads, feed-forward 1024, GELU, dropout 0.1 (DESIGN.md).
+struct TransformerConfig {
+    int64_t d_model = 512;
+    int64_t layers = 8;
+    int64_t heads = 4;
+    int64_t feedforward = 1024;
+    double dropout = 0.1;  // after the positional encoding, on attention weights, after each sub-layer, in FF
+    nn::Activation activation = nn::Activation::gelu;
+
+    // The nn layer configuration (post-norm, PyTorch's LayerNorm eps).
+    nn::TransformerLayerConfig layer() const {
+        nn::TransformerLayerConfig c;
+        c.d_model = d_model;
+        c.nhead = heads;
+        c.dim_feedforward = feedforward;
+        c.dropout = dropout;
+        c.activation = activation;
+        c.norm_first = false;
+        c.layer_norm_eps = 1e-5;
+        return c;
+    }
+};
+
+// The LSTM sequence model. Paper: 3 layers, hidden 128, dropout 0.2 between layers, with E_t.
+struct SequenceConfig {
+    int64_t hidden = 128;
+    int64_t layers = 3;
+    double dropout = 0.2;
+    bool motion_embedding = true;  // false: the "No Motion Prior" ablation (input X_t only, 54 wide)
+};
+
+struct ModelConfig {
+    TransformerConfig prior;
+    TransformerConfig sparse;
+    int64_t embedding_dim = 64;  // E_t = Linear(d_model -> embedding_dim)(M*_t)
+    SequenceConfig sequence;
+};
+
+// Loss coefficients. Sequence stage (Eq. 15): rot, pos, vel, motion. Prior stage (Eq. 8): prior_rot,
+// prior_pos, prior_vel (the reconstruction) + clip_text, clip_image (Eq. 9-10). Sparse stage: clip_text,
+// clip_image (Eq. 11-13, for windows that carry CLIP targets), sparse_latent (cosine distance to the frozen
+// full encoder's latent, for windows without CLIP targets) and sparse_recon (reconstruction through the
+// frozen decoder, weighted by prior_rot / prior_pos / prior_vel inside). warmup: the first steps of every
+// sequence-model window that the sequence losses skip.
+struct LossConfig {
+    double rot = 1.0;
+    double pos = 1.0;
+    double vel = 1.0;
+    double motion = 0.1;
+    double prior_rot = 1.0;
+    double prior_pos = 1.0;
+    double prior_vel = 0.0;
+    double clip_text = 0.01;
+    double clip_image = 0.01;
+    double sparse_latent = 1.0;
+    double sparse_recon = 0.0;
+    int64_t warmup = 8;
+};
+
+struct Config {
+    std::string format = kConfigFormat;
+    int version = kConfigVersion;
+    std::string name;  // default: the file name without directory and extension
+    uint64_t seed = 1;
+    body::BodyModel body = body::BodyModel::neutral;
+    int64_t window = 60;  // T of the prior and the sparse encoder; S of the sequence model
+    ModelConfig model;
+    LossConfig loss;
+    nlohmann::json train = nlohmann::json::object();  // the raw "train" part (train/train_config.hpp)
+    std::string file;  // how messages name the file the config came from ("" when built in code)
+};
+
+namespace detail {
+
+inline void check_positive(JsonObjectReader& r, const std::string& key, int64_t v) {
+    if (v <= 0) r.fail_at(key, "must be a positive integer, got ", v);
+}
+inline void check_dropout(JsonObjectReader& r, const std::string& key, double v) {
+    if (!(v >= 0.0 && v < 1.0)) r.fail_at(key, "must be in [0, 1), got ", v);
+}
+
+inline TransformerConfig parse_transformer(JsonObjectReader r) {
+    TransformerConfig c;
+    c.d_model = r.integer("d_model", c.d_model);
+    check_positive(r, "d_model", c.d_model);
+    c.layers = r.integer("layers", c.layers);
+    check_positive(r, "layers", c.layers);
+    c.heads = r.integer("heads", c.heads);
+    check_positive(r, "heads", c.heads);
+    if (c.d_model % c.heads != 0) r.fail_at("heads", c.heads, " does not divide d_model ", c.d_model);
+    c.feedforward = r.integer("feedforward", c.feedforward);
+    check_positive(r, "feedforward", c.feedforward);
+    c.dropout = r.number("dropout", c.dropout);
+    check_dropout(r, "dropout", c.dropout);
+    const std::string act = r.text("activation", nn::activation_name(c.activation));
+    if (act != "relu" && act != "gelu" && act != "gelu_tanh")
+        r.fail_at("activation", "unknown activation '", act, "' (expected relu, gelu or gelu_tanh)");
+    c.activation = nn::parse_activation(act);
+    r.finish();
+    return c;
+}
+
+inline SequenceConfig parse_sequence(JsonObjectReader r) {
+    SequenceConfig c;
+    c.hidden = r.integer("hidden", c.hidden);
+    check_positive(r, "hidden", c.hidden);
+    c.layers = r.integer("layers", c.layers);
+    check_positive(r, "layers", c.layers);
+    c.dropout = r.number("dropout", c.dropout);
+    check_dropout(r, "dropout", c.dropout);
+    c.motion_embedding = r.boolean("motion_embedding", c.motion_embedding);
+    r.finish();
+    return c;
+}
+
+inline ModelConfig parse_model(JsonObjectReader r) {
+    ModelConfig m;
+    m.prior = parse_transformer(r.object("prior"));
+    m.sparse = parse_transformer(r.object("sparse"));
+    if (m.sparse.d_model != m.prior.d_model)
+        fail(r.file(), ": ", r.key_path("sparse.d_model"), ": ", m.sparse.d_model, " must equal ",
+             r.key_path("prior.d_model"), " ", m.prior.d_model, " (the sparse latent is matched to the prior's latent)");
+    m.embedding_dim = r.integer("embedding_dim", m.embedding_dim);
+    check_positive(r, "embedding_dim", m.embedding_dim);
+    m.sequence = parse_sequence(r.object("sequence"));
+    r.finish();
+    return m;
+}
+
+inline LossConfig parse_loss(JsonObjectReader r, int64_t window) {
+    LossConfig c;
+    auto coef = [&r](const char* key, double& v) {
+        v = r.number(key, v);
+        if (!(v >= 0.0) || !std::isfinite(v)) r.fail_at(key, "must be a finite coefficient >= 0, got ", v);
+    };
+    coef("rot", c.rot);
+    coef("pos", c.pos);
+    coef("vel", c.vel);
+    coef("motion", c.motion);
+    coef("prior_rot", c.prior_rot);
+    coef("prior_pos", c.prior_pos);
+    coef("prior_vel", c.prior_vel);
+    coef("clip_text", c.clip_text);
+    coef("clip_image", c.clip_image);
+    coef("sparse_latent", c.sparse_latent);
+    coef("sparse_recon", c.sparse_recon);
+    c.warmup = r.integer("warmup", c.warmup);
+    if (c.warmup < 0 || c.warmup >= window)
+        r.fail_at("warmup", c.warmup, " must be in [0, window) = [0, ", window, ") (some frames must count)");
+    r.finish();
+    return c;
+}
+
+inline std::string file_stem(const std::string& file) {
+    std::string s = file;
+    const size_t slash = s.find_last_of("/\\");
+    if (slash != std::string::npos) s = s.substr(slash + 1);
+    const size_t dot = s.find_last_of('.');
+    if (dot != std::string::npos && dot > 0) s = s.substr(0, dot);
+    return s;
+}
+
+}  // namespace detail
+
+// Parses and validates a whole config object; `file` names it in messages (e.g. the path given).
+inline Config parse_config(const nlohmann::json& j, const std::string& file) {
+    if (!j.is_object()) fail(file, ": a config must be a JSON object, got ", JsonObjectReader::describe(j));
+    JsonObjectReader r(j, file);
+    Config c;
+    c.file = file;
+    c.format = r.text("format");
+    if (c.format != kConfigFormat) r.fail_at("format", "must be \"", kConfigFormat, "\", got \"", c.format, "\"");
+    const int64_t version = r.integer("version");
+    if (version < 1 || version > kConfigVersion)
+        r.fail_at("version", version, " is not supported (this build reads version ", kConfigVersion, ")");
+    c.version = static_cast<int>(version);
+    c.name = r.text("name", detail::file_stem(file));
+    if (c.name.empty()) r.fail_at("name", "must not be empty");
+    const int64_t seed = r.integer("seed", static_cast<int64_t>(c.seed));
+    if (seed < 0) r.fail_at("seed", "must be >= 0, got ", seed);
+    c.seed = static_cast<uint64_t>(seed);
+    const std::string body = r.text("body", body::body_model_name(c.body));
+    if (body != "neutral" && body != "male" && body != "female")
+        r.fail_at("body", "unknown body '", body, "' (expected neutral, male or female)");
+    c.body = body::parse_body_model(body);
+    c.window = r.integer("window", c.window);
+    if (c.window < 2 || c.window > kMaxWindow) r.fail_at("window", c.window, " must be in [2, ", kMaxWindow, "]");
+    c.model = detail::parse_model(r.object("model"));
+    c.loss = detail::parse_loss(r.object("loss"), c.window);
+    if (const nlohmann::json* t = r.raw("train")) {
+        if (!t->is_object()) r.fail_at("train", "must be a JSON object, got ", JsonObjectReader::describe(*t));
+        c.train = *t;
+    }
+    r.finish();
+    return c;
+}
+
+// Reads and parses a config file (messages name `path` as given).
+inline Config read_config(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) fail(path, ": cannot open the config file");
+    nlohmann::json j;
+    try {
+        j = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::exception& e) {
+        fail(path, ": not valid JSON (", e.what(), ")");
+    }
+    return parse_config(j, path);
+}
+
+// ---- back to JSON (stored in weights files and run directories; parse_config reads it back) --------
+
+inline nlohmann::json to_json(const TransformerConfig& c) {
+    return {{"d_model", c.d_model}, {"layers", c.layers},   {"heads", c.heads},
+            {"feedforward", c.feedforward}, {"dropout", c.dropout}, {"activation", nn::activation_name(c.activation)}};
+}
+inline nlohmann::json to_json(const SequenceConfig& c) {
+    return {{"hidden", c.hidden}, {"layers", c.layers}, {"dropout", c.dropout}, {"motion_embedding", c.motion_embedding}};
+}
+inline nlohmann::json to_json(const ModelConfig& m) {
+    return {{"prior", to_json(m.prior)},
+            {"sparse", to_json(m.sparse)},
+            {"embedding_dim", m.embedding_dim},
+            {"sequence", to_json(m.sequence)}};
+}
+inline nlohmann::json to_json(const LossConfig& c) {
+    return {{"rot", c.rot},
+            {"pos", c.pos},
+            {"vel", c.vel},
+            {"motion", c.motion},
+            {"prior_rot", c.prior_rot},
+            {"prior_pos", c.prior_pos},
+            {"prior_vel", c.prior_vel},
+            {"clip_text", c.clip_text},
+            {"clip_image", c.clip_image},
+            {"sparse_latent", c.sparse_latent},
+            {"sparse_recon", c.sparse_recon},
+            {"warmup", c.warmup}};
+}
+// The whole config (train part included, as it was read).
+inline nlohmann::json to_json(const Config& c) {
+    return {{"format", c.format}, {"version", c.version},       {"name", c.name},
+            {"seed", c.seed},     {"body", body::body_model_name(c.body)}, {"window", c.window},
+            {"model", to_json(c.model)}, {"loss", to_json(c.loss)},      {"train", c.train}};
+}
+
+}  // namespace sparsepose::model

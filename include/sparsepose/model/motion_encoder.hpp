@@ -1,0 +1,83 @@
+#pragma once
+// MotionEncoder: a motion window -> one motion latent M (paper Section 3.2, Fig. 3; MotionCLIP's
+// transformer encoder with a single latent token). The full motion encoder reads the 22 local joint
+// rotations in 6D (I = 132); the sparse motion encoder (Section 3.3) is the same module with I = 54.
+//
+// Shapes: x [B, T, I] with 1 <= T <= window  ->  M [B, D]        (D = d_model)
+//   h      = x W_in^T + b_in                                   [B, T, D]
+//   tokens = [latent_token ; h]                                [B, T + 1, D]  (token 0 is learned)
+//   tokens = dropout(tokens + PE[0 .. T])                      sinusoidal, over the T + 1 tokens
+//   out    = TransformerEncoder(tokens)                        post-norm layers, no final norm
+//   M      = out[:, 0, :]
+// Parameters (names under the module's prefix): input.weight [D, I], input.bias [D], latent_token [D],
+//   encoder.layers.<i>.{self_attn.in_proj_weight, self_attn.in_proj_bias, self_attn.out_proj.weight,
+//   self_attn.out_proj.bias, linear1.*, linear2.*, norm1.*, norm2.*}.
+// Init: input as nn.Linear (PyTorch default); latent_token ~ N(0, 1) (MotionCLIP's torch.randn query);
+//   the layers as nn.TransformerEncoderLayer (nn/). Draw order: input, latent_token, layers.
+// Differences from MotionCLIP (shared/reference/mpsspe_code.md 3.1): one latent token (MotionCLIP also
+// prepends a sigma token it never uses for M), a 132-wide input (22 joints; MotionCLIP pads to 25 joints
+// in 150), no action-class index.
+// Dropout (training mode of the store only): after the positional encoding (as MotionCLIP's
+// PositionalEncoding) and inside the layers.
+// Inference: call under NoGradGuard with the store in eval mode (TrainingModeGuard); nothing is recorded.
+#include "../core/ops.hpp"
+#include "../core/init.hpp"
+#include "../nn/dropout.hpp"
+#include "../nn/linear.hpp"
+#include "../nn/positional_encoding.hpp"
+#include "../nn/transformer_encoder.hpp"
+#include "config.hpp"
+
+namespace sparsepose::model {
+
+template <class T>
+class MotionEncoder : public nn::Module<T> {
+public:
+    MotionEncoder(nn::ParameterStore<T>& store, const std::string& prefix, int64_t input_dim,
+                  const TransformerConfig& cfg, int64_t window)
+        : nn::Module<T>(store, prefix),
+          cfg_(cfg),
+          in_(input_dim),
+          window_(checked_window(window, prefix)),
+          input_(store, this->child("input"), input_dim, cfg.d_model),
+          token_(&this->add_parameter("latent_token", Shape{cfg.d_model})),
+          pe_(window + 1, cfg.d_model),
+          drop_(store, cfg.dropout),
+          encoder_(store, this->child("encoder"), cfg.layer(), cfg.layers) {
+        init::normal(token_->value, store.rng(), 0.0, 1.0);
+    }
+
+    // x: [B, T, I] with 1 <= T <= window  ->  [B, D]
+    Var<T> forward(const Var<T>& x) const {
+        if (x.rank() != 3 || x.dim(2) != in_ || x.dim(1) < 1 || x.dim(1) > window_ || x.dim(0) < 1)
+            fail("MotionEncoder '", this->prefix(), "': input must be [B, T, ", in_, "] with 1 <= T <= window ", window_,
+                 ", got ", x.shape().str());
+        const int64_t B = x.dim(0), D = cfg_.d_model;
+        Var<T> h = input_.forward(x);                                                 // [B, T, D]
+        Var<T> tok = add(Var<T>::constant(Tensor<T>(Shape{B, 1, D})), token_->var());  // [B, 1, D]
+        Var<T> tokens = drop_.forward(pe_.forward(concat(std::vector<Var<T>>{tok, h}, 1)));
+        Var<T> out = encoder_.forward(tokens);                                        // [B, T + 1, D]
+        return reshape(slice(out, 1, 0, 1), Shape{B, D});
+    }
+
+    int64_t input_dim() const { return in_; }
+    int64_t d_model() const { return cfg_.d_model; }
+    int64_t window() const { return window_; }
+    const TransformerConfig& config() const { return cfg_; }
+
+private:
+    static int64_t checked_window(int64_t window, const std::string& prefix) {
+        if (window < 1) fail("MotionEncoder '", prefix, "': window must be >= 1, got ", window);
+        return window;
+    }
+
+    TransformerConfig cfg_;
+    int64_t in_, window_;
+    nn::Linear<T> input_;
+    nn::Parameter<T>* token_;
+    nn::SinusoidalPositionalEncoding<T> pe_;
+    nn::Dropout<T> drop_;
+    nn::TransformerEncoder<T> encoder_;
+};
+
+}  // namespace sparsepose::model

@@ -1,0 +1,62 @@
+#pragma once
+// MotionPrior: the full motion prior (paper Section 3.2): the full motion encoder and decoder in one
+// store, trained together (Eq. 8); later stages load it and freeze it (the motion loss Eq. 14 uses its
+// encoder, the sparse stage its encoder's latents and, optionally, its decoder).
+//
+// Shapes: motion [B, T, 132] (22 local joint rotations, 6D canonical columns; T <= window)
+//   encode(motion)          -> M [B, D]
+//   decode(M, T)            -> [B, T, 132]  (raw 6D)
+//   forward(motion)         -> {latent M [B, D], recon [B, T, 132]}
+// Parameters: encoder.<MotionEncoder names> (I = 132), decoder.<MotionDecoder names>, e.g.
+//   encoder.input.weight, encoder.latent_token, encoder.encoder.layers.0.self_attn.in_proj_weight,
+//   decoder.decoder.layers.0.multihead_attn.in_proj_weight, decoder.output.weight.
+// Construction: MotionPrior(cfg) seeds the init with cfg.seed; (model, window, seed) for other seeds.
+#include <memory>
+
+#include "config.hpp"
+#include "model_base.hpp"
+#include "motion_decoder.hpp"
+#include "motion_encoder.hpp"
+
+namespace sparsepose::model {
+
+template <class T>
+struct PriorOutput {
+    Var<T> latent;  // [B, D]
+    Var<T> recon;   // [B, T, 132]
+};
+
+template <class T>
+class MotionPrior : public ModelBase<T> {
+public:
+    static constexpr const char* kKind = "motion_prior";
+
+    MotionPrior(const ModelConfig& m, int64_t window, uint64_t seed) : ModelBase<T>(kKind, seed), cfg_(m.prior) {
+        encoder_ = std::make_unique<MotionEncoder<T>>(this->store(), "encoder.", kPoseDim, m.prior, window);
+        decoder_ = std::make_unique<MotionDecoder<T>>(this->store(), "decoder.", m.prior, window, kPoseDim);
+        this->finish_construction();
+    }
+    explicit MotionPrior(const Config& c) : MotionPrior(c.model, c.window, c.seed) {}
+
+    Var<T> encode(const Var<T>& motion) const { return encoder_->forward(motion); }
+    Var<T> decode(const Var<T>& latent, int64_t frames) const { return decoder_->forward(latent, frames); }
+    PriorOutput<T> forward(const Var<T>& motion) const {
+        PriorOutput<T> out;
+        out.latent = encode(motion);
+        out.recon = decode(out.latent, motion.dim(1));
+        return out;
+    }
+
+    const MotionEncoder<T>& encoder() const { return *encoder_; }
+    const MotionDecoder<T>& decoder() const { return *decoder_; }
+    int64_t window() const { return encoder_->window(); }
+    int64_t d_model() const { return cfg_.d_model; }
+    const TransformerConfig& config() const { return cfg_; }
+
+private:
+    TransformerConfig cfg_;
+    std::unique_ptr<MotionEncoder<T>> encoder_;
+    std::unique_ptr<MotionDecoder<T>> decoder_;
+};
+
+}  // namespace sparsepose::model
