@@ -29,3 +29,4 @@
 #include "optim/adam.hpp"
 #include "optim/lr_schedule.hpp"
 #include "optim/clip_grad.hpp"
+#include "eval/metrics.hpp"
