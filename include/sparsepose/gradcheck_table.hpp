@@ -5,6 +5,7 @@
 
 #include "core/gradcheck_cases.hpp"
 #include "body/gradcheck_cases.hpp"
+#include "nn/gradcheck_cases.hpp"
 
 namespace sparsepose {
 
@@ -12,6 +13,7 @@ inline std::vector<GradcheckCase> gradcheck_table() {
     std::vector<GradcheckCase> table;
     add_core_gradcheck_cases(table);
     body::add_body_gradcheck_cases(table);
+    nn::add_nn_gradcheck_cases(table);
     return table;
 }
 

@@ -8,7 +8,7 @@
 #include <cmath>
 
 #include "../core/ops.hpp"
-#include "init_util.hpp"
+#include "../core/init.hpp"
 #include "parameter_store.hpp"
 
 namespace sparsepose::nn {
@@ -29,10 +29,8 @@ public:
 
     // PyTorch's default init (see the header comment).
     void reset_parameters() {
-        const double bound = 1.0 / std::sqrt(static_cast<double>(in_));
-        Rng& rng = this->store().rng();
-        fill_uniform(weight_->value, rng, -bound, bound);
-        if (bias_) fill_uniform(bias_->value, rng, -bound, bound);
+        Tensor<T> no_bias;
+        init::linear_default(weight_->value, bias_ ? bias_->value : no_bias, this->store().rng());
     }
 
     // x: [..., in] -> [..., out]

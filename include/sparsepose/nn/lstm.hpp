@@ -11,7 +11,7 @@
 #include <cmath>
 #include <vector>
 
-#include "init_util.hpp"
+#include "../core/init.hpp"
 #include "lstm_op.hpp"
 #include "parameter_store.hpp"
 
@@ -46,7 +46,7 @@ public:
                 l.b_hh = &this->add_parameter("bias_hh" + s, Shape{4 * H});
             }
             for (Parameter<T>* p : {l.w_ih, l.w_hh, l.b_ih, l.b_hh})
-                if (p) fill_uniform(p->value, store.rng(), -bound, bound);
+                if (p) init::uniform(p->value, store.rng(), -bound, bound);
             layers_.push_back(l);
         }
     }

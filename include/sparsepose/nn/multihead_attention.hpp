@@ -16,7 +16,7 @@
 // Note [fully masked rows] in attention_op.hpp.
 #include "../core/ops.hpp"
 #include "attention_op.hpp"
-#include "init_util.hpp"
+#include "../core/init.hpp"
 #include "linear.hpp"
 #include "parameter_rows.hpp"
 
@@ -40,7 +40,7 @@ public:
         if (!(dropout >= 0.0 && dropout < 1.0))
             fail("MultiheadAttention '", prefix, "': dropout must be in [0, 1), got ", dropout);
         // PyTorch creates out_proj before drawing in_proj_weight; the order of draws here is ours.
-        fill_xavier_uniform(in_w_->value, store.rng());
+        init::xavier_uniform(in_w_->value, store.rng());
         in_b_->value.set_zero();
         out_proj_.bias().value.set_zero();
     }
