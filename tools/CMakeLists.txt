@@ -32,4 +32,16 @@ if(SPARSEPOSE_BUILD_TESTS)
   set_tests_properties(tool_fixtures_all PROPERTIES LABELS unit DISABLED TRUE)
   add_test(NAME tool_fixtures_empty_dir COMMAND sparsepose_tool fixtures ${PROJECT_SOURCE_DIR}/tests/data/fixtures/empty)
   set_tests_properties(tool_fixtures_empty_dir PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "no \\*\\.safetensors file")
+  # sparsepose prepare: the default split of the bundled data (Release only: it reads all 65 MB), and usage errors.
+  add_test(NAME tool_prepare_default_split COMMAND sparsepose_tool prepare --input ${PROJECT_SOURCE_DIR}/data
+           --split ${PROJECT_SOURCE_DIR}/data/splits/default.json --out ${CMAKE_CURRENT_BINARY_DIR}/prepared_default --quiet)
+  set_tests_properties(tool_prepare_default_split PROPERTIES LABELS long
+                       PASS_REGULAR_EXPRESSION "prepared 398 sequences \\(351 train, 17 validation, 30 test\\)")
+  add_test(NAME tool_prepare_bad_fps COMMAND sparsepose_tool prepare --input ${PROJECT_SOURCE_DIR}/data
+           --split ${PROJECT_SOURCE_DIR}/data/splits/default.json --out ${CMAKE_CURRENT_BINARY_DIR}/prepared_x --fps -3)
+  set_tests_properties(tool_prepare_bad_fps PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "--fps must be positive")
+  add_test(NAME tool_prepare_no_split_file COMMAND sparsepose_tool prepare --input ${PROJECT_SOURCE_DIR}/data
+           --split ${PROJECT_SOURCE_DIR}/data/splits/no_such.json --out ${CMAKE_CURRENT_BINARY_DIR}/prepared_x)
+  set_tests_properties(tool_prepare_no_split_file PROPERTIES LABELS unit
+                       PASS_REGULAR_EXPRESSION "split: cannot open .*no_such.json")
 endif()
