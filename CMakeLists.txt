@@ -62,10 +62,12 @@ if(SPARSEPOSE_NATIVE)
   check_cxx_compiler_flag(-march=native SPARSEPOSE_HAS_MARCH_NATIVE)
   if(SPARSEPOSE_HAS_MARCH_NATIVE)
     target_compile_options(sparsepose_dev INTERFACE -march=native)
-    # GCC 12 reports a false -Wmaybe-uninitialized inside its own AVX-512 intrinsics (_mm512_undefined_ps,
-    # GCC bug 105593, fixed in GCC 13) whenever Eigen's AVX-512 packet code is inlined; silence only that.
+    # GCC 12 reports a false (maybe-)uninitialized use inside its own AVX-512 intrinsics
+    # (_mm512_undefined_ps, GCC bug 105593, fixed in GCC 13) wherever Eigen's AVX-512 packet code is
+    # inlined, in system headers we cannot annotate; silence those two warnings for that compiler only
+    # (clang builds keep checking uninitialized use).
     if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-      target_compile_options(sparsepose_dev INTERFACE -Wno-maybe-uninitialized)
+      target_compile_options(sparsepose_dev INTERFACE -Wno-maybe-uninitialized -Wno-uninitialized)
     endif()
   else()
     message(STATUS "sparsepose: the compiler does not accept -march=native; building for its default ISA")
