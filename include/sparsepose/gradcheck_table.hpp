@@ -6,6 +6,7 @@
 #include "core/gradcheck_cases.hpp"
 #include "body/gradcheck_cases.hpp"
 #include "nn/gradcheck_cases.hpp"
+#include "model/gradcheck_cases.hpp"
 
 namespace sparsepose {
 
@@ -14,6 +15,7 @@ inline std::vector<GradcheckCase> gradcheck_table() {
     add_core_gradcheck_cases(table);
     body::add_body_gradcheck_cases(table);
     nn::add_nn_gradcheck_cases(table);
+    model::add_model_gradcheck_cases(table);
     return table;
 }
 
