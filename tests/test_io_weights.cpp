@@ -197,9 +197,9 @@ TEST_CASE("files we write follow the safetensors rules exactly") {
     // Order: largest dtype first, then by name; offsets contiguous from 0; the data ends the file.
     const std::vector<std::pair<std::string, std::vector<uint64_t>>> expect = {
         {"alpha", {0, 32}}, {"empty", {32, 32}}, {"mid", {32, 52}}, {"zeta", {52, 64}}};
-    for (const auto& [name, off] : expect) {
-        CAPTURE(name);
-        CHECK(j[name]["data_offsets"].get<std::vector<uint64_t>>() == off);
+    for (const auto& e : expect) {
+        CAPTURE(e.first);
+        CHECK(j[e.first]["data_offsets"].get<std::vector<uint64_t>>() == e.second);
     }
     CHECK(j["alpha"]["dtype"] == "F64");
     CHECK(j["mid"]["dtype"] == "F32");
