@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <sparsepose/io/npy.hpp>
+#include <sparsepose/io/npz.hpp>
 
 #include "../tools/cmd_fk.hpp"
 
@@ -41,6 +42,52 @@ std::string failure_of(const std::vector<std::string>& args) {
         return std::string("error: ") + e.what();
     }
     return "";
+}
+
+// numpy arrays of the kinds a MoSh pack holds.
+io::NpyArray npy_i8(const std::vector<int64_t>& v) {
+    io::NpyArray a;
+    a.dtype = "<i8";
+    a.shape = {static_cast<int64_t>(v.size())};
+    for (int64_t x : v)
+        for (int b = 0; b < 8; ++b) a.bytes.push_back(static_cast<unsigned char>((static_cast<uint64_t>(x) >> (8 * b)) & 0xFF));
+    return a;
+}
+io::NpyArray npy_u(const std::vector<std::string>& v, int width) {  // <U (UTF-32LE), ASCII input
+    io::NpyArray a;
+    a.dtype = "<U" + std::to_string(width);
+    a.shape = {static_cast<int64_t>(v.size())};
+    for (const std::string& s : v)
+        for (int c = 0; c < width; ++c) {
+            const unsigned char ch = c < static_cast<int>(s.size()) ? static_cast<unsigned char>(s[static_cast<size_t>(c)]) : 0;
+            a.bytes.insert(a.bytes.end(), {ch, 0, 0, 0});
+        }
+    return a;
+}
+
+// Writes a two-clip pack (frames 0..19 and 40..69 of `source`, float32, 72-wide SMPL rows, 10 betas)
+// and returns the second clip's name.
+std::string write_small_pack(const fs::path& path, const fs::path& source) {
+    data::Motion m = data::load_amass(source.string());
+    const int64_t starts[2] = {0, 40}, lens[2] = {20, 30};
+    std::vector<float> poses, trans;
+    for (int s = 0; s < 2; ++s)
+        for (int64_t f = starts[s]; f < starts[s] + lens[s]; ++f) {
+            for (int k = 0; k < 72; ++k) poses.push_back(k < 66 ? static_cast<float>(m.pose(f)[k]) : 0.0f);
+            for (int k = 0; k < 3; ++k) trans.push_back(static_cast<float>(m.trans[static_cast<size_t>(3 * f + k)]));
+        }
+    std::vector<float> betas(20);
+    for (int b = 0; b < 10; ++b) betas[static_cast<size_t>(b)] = betas[static_cast<size_t>(10 + b)] = 0.1f * static_cast<float>(b - 4);
+    const double fps[2] = {60.0, 60.0};
+    io::write_npz(path.string(), {{"poses", io::make_npy({50, 72}, poses.data())},
+                                  {"trans", io::make_npy({50, 3}, trans.data())},
+                                  {"seq_start", npy_i8({0, 20})},
+                                  {"seq_len", npy_i8({20, 30})},
+                                  {"seq_fps", io::make_npy({2}, fps)},
+                                  {"seq_betas", io::make_npy({2, 10}, betas.data())},
+                                  {"seq_gender", npy_u({"male", "female"}, 6)},
+                                  {"seq_name", npy_u({"clip_a", "walk_40"}, 8)}});
+    return "walk_40";
 }
 
 double max_diff(const std::vector<double>& a, const std::vector<double>& b) {
@@ -120,24 +167,32 @@ TEST_CASE("sparsepose fk: frame selection, defaults, MoSh packs") {
     // The last frame exactly reachable: --first 476 --count 1.
     CHECK(failure_of({walk.string(), "--out", out.string(), "--first", "476", "--count", "1"}).empty());
 
-    // A MoSh pack sequence by name; the pack needs --sequence.
-    const fs::path pack = repo() / "data" / "mosh_smpl" / "sup_history_smpl_qpose_pack.npz";
-    REQUIRE(fs::exists(pack));
-    data::MoshPack p(pack.string());
-    const std::string name = p.sequence_names().at(3);
+    // A MoSh pack sequence by name; the pack needs --sequence. A small pack in the MoSh pack layout
+    // (data/amass.hpp) holding two clips cut from the walking file, as SMPL rows (72 values).
+    const fs::path pack = tmp("pack.npz");
+    const std::string name = write_small_pack(pack, walk);
     REQUIRE(run_fk({pack.string(), "--sequence", name, "--body", "file", "--out", out.string(), "--count", "5"}) == 0);
     io::NpyArray pj = io::read_npy(out.string());
     CHECK(pj.shape == std::vector<int64_t>{5, 22, 3});
     // Same as FK of the loader's motion with its own gender and (10) betas.
-    data::Motion m = p.sequence(3);
+    data::MoshPack p(pack.string());
+    data::Motion m = p.sequence(p.find(name));
+    CHECK(m.betas.size() == 10);
     body::Skeleton sk = body::Skeleton::make(m.gender, m.betas.data(), static_cast<int>(m.betas.size()));
     std::vector<double> G(5 * 198), J(5 * 66);
     body::forward_kinematics_axis_angle<double>(m.poses.data(), 66, m.trans.data(), 5, sk.data(), G.data(), J.data());
     CHECK(max_diff(pj.to_double(), J) == 0.0);
+    // ... and it is clip 2 (frames 40..44 of the walking file, female, the pack's betas), up to the
+    // pack's float32 rounding: the wrong clip or the wrong gender would be centimetres off.
+    CHECK(m.gender == body::BodyModel::female);
+    data::Motion w = data::load_amass(walk.string());
+    body::forward_kinematics_axis_angle<double>(w.pose(40), 66, w.trans.data() + 3 * 40, 5, sk.data(), G.data(), J.data());
+    CHECK(max_diff(pj.to_double(), J) < 1e-5);
     CHECK(failure_of({pack.string(), "--out", out.string()}).find("usage: ") == 0);
     CHECK(failure_of({pack.string(), "--sequence", "no_such_clip", "--out", out.string()}).find("no_such_clip") !=
           std::string::npos);
     CHECK(failure_of({walk.string(), "--sequence", name, "--out", out.string()}).find("usage: ") == 0);
+    fs::remove(pack);
     fs::remove(out);
 }
 
