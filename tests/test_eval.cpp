@@ -546,6 +546,30 @@ TEST_CASE("eval: motion distance, windows and the encoder") {
     MetricsReport rb = evaluate_one(pred, truth, head_track(truth.positions), ob);
     CHECK(*rb[Metric::MotionDistance] == doctest::Approx(*r[Metric::MotionDistance]).epsilon(1e-14));
     CHECK(*rb[Metric::Fid] == doctest::Approx(*r[Metric::Fid]).epsilon(1e-12));
+    // 6D adapters: the encoder sees [60, 132] in the canonical columns layout [R00 R10 R20 R01 R11 R21].
+    MetricsOptions o6;
+    o6.encoder = rot6d_window_encoder([](const Tensor<double>& w6) {
+        REQUIRE(w6.shape() == Shape{60, 132});
+        Eigen::VectorXd z(2);
+        z << w6[59 * 132 + 0], -w6[59 * 132 + 2];  // last frame, joint 0: R00 = cos phi, R20 = -sin phi
+        return z;
+    });
+    CHECK(*evaluate_one(pred, truth, head_track(truth.positions), o6)[Metric::MotionDistance] ==
+          doctest::Approx(1.0 - std::cos(delta)));
+    MetricsOptions ob6;
+    ob6.batch_encoder = rot6d_batch_encoder([](const Tensor<double>& w6) {
+        REQUIRE(w6.rank() == 3);
+        REQUIRE(w6.dim(2) == 132);
+        RowMatrix<double> z(w6.dim(0), 2);
+        for (int64_t i = 0; i < w6.dim(0); ++i) z.row(i) << w6[(i * 60 + 59) * 132], -w6[(i * 60 + 59) * 132 + 2];
+        return z;
+    });
+    CHECK(*evaluate_one(pred, truth, head_track(truth.positions), ob6)[Metric::MotionDistance] ==
+          doctest::Approx(1.0 - std::cos(delta)));
+    Tensor<double> w6 = window_to_rot6d(w63, body::Rot6dLayout::rows);
+    CHECK(w6.shape() == Shape{60, 132});
+    CHECK(w6[5 * 132 + 6 + 1] == get_rot(w63, 5, 1)(0, 1));  // rows layout: [R00 R01 R02 R10 R11 R12]
+    CHECK(error_of([&] { window_to_rot6d(Tensor<double>(Shape{60, 21, 3, 3})); }).find("[60, 21, 3, 3]") != std::string::npos);
     // Stride: only every 4th window; the rotation offset is constant so the value is unchanged.
     o.motion_stride = 4;
     FrameMetrics fs = compute_frame_metrics(pred, truth, head_track(truth.positions), o);

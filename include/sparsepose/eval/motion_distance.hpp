@@ -10,16 +10,19 @@
 //   windows:   [B, W, 22, 3, 3] for a batch encoder
 //   latent:    [D] per window (any D >= 1, the same for every call)
 //
-// An encoder that wants 6D features ([W, 132]) converts the matrices itself, in the layout it was
-// trained with.
+// An encoder over 6D features ([W, 132], the full motion encoder's input) is wrapped by
+// rot6d_window_encoder / rot6d_batch_encoder, which convert the matrices in the layout it was trained
+// with (window_to_rot6d).
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <utility>
 #include <vector>
 
 #include "../core/error.hpp"
+#include "../body/rotations.hpp"
 #include "../core/tensor.hpp"
 #include "joint_sets.hpp"
 
@@ -29,6 +32,30 @@ using MotionEncoder = std::function<Eigen::VectorXd(const Tensor<double>& window
 using BatchMotionEncoder = std::function<RowMatrix<double>(const Tensor<double>& windows)>;
 
 inline constexpr int kMotionWindow = 60;
+
+// [..., 22, 3, 3] -> [..., 132]: per frame, the 22 joints' 6D vectors in `layout`, joint-major.
+inline Tensor<double> window_to_rot6d(const Tensor<double>& rotations, body::Rot6dLayout layout = body::Rot6dLayout::columns) {
+    const Shape& s = rotations.shape();
+    if (s.rank() < 3 || s[-3] != kNumJoints || s[-2] != 3 || s[-1] != 3)
+        fail("window_to_rot6d: rotations must be [..., 22, 3, 3], got ", s.str());
+    std::vector<int64_t> dims = s.to_vector();
+    dims.resize(dims.size() - 3);
+    dims.push_back(kNumJoints * 6);
+    Tensor<double> out{Shape(dims)};
+    const int64_t mats = rotations.numel() / 9;
+    for (int64_t i = 0; i < mats; ++i) body::matrix_to_rot6d(rotations.data() + i * 9, out.data() + i * 6, layout);
+    return out;
+}
+
+// Adapters for an encoder that takes 6D windows: [W, 132] -> [D], or [B, W, 132] -> [B, D].
+inline MotionEncoder rot6d_window_encoder(std::function<Eigen::VectorXd(const Tensor<double>&)> f,
+                                          body::Rot6dLayout layout = body::Rot6dLayout::columns) {
+    return [f = std::move(f), layout](const Tensor<double>& w) { return f(window_to_rot6d(w, layout)); };
+}
+inline BatchMotionEncoder rot6d_batch_encoder(std::function<RowMatrix<double>(const Tensor<double>&)> f,
+                                              body::Rot6dLayout layout = body::Rot6dLayout::columns) {
+    return [f = std::move(f), layout](const Tensor<double>& ws) { return f(window_to_rot6d(ws, layout)); };
+}
 
 // Copies the W frames ending at `end` into `dst` (W * 22 * 9 doubles), repeating frame 0 before the start.
 inline void copy_window(const Tensor<double>& rotations, int64_t end, int window, double* dst) {
