@@ -113,6 +113,7 @@ double fma_peak(const Options& opt, int threads) {
 // ---- 2. GEMM shapes ----
 struct Shape3 {
     int64_t M, K, N;
+    bool trans_a;  // A stored [K, M] (a weight gradient g^T x) instead of [M, K]
     bool trans_b;  // B stored [N, K] (the linear layer's weight layout) instead of [K, N]
     const char* what;
 };
@@ -134,16 +135,18 @@ GemmRow bench_shape(const Options& opt, const Shape3& s) {
     const int64_t M = s.M, K = s.K, N = s.N;
     std::vector<float> A = random_vector(size_t(M * K), rng), B = random_vector(size_t(K * N), rng);
     std::vector<float> C(size_t(M * N), 0.f), R(size_t(M * N), 0.f);
-    const int64_t ldb = s.trans_b ? K : N;
+    const int64_t lda = s.trans_a ? M : K, ldb = s.trans_b ? K : N;
     const double flops = 2.0 * double(M) * double(N) * double(K);
-    auto run = [&] { sp::gemm<float>(false, s.trans_b, M, N, K, 1.f, A.data(), K, B.data(), ldb, 0.f, C.data(), N); };
+    auto run = [&] {
+        sp::gemm<float>(s.trans_a, s.trans_b, M, N, K, 1.f, A.data(), lda, B.data(), ldb, 0.f, C.data(), N);
+    };
 
     GemmRow row;
     row.s = s;
     // Validate outside the timing: gemm (at 2 threads) against the reference loop.
     sp::set_num_threads(opt.threads);
     run();
-    sp::gemm_ref<float>(false, s.trans_b, M, N, K, 1.f, A.data(), K, B.data(), ldb, 0.f, R.data(), N);
+    sp::gemm_ref<float>(s.trans_a, s.trans_b, M, N, K, 1.f, A.data(), lda, B.data(), ldb, 0.f, R.data(), N);
     for (size_t i = 0; i < C.size(); ++i)
         row.max_err = std::max(row.max_err, double(std::fabs(C[i] - R[i])) / (1.0 + std::fabs(double(R[i]))));
 
@@ -154,15 +157,17 @@ GemmRow bench_shape(const Options& opt, const Shape3& s) {
 
     // Plain Eigen, one thread (what the engine would get without its own split).
     sp::set_num_threads(1);
-    sp::ConstMatrixMap<float> a(A.data(), M, K);
     sp::MatrixMap<float> c(C.data(), M, N);
-    if (!s.trans_b) {
-        sp::ConstMatrixMap<float> b(B.data(), K, N);
-        row.eigen_1 = flops / time_per_call(opt, [&] { c.noalias() = a * b; }) / 1e9;
-    } else {
+    auto eigen = [&](const auto& a) {
+        if (!s.trans_b) {
+            sp::ConstMatrixMap<float> b(B.data(), K, N);
+            return flops / time_per_call(opt, [&] { c.noalias() = a * b; }) / 1e9;
+        }
         sp::ConstMatrixMap<float> b(B.data(), N, K);
-        row.eigen_1 = flops / time_per_call(opt, [&] { c.noalias() = a * b.transpose(); }) / 1e9;
-    }
+        return flops / time_per_call(opt, [&] { c.noalias() = a * b.transpose(); }) / 1e9;
+    };
+    row.eigen_1 = s.trans_a ? eigen(sp::ConstMatrixMap<float>(A.data(), K, M).transpose())
+                            : eigen(sp::ConstMatrixMap<float>(A.data(), M, K));
     sp::set_num_threads(opt.threads);
     g_sink = g_sink + C[0];
     return row;
@@ -230,36 +235,42 @@ int main(int argc, char** argv) {
     std::printf("\nfloat32 FMA peak: %.1f GFLOP/s on 1 thread, %.1f GFLOP/s on %d threads\n\n", peak1, peak2,
                 opt.threads);
 
+    // The shapes of issue 2 as (M x K)(K x N) with both operands plain, then the same products in the
+    // layouts the layers really call: linear forward x W^T (B transposed) and a weight gradient g^T x.
     std::vector<Shape3> shapes = {
-        {61, 512, 512, false, "per-frame"},    {61, 512, 1024, false, "per-frame"},
-        {64, 118, 512, false, "per-frame"},    {1952, 512, 1024, false, "training"},
-        {512, 512, 2048, false, "training"},   {61, 512, 512, true, "linear fwd"},
-        {61, 512, 1024, true, "linear fwd"},   {64, 118, 512, true, "linear fwd"},
+        {61, 512, 512, false, false, "per-frame"},   {61, 512, 1024, false, false, "per-frame"},
+        {64, 118, 512, false, false, "per-frame"},   {1952, 512, 1024, false, false, "training"},
+        {512, 512, 2048, false, false, "training"},  {61, 512, 512, false, true, "linear fwd"},
+        {61, 512, 1024, false, true, "linear fwd"},  {64, 118, 512, false, true, "linear fwd"},
+        {1952, 512, 1024, false, true, "linear fwd"}, {1024, 1952, 512, true, false, "weight grad"},
     };
     if (!opt.shape.empty()) {
-        Shape3 s{0, 0, 0, false, "custom"};
+        Shape3 s{0, 0, 0, false, false, "custom"};
         if (std::sscanf(opt.shape.c_str(), "%ldx%ldx%ld", &s.M, &s.K, &s.N) != 3 || s.M <= 0 || s.K <= 0 || s.N <= 0) {
             std::fprintf(stderr, "bench_gemm: --shape wants MxKxN with positive sizes, got '%s'\n", opt.shape.c_str());
             return 2;
         }
-        shapes = {s, Shape3{s.M, s.K, s.N, true, "custom"}};
+        shapes = {s, Shape3{s.M, s.K, s.N, false, true, "custom"}, Shape3{s.M, s.K, s.N, true, false, "custom"}};
     }
 
-    std::printf("%-22s %-11s %9s %7s %9s %7s %9s %7s  %s\n", "shape (MxK)(KxN)", "use", "1 thread", "%peak", "2 threads",
+    std::printf("%-24s %-11s %9s %7s %9s %7s %9s %7s  %s\n", "shape (MxK)(KxN)", "use", "1 thread", "%peak", "2 threads",
                 "%peak", "Eigen 1t", "ratio", "max rel err");
     bool ok = true;
     for (const auto& s : shapes) {
         GemmRow r = bench_shape(opt, s);
         char name[64];
-        std::snprintf(name, sizeof name, "(%ldx%ld)(%ldx%ld)%s", long(s.M), long(s.K), long(s.K), long(s.N),
-                      s.trans_b ? "^T" : "");
-        std::printf("%-22s %-11s %9.1f %6.1f%% %9.1f %6.1f%% %9.1f %6.2fx  %.1e\n", name, s.what, r.gflops_1,
+        if (s.trans_a)
+            std::snprintf(name, sizeof name, "(%ldx%ld)^T(%ldx%ld)", long(s.K), long(s.M), long(s.K), long(s.N));
+        else
+            std::snprintf(name, sizeof name, "(%ldx%ld)(%ldx%ld)%s", long(s.M), long(s.K), s.trans_b ? long(s.N) : long(s.K),
+                          s.trans_b ? long(s.K) : long(s.N), s.trans_b ? "^T" : "");
+        std::printf("%-24s %-11s %9.1f %6.1f%% %9.1f %6.1f%% %9.1f %6.2fx  %.1e\n", name, s.what, r.gflops_1,
                     100 * r.gflops_1 / peak1, r.gflops_2, 100 * r.gflops_2 / peak2, r.eigen_1, r.gflops_2 / r.eigen_1,
                     r.max_err);
         if (!(r.max_err < 1e-4)) ok = false;
     }
     std::printf("(GFLOP/s = 2*M*N*K / time; %%peak against the 1-thread and %d-thread FMA peak above; ratio = gemm at %d "
-                "threads / Eigen at 1; ^T = B stored [N, K] as a linear weight)\n\n",
+                "threads / Eigen at 1; (x)(W)^T = B stored [N, K] as a linear weight; (g)^T(x) = A stored [K, M])\n\n",
                 opt.threads, opt.threads);
 
     sp::set_num_threads(1);
