@@ -55,7 +55,9 @@ void check_layout(const std::string& name, Rot6dLayout layout, double tol) {
 TEST_CASE("rot6d_to_matrix matches PyTorch in all three layouts (forward and gradient)") {
     const std::pair<const char*, Rot6dLayout> cases[] = {
         {"rot6d_columns", Rot6dLayout::columns}, {"rot6d_rows", Rot6dLayout::rows}, {"rot6d_interleaved", Rot6dLayout::interleaved}};
-    for (const auto& [name, layout] : cases) {
+    for (const auto& c : cases) {
+        const std::string name = c.first;  // not a structured binding: doctest's macros capture it
+        const Rot6dLayout layout = c.second;
         REQUIRE_MESSAGE(fs::exists(fixture(name)), fixture(name).string());
         check_layout<double>(name, layout, 1e-12);
         check_layout<float>(name, layout, 1e-5);
