@@ -7,11 +7,14 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <limits>
 #include <sparsepose/sparsepose.hpp>
 #include <string>
 #include <utility>
 #include <vector>
+
+#include "../tools/fixtures/functional.hpp"
 
 using namespace sparsepose;
 
@@ -518,4 +521,31 @@ TEST_CASE("threaded kernels give the same bits at 1 and 2 threads") {
         for (int64_t i = 0; i < one[k].numel(); ++i) same = same && one[k][i] == two[k][i];
         CHECK_MESSAGE(same, "result " << k << " differs between 1 and 2 threads");
     }
+}
+
+TEST_CASE("PyTorch fixtures: functional ops, losses and layer_norm match torch 1.13 in double and float") {
+    // tests/data/fixtures/torch/*.safetensors: copies of shared/fixtures/torch (make_torch_fixtures.py,
+    // torch 1.13, float64): input, output and d sum(output * upstream) / d input. Run through the same
+    // runners as `sparsepose fixtures` (tools/fixtures/functional.hpp).
+    namespace fs = std::filesystem;
+    const char* d = std::getenv("SPARSEPOSE_TEST_DATA");
+    const fs::path dir = (d ? fs::path(d) : fs::path(SPARSEPOSE_SOURCE_DIR) / "tests" / "data") / "fixtures" / "torch";
+    fixtures::Registry reg;
+    fixtures::add_functional_fixture_runners(reg);
+    int rows = 0;
+    for (const char* name : {"gelu_erf", "gelu_tanh", "relu", "tanh", "sigmoid", "softmax", "log_softmax", "mse",
+                             "l2_rows", "cosine_distance", "layer_norm"}) {
+        const fs::path path = dir / (std::string(name) + ".safetensors");
+        REQUIRE_MESSAGE(fs::exists(path), path.string());
+        const fixtures::Case c = fixtures::load_case(path.string());
+        for (fixtures::Precision p : {fixtures::Precision::Double, fixtures::Precision::Float}) {
+            for (const fixtures::Row& r : fixtures::run_case(reg, c, p)) {
+                ++rows;
+                CHECK_MESSAGE(r.pass, name << " " << r.tensor << " " << fixtures::precision_name(p) << ": error "
+                                           << r.error << " " << r.note);
+            }
+        }
+    }
+    // 7 functional cases x 2 tensors + 3 losses x 3 + layer_norm x 4, in 2 precisions.
+    CHECK(rows == 2 * (7 * 2 + 3 * 3 + 4));
 }
