@@ -3,3 +3,5 @@
 #   build/bench/bench_gemm
 add_executable(bench_gemm bench_gemm.cpp)
 target_link_libraries(bench_gemm PRIVATE sparsepose_dev)
+add_executable(bench_nn bench_nn.cpp)
+target_link_libraries(bench_nn PRIVATE sparsepose_dev)

@@ -19,9 +19,8 @@ if(SPARSEPOSE_BUILD_TESTS)
   add_test(NAME tool_fk_past_end COMMAND sparsepose_tool fk ${PROJECT_SOURCE_DIR}/data/amass_smplh/skel__CMU_01_01.npz
            --first 2751 --out fk_unused.npy)
   set_tests_properties(tool_fk_past_end PROPERTIES LABELS unit WILL_FAIL TRUE)
-  # Fixture parity (sparsepose fixtures). The optimizer / schedule / clipping subset runs now;
-  # tool_fixtures_all covers every case and is DISABLED until the layer (tools/fixtures/layers.hpp),
-  # functional-op and rot6d runners exist: then remove DISABLED (and keep tool_fixtures_optim or drop it).
+  # Fixture parity (sparsepose fixtures): tool_fixtures_all runs every case (layers, functional ops, rot6d,
+  # optimizers) in double and float; the subsets below point at an area quickly when it fails.
   add_test(NAME tool_fixtures_optim COMMAND sparsepose_tool fixtures ${PROJECT_SOURCE_DIR}/tests/data/fixtures/torch
            --dtype both --filter adam --filter steplr --filter cosine_lr --filter clip_grad_norm)
   set_tests_properties(tool_fixtures_optim PROPERTIES LABELS unit)
@@ -29,7 +28,7 @@ if(SPARSEPOSE_BUILD_TESTS)
            --dtype both --filter rot6d)
   set_tests_properties(tool_fixtures_rot6d PROPERTIES LABELS unit)
   add_test(NAME tool_fixtures_all COMMAND sparsepose_tool fixtures ${PROJECT_SOURCE_DIR}/tests/data/fixtures/torch --dtype both)
-  set_tests_properties(tool_fixtures_all PROPERTIES LABELS unit DISABLED TRUE)
+  set_tests_properties(tool_fixtures_all PROPERTIES LABELS unit)
   add_test(NAME tool_fixtures_empty_dir COMMAND sparsepose_tool fixtures ${PROJECT_SOURCE_DIR}/tests/data/fixtures/empty)
   set_tests_properties(tool_fixtures_empty_dir PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "no \\*\\.safetensors file")
   # sparsepose prepare: the default split of the bundled data (Release only: it reads all 65 MB), and usage errors.
