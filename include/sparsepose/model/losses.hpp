@@ -48,6 +48,7 @@
 #include <cmath>
 #include <map>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -394,7 +395,8 @@ LossTerms<T> sparse_objective(const SparseMotionEncoder<T>& encoder, const Motio
 // truth: [B, S, 132] true local 6D  real: [B, S] (1 = real frame, 0 = padding)
 // motion_encoder: the frozen full motion encoder (needed when loss.motion > 0; nullptr otherwise)
 template <class T>
-LossTerms<T> sequence_objective(const SequenceModel<T>& model, const MotionEncoder<T>* motion_encoder, const Var<T>& x,
+LossTerms<T> sequence_objective(const SequenceModel<T>& model,
+                                const typename std::common_type<MotionEncoder<T>>::type* motion_encoder, const Var<T>& x,
                                 const Var<T>& latents, const Tensor<T>& truth, const Tensor<T>& real,
                                 const body::Skeleton& skeleton, const LossConfig& loss) {
     if (truth.rank() != 3 || truth.dim(2) != kPoseDim || truth.dim(0) != x.dim(0) || x.rank() != 3 ||
