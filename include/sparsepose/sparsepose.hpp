@@ -30,3 +30,7 @@
 #include "optim/lr_schedule.hpp"
 #include "optim/clip_grad.hpp"
 #include "eval/metrics.hpp"
+#include "model/config.hpp"
+#include "model/losses.hpp"
+#include "model/clip_targets.hpp"
+#include "model/model_io.hpp"
