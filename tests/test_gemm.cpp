@@ -212,6 +212,10 @@ TEST_CASE("gemm: beta == 0 ignores NaN in C, K == 0 and alpha == 0 only scale C,
     CHECK(C[1] == 0.0);
     // M == 0: nothing happens, nothing is read.
     gemm<double>(false, false, 0, 1, 2, 1.0, nullptr, 2, nullptr, 1, 0.0, nullptr, 1);
+    // Empty tensors as matmul passes them (leading dimension = K = 0): [2, 0] x [0, 1] zeroes C.
+    C[0] = 5;
+    gemm<double>(false, false, 2, 1, 0, 1.0, nullptr, 0, nullptr, 1, 0.0, C, 1);
+    CHECK(C[0] == 0.0);
 }
 
 TEST_CASE("gemm: bad sizes raise sparsepose::Error naming gemm and the values") {

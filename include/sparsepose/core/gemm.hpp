@@ -68,7 +68,7 @@ inline void gemm_check(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t
                        const void* B, int64_t ldb, const void* C, int64_t ldc) {
     if (M < 0 || N < 0 || K < 0) fail("gemm: negative size M=", M, " N=", N, " K=", K);
     const int64_t a_row = trans_a ? M : K, b_row = trans_b ? K : N;
-    if (lda < std::max<int64_t>(a_row, 1) || ldb < std::max<int64_t>(b_row, 1) || ldc < std::max<int64_t>(N, 1))
+    if (lda < a_row || ldb < b_row || ldc < N)
         fail("gemm: leading dimension too small: M=", M, " N=", N, " K=", K, " trans_a=", trans_a,
              " trans_b=", trans_b, " lda=", lda, " (needs >= ", a_row, ") ldb=", ldb, " (needs >= ", b_row,
              ") ldc=", ldc, " (needs >= ", N, ")");
