@@ -86,8 +86,9 @@ std::vector<std::string> npz_files(const std::string& dir) {
 }
 }  // namespace
 
-TEST_CASE("amass: every bundled SMPL+H file loads (and every shared one when ../shared is present)") {
-    for (const std::string& root : {kData, kShared}) {
+TEST_CASE("amass: every bundled SMPL+H file loads") {
+    // (The copies in ../shared/data are checked by test_data_amass_shared, a "long" test.)
+    for (const std::string& root : {kData}) {
         if (!fs::exists(root + "/amass_smplh")) {
             MESSAGE("no " << root << "/amass_smplh, skipped");
             continue;
@@ -131,7 +132,7 @@ TEST_CASE("amass: every bundled SMPL+H file loads (and every shared one when ../
 }
 
 TEST_CASE("amass: every MoSh pack sequence loads") {
-    for (const std::string& root : {kData, kShared}) {
+    for (const std::string& root : {kData}) {
         if (!fs::exists(root + kPack)) continue;
         AmassFileInfo info = inspect_amass(root + kPack);
         CHECK(info.kind == AmassFileKind::mosh_pack);

@@ -75,6 +75,16 @@ TEST_CASE("npy: v1/v2/v3 headers, float32, int32, int64, bool, empty") {
     CHECK(fo.to_double() == std::vector<double>{1.0, 2.0});
 }
 
+TEST_CASE("npy: the fast float decoding equals the byte-by-byte reference") {
+    for (const char* name : {"v1_f8_2x3.npy", "v2_f4_3.npy", "numpy_cmu_01_01_betas.npy", "scalar_f8.npy", "empty_0x3.npy"}) {
+        CAPTURE(name);
+        auto a = read_npy(good(name));
+        auto fast = a.to_double(), ref = npy_to_double_ref(a);
+        REQUIRE(fast.size() == ref.size());
+        CHECK((fast.empty() || std::memcmp(fast.data(), ref.data(), 8 * fast.size()) == 0));
+    }
+}
+
 TEST_CASE("npy: 0-d arrays and strings") {
     auto fps = read_npy(good("scalar_f8.npy"));
     CHECK(fps.shape.empty());

@@ -303,13 +303,12 @@ inline void NpyArray::check_size() const {
              bytes.size());
 }
 
-inline std::vector<double> NpyArray::to_double() const {
-    if (!is_numeric()) fail("npy: to_double() needs a numeric array, got dtype '", dtype, "' ", shape_str());
-    check_size();
-    const int64_t n = numel(), w = itemsize();
+// Reference decoding, byte by byte (any host): element i of a numeric array as double.
+inline std::vector<double> npy_to_double_ref(const NpyArray& a) {
+    const int64_t n = a.numel(), w = a.itemsize();
     std::vector<double> out(static_cast<size_t>(n));
-    const unsigned char* p = bytes.data();
-    const char k = kind();
+    const unsigned char* p = a.bytes.data();
+    const char k = a.kind();
     for (int64_t i = 0; i < n; ++i, p += w) {
         const uint64_t raw = detail::npy_load_le(p, static_cast<int>(w));
         double v = 0;
@@ -331,6 +330,35 @@ inline std::vector<double> NpyArray::to_double() const {
         out[static_cast<size_t>(i)] = v;
     }
     return out;
+}
+
+namespace detail {
+inline bool host_is_little_endian() {
+    const uint16_t one = 1;
+    unsigned char b;
+    std::memcpy(&b, &one, 1);
+    return b == 1;
+}
+}  // namespace detail
+
+// Fast path for float64 / float32 on little-endian hosts (a copy, or a widening loop); everything
+// else goes through npy_to_double_ref. Tested equal to the reference.
+inline std::vector<double> NpyArray::to_double() const {
+    if (!is_numeric()) fail("npy: to_double() needs a numeric array, got dtype '", dtype, "' ", shape_str());
+    check_size();
+    if (kind() == 'f' && detail::host_is_little_endian()) {
+        const auto n = static_cast<size_t>(numel());
+        std::vector<double> out(n);
+        if (itemsize() == 8) {
+            if (n) std::memcpy(out.data(), bytes.data(), 8 * n);
+        } else {
+            std::vector<float> f(n);
+            if (n) std::memcpy(f.data(), bytes.data(), 4 * n);
+            for (size_t i = 0; i < n; ++i) out[i] = f[i];
+        }
+        return out;
+    }
+    return npy_to_double_ref(*this);
 }
 
 inline std::vector<int64_t> NpyArray::to_int64() const {
