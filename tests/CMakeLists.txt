@@ -5,6 +5,10 @@ include(doctest)
 add_library(sparsepose_test_main OBJECT test_main.cpp)
 target_link_libraries(sparsepose_test_main PUBLIC sparsepose_dev doctest::doctest)
 
+# `cmake --build B --target sparsepose_unit_tests` builds only the unit-test executables (the sanitizer,
+# clang++ and no-OpenMP builds of scripts/test.sh use it to stay inside CI's time).
+add_custom_target(sparsepose_unit_tests)
+
 # sparsepose_add_test(NAME SOURCES... [LABELS label...])
 # Labels: "unit" (fast; the sanitizer build runs these), "long" (training runs; Release builds only).
 function(sparsepose_add_test name)
@@ -13,6 +17,9 @@ function(sparsepose_add_test name)
   target_link_libraries(${name} PRIVATE sparsepose_test_main sparsepose_dev doctest::doctest)
   if(NOT ARG_LABELS)
     set(ARG_LABELS unit)
+  endif()
+  if("unit" IN_LIST ARG_LABELS)
+    add_dependencies(sparsepose_unit_tests ${name})
   endif()
   doctest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}"
     ENVIRONMENT "SPARSEPOSE_TEST_DATA=${CMAKE_CURRENT_SOURCE_DIR}/data")
