@@ -34,16 +34,20 @@ run_ctest() {
   rm -f "$log"
 }
 
-# build NAME CMAKE_ARGS...: configures and builds in build-test/NAME; counts a build failure as a failure.
+# build NAME TARGETS CMAKE_ARGS...: configures and builds TARGETS ("all", or a space-separated list) in
+# build-test/NAME; counts a build failure as a failure.
 build() {
-  local name=$1; shift
-  echo "=== build $name"
-  if ! { cmake -S . -B "build-test/$name" -G Ninja "$@" >/dev/null && cmake --build "build-test/$name" -j"$jobs"; }; then
+  local name=$1 targets=$2; shift 2
+  echo "=== build $name ($targets)"
+  local target_args=()
+  [ "$targets" = all ] || for t in $targets; do target_args+=(--target "$t"); done
+  if ! { cmake -S . -B "build-test/$name" -G Ninja "$@" >/dev/null &&
+         cmake --build "build-test/$name" -j"$jobs" "${target_args[@]}"; }; then
     echo "build $name FAILED"; status=1; total_fail=$((total_fail + 1)); return 1
   fi
 }
 
-if build gcc -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release; then
+if build gcc all -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release; then
   echo "=== test gcc (all)"
   run_ctest build-test/gcc
   echo "=== installed package + consumer"
@@ -56,19 +60,21 @@ if build gcc -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release; then
     echo "consumer: FAILED"; status=1; total_fail=$((total_fail + 1))
   fi
 fi
-if build clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_BUILD_BENCHMARKS=OFF; then
+# The other builds compile only the unit tests and the tool (CI's time is bounded).
+unit_targets="sparsepose_unit_tests sparsepose_tool"
+if build clang "$unit_targets" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_BUILD_BENCHMARKS=OFF; then
   echo "=== test clang (unit)"
-  run_ctest build-test/clang -L unit
+  run_ctest build-test/clang -L unit -E _NOT_BUILT
 fi
-if build asan -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
+if build asan "$unit_targets" -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
      -DSPARSEPOSE_SANITIZE=ON -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
   echo "=== test asan+ubsan (unit)"
-  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 run_ctest build-test/asan -L unit
+  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 run_ctest build-test/asan -L unit -E _NOT_BUILT
 fi
-if build noomp -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_USE_OPENMP=OFF \
+if build noomp "$unit_targets" -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_USE_OPENMP=OFF \
      -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
   echo "=== test without OpenMP (unit)"
-  run_ctest build-test/noomp -L unit
+  run_ctest build-test/noomp -L unit -E _NOT_BUILT
 fi
 echo "${total_pass} passed, ${total_fail} failed"
 exit $status
