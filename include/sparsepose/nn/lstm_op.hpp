@@ -17,10 +17,9 @@
 // Backward, per layer from the top: one reverse loop over t computes dG_t [B, 4H] (element-wise) and
 // dh_{t-1} = dG_t W_hh, dc_{t-1} = dc_t f; then three GEMMs over all steps:
 //   dW_ih += dG^T X,  dW_hh += dG^T H_prev,  dX = dG W_ih,  and db_ih = db_hh += column sums of dG.
-// Threads: one OpenMP region per layer recurrence. With B >= threads each thread owns a block of batch
-// rows for all steps (no synchronisation); with fewer rows (batch 1) each thread owns a block of hidden
-// units (its rows of all four gates) and the threads meet at one barrier per step. No reduction crosses
-// threads, so results do not depend on the thread count.
+// Threads: one OpenMP region per layer recurrence, over shape-only chunks (see LstmPlan): blocks of batch
+// rows (no synchronisation), or for batch 1 blocks of hidden units with one barrier per step. No reduction
+// crosses chunks, so results are bit-identical at any thread count.
 #include <cmath>
 #include <memory>
 #include <vector>
@@ -49,34 +48,52 @@ struct LstmResult {
 
 namespace detail {
 
-// How a recurrence is split over threads.
-struct LstmSplit {
+// How a recurrence is cut into CHUNKS: blocks of batch rows (no synchronisation between them), or, for
+// fewer rows than chunks (batch 1), blocks of hidden units (each chunk its rows of all four gates; one
+// barrier per step). The chunks depend on the shape only, never on the thread count, and each chunk is
+// always computed by the same kernel calls; threads take contiguous ranges of chunks. So results are
+// bit-identical at any thread count.
+struct LstmPlan {
+    int64_t chunks = 1;
+    bool by_units = false;
+    int64_t step = 0;  // rows or units per chunk (the last may be shorter)
     int threads = 1;
-    bool by_units = false;  // false: blocks of batch rows; true: blocks of hidden units + a barrier per step
+
+    // Batch rows [b0, b1) and units [u0, u1) of chunk c.
+    void chunk(int64_t c, int64_t B, int64_t H, int64_t& b0, int64_t& b1, int64_t& u0, int64_t& u1) const {
+        b0 = 0, b1 = B, u0 = 0, u1 = H;
+        if (chunks == 1) return;
+        int64_t& lo = by_units ? u0 : b0;
+        int64_t& hi = by_units ? u1 : b1;
+        const int64_t n = by_units ? H : B;
+        lo = std::min(n, c * step);
+        hi = std::min(n, (c + 1) * step);
+    }
+    // Chunks [first, last) of thread tid of nt.
+    void range(int tid, int nt, int64_t& first, int64_t& last) const {
+        first = chunks * tid / nt;
+        last = chunks * (tid + 1) / nt;
+    }
 };
 
-inline LstmSplit lstm_split(int64_t B, int64_t H) {
-    LstmSplit s;
-    const int nt = num_threads();
-    if (nt <= 1 || in_parallel_region() || B * 4 * H * H < 32768) return s;
-    if (B >= nt) {
-        s.threads = nt;
-    } else if (H >= 32 * nt) {
-        s.threads = nt;
-        s.by_units = true;
-    }
-    return s;
-}
+inline constexpr int64_t kLstmMaxChunks = 4;
+inline constexpr double kLstmParallelMinWork = 32768;  // multiply-adds of one step's recurrent product
 
-// Block [begin, end) of `n` items for thread `tid` of `nt`, rounded to multiples of `align`.
-inline void lstm_block(int64_t n, int tid, int nt, int64_t align, int64_t& begin, int64_t& end) {
-    auto edge = [&](int k) {
-        if (k >= nt) return n;
-        int64_t e = (n * k / nt) / align * align;
-        return std::min(e, n);
-    };
-    begin = edge(tid);
-    end = edge(tid + 1);
+inline LstmPlan lstm_plan(int64_t B, int64_t H) {
+    LstmPlan p;
+    if (double(B) * 4 * H * H < kLstmParallelMinWork) return p;
+    if (B >= 2) {
+        p.chunks = std::min<int64_t>(B, kLstmMaxChunks);
+        p.step = (B + p.chunks - 1) / p.chunks;
+        p.chunks = (B + p.step - 1) / p.step;
+    } else if (H >= 64) {
+        p.by_units = true;
+        p.chunks = std::min<int64_t>(H / 32, kLstmMaxChunks >= 2 ? 2 : 1);
+        p.step = ((H + p.chunks - 1) / p.chunks + 15) / 16 * 16;  // multiples of 16 units (64-byte lines)
+        p.chunks = (H + p.step - 1) / p.step;
+    }
+    if (!in_parallel_region()) p.threads = static_cast<int>(std::min<int64_t>(num_threads(), p.chunks));
+    return p;
 }
 
 // Runs body(tid, nt) on `threads` threads (one region), or inline.
@@ -150,17 +167,17 @@ struct LstmLayerForward {
         const int64_t G4 = 4 * H, TT = T_;
         // Input projection of every step at once: Gx [B*T, 4H] = X [B*T, I] W_ih^T.
         gemm<T>(false, true, B * TT, G4, I, T(1), x, I, w_ih, I, T(0), gates, G4);
-        const LstmSplit split = lstm_split(B, H);
-        lstm_region(split.threads, [&](int tid, int nt) {
-            int64_t b0 = 0, b1 = B, u0 = 0, u1 = H;
-            if (split.by_units)
-                lstm_block(H, tid, nt, 16, u0, u1);
-            else
-                lstm_block(B, tid, nt, 1, b0, b1);
-            const int64_t nb = b1 - b0, nu = u1 - u0;
+        const LstmPlan plan = lstm_plan(B, H);
+        lstm_region(plan.threads, [&](int tid, int nt) {
+            int64_t ch0, ch1;
+            plan.range(tid, nt, ch0, ch1);
             for (int64_t t = 0; t < TT; ++t) {
-                if (nb > 0 && nu > 0) {
-                    // Recurrent product for my rows and units: G_t += h_{t-1} W_hh^T (rows of all 4 gates).
+                for (int64_t ch = ch0; ch < ch1; ++ch) {
+                    int64_t b0, b1, u0, u1;
+                    plan.chunk(ch, B, H, b0, b1, u0, u1);
+                    const int64_t nb = b1 - b0, nu = u1 - u0;
+                    if (nb <= 0 || nu <= 0) continue;
+                    // Recurrent product for the chunk: G_t += h_{t-1} W_hh^T (its rows of all 4 gates).
                     const T* hp = t > 0 ? y + (b0 * TT + t - 1) * H : (h0 ? h0 + b0 * H : nullptr);
                     const int64_t ldh = t > 0 ? TT * H : H;
                     if (hp)
@@ -175,7 +192,7 @@ struct LstmLayerForward {
                                           co + u0, y + row * H + u0);
                     }
                 }
-                lstm_barrier(split.by_units);
+                lstm_barrier(plan.by_units && nt > 1);
             }
         });
         for (int64_t b = 0; b < B; ++b) {
@@ -216,16 +233,16 @@ struct LstmLayerBackward {
         std::vector<T> dh(static_cast<size_t>(B * H), T(0)), dc(static_cast<size_t>(B * H), T(0));
         if (dh_n) std::copy(dh_n, dh_n + B * H, dh.begin());
         if (dc_n) std::copy(dc_n, dc_n + B * H, dc.begin());
-        const LstmSplit split = lstm_split(B, H);
-        lstm_region(split.threads, [&](int tid, int nt) {
-            int64_t b0 = 0, b1 = B, u0 = 0, u1 = H;
-            if (split.by_units)
-                lstm_block(H, tid, nt, 16, u0, u1);
-            else
-                lstm_block(B, tid, nt, 1, b0, b1);
-            const int64_t nb = b1 - b0, nu = u1 - u0;
+        const LstmPlan plan = lstm_plan(B, H);
+        lstm_region(plan.threads, [&](int tid, int nt) {
+            int64_t ch0, ch1;
+            plan.range(tid, nt, ch0, ch1);
             for (int64_t t = TT - 1; t >= 0; --t) {
-                if (nb > 0 && nu > 0)
+                for (int64_t ch = ch0; ch < ch1; ++ch) {
+                    int64_t b0, b1, u0, u1;
+                    plan.chunk(ch, B, H, b0, b1, u0, u1);
+                    const int64_t nu = u1 - u0;
+                    if (b1 <= b0 || nu <= 0) continue;
                     for (int64_t b = b0; b < b1; ++b) {
                         const int64_t row = b * TT + t;
                         const T* gr = gates + row * G4 + u0;
@@ -246,11 +263,16 @@ struct LstmLayerBackward {
                         Eigen::Map<A>(dg + 3 * H, nu) = dhm * tc * o * (T(1) - o);
                         dcm *= f;  // dc_{t-1}
                     }
-                lstm_barrier(split.by_units);
-                // dh_{t-1} [my rows, my units] = dG_t [my rows, all 4H] W_hh [4H, my units]
-                if (nb > 0 && nu > 0)
-                    gemm<T>(false, false, nb, nu, G4, T(1), dG + (b0 * TT + t) * G4, TT * G4, w_hh + u0, H, T(0),
-                            dh.data() + b0 * H + u0, H);
+                }
+                lstm_barrier(plan.by_units && nt > 1);
+                // dh_{t-1} [chunk rows, chunk units] = dG_t [chunk rows, all 4H] W_hh [4H, chunk units]
+                for (int64_t ch = ch0; ch < ch1; ++ch) {
+                    int64_t b0, b1, u0, u1;
+                    plan.chunk(ch, B, H, b0, b1, u0, u1);
+                    if (b1 <= b0 || u1 <= u0) continue;
+                    gemm<T>(false, false, b1 - b0, u1 - u0, G4, T(1), dG + (b0 * TT + t) * G4, TT * G4, w_hh + u0, H,
+                            T(0), dh.data() + b0 * H + u0, H);
+                }
             }
         });
         if (dh0)
