@@ -333,7 +333,7 @@ inline std::vector<double> npy_to_double_ref(const NpyArray& a) {
 }
 
 namespace detail {
-inline bool host_is_little_endian() {
+inline bool npy_host_is_little_endian() {
     const uint16_t one = 1;
     unsigned char b;
     std::memcpy(&b, &one, 1);
@@ -346,7 +346,7 @@ inline bool host_is_little_endian() {
 inline std::vector<double> NpyArray::to_double() const {
     if (!is_numeric()) fail("npy: to_double() needs a numeric array, got dtype '", dtype, "' ", shape_str());
     check_size();
-    if (kind() == 'f' && detail::host_is_little_endian()) {
+    if (kind() == 'f' && detail::npy_host_is_little_endian()) {
         const auto n = static_cast<size_t>(numel());
         std::vector<double> out(n);
         if (itemsize() == 8) {
