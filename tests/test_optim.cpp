@@ -61,6 +61,17 @@ void randomize(Tensor<T>& t, Rng& rng, double scale) {
     for (int64_t i = 0; i < t.numel(); ++i) t[i] = static_cast<T>(scale * rng.normal());
 }
 
+// Equal up to a few ulps: the kernel and the reference evaluate the same expressions, but a compiler may
+// contract a * b + c into an FMA in one loop and not the other (GCC's default -ffp-contract=fast).
+template <class T>
+bool close_ulps(const Tensor<T>& a, const Tensor<T>& b) {
+    if (a.shape() != b.shape()) return false;
+    for (int64_t i = 0; i < a.numel(); ++i)
+        if (!(std::abs(a[i] - b[i]) <= T(16) * std::numeric_limits<T>::epsilon() * std::max(T(1), std::abs(b[i]))))
+            return false;
+    return true;
+}
+
 template <class T>
 bool same_bits(const Tensor<T>& a, const Tensor<T>& b) {
     return a.numel() == b.numel() &&
@@ -69,8 +80,8 @@ bool same_bits(const Tensor<T>& a, const Tensor<T>& b) {
 
 }  // namespace
 
-TEST_CASE_TEMPLATE("Adam/AdamW over the flat store == the per-tensor reference, bit for bit; frozen untouched", T, float,
-                   double) {
+TEST_CASE_TEMPLATE("Adam/AdamW over the flat store == the per-tensor reference (up to FMA contraction); frozen untouched",
+                   T, float, double) {
     for (bool decoupled : {false, true}) {
         CAPTURE(decoupled);
         set_num_threads(2);
@@ -94,7 +105,7 @@ TEST_CASE_TEMPLATE("Adam/AdamW over the flat store == the per-tensor reference, 
                 auto& r = ref[p.name];
                 adam_reference_step(r[0], p.grad, r[1], r[2], step, o);
                 CAPTURE(p.name);
-                CHECK(same_bits(p.value, r[0]));
+                CHECK(close_ulps(p.value, r[0]));
             }
         }
         CHECK(same_bits(s.get("frozen.weight").value, frozen_before));
@@ -107,8 +118,8 @@ TEST_CASE_TEMPLATE("Adam/AdamW over the flat store == the per-tensor reference, 
         }
         // m and v of a trainable parameter equal the reference's.
         const auto& dw = s.get("dec.weight");
-        CHECK(same_bits(Tensor<T>::view(const_cast<T*>(opt.exp_avg().data()) + dw.offset, dw.shape()).clone(),
-                        ref["dec.weight"][1]));
+        CHECK(close_ulps(Tensor<T>::view(const_cast<T*>(opt.exp_avg().data()) + dw.offset, dw.shape()).clone(),
+                         ref["dec.weight"][1]));
     }
 }
 

@@ -92,6 +92,18 @@ struct TensorEntry {
 
 namespace detail {
 
+// Whether the host stores numbers little-endian (then file data is copied as is).
+inline bool host_is_little_endian() {
+#if defined(__BYTE_ORDER__) && defined(__ORDER_LITTLE_ENDIAN__)
+    return __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__;
+#else
+    const uint16_t one = 1;
+    unsigned char first;
+    std::memcpy(&first, &one, 1);
+    return first == 1;
+#endif
+}
+
 inline uint64_t load_le(const unsigned char* p, int bytes) {
     uint64_t v = 0;
     for (int i = bytes - 1; i >= 0; --i) v = (v << 8) | p[i];
@@ -142,10 +154,14 @@ public:
 
     // Reads and validates a whole file; throws sparsepose::Error naming the file (and tensor) on any problem.
     static SafetensorsFile open(const std::string& path) {
-        std::ifstream in(path, std::ios::binary);
+        std::ifstream in(path, std::ios::binary | std::ios::ate);
         if (!in) fail("safetensors '", path, "': cannot open the file (", std::strerror(errno), ")");
-        std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-        if (in.bad()) fail("safetensors '", path, "': read error");
+        const std::streamoff size = in.tellg();
+        if (size < 0) fail("safetensors '", path, "': cannot determine the file size");
+        std::string bytes(static_cast<size_t>(size), '\0');
+        in.seekg(0);
+        if (size > 0) in.read(&bytes[0], static_cast<std::streamsize>(size));
+        if (!in || in.gcount() != static_cast<std::streamsize>(size)) fail("safetensors '", path, "': read error");
         return from_bytes(std::move(bytes), path);
     }
 
@@ -198,11 +214,15 @@ public:
         return t;
     }
 
-    // Converts the entry's data into dst (numel() elements).
+    // Converts the entry's elements [first, first + count) (default: all) into dst.
     template <class T>
-    void read_into(const TensorEntry& e, T* dst) const {
-        const unsigned char* src = data_begin() + e.begin;
-        const int64_t n = e.numel();
+    void read_into(const TensorEntry& e, T* dst, int64_t first = 0, int64_t count = -1) const {
+        if (count < 0) count = e.numel() - first;
+        if (first < 0 || first + count > e.numel())
+            fail("safetensors '", label_, "': tensor '", e.name, "': elements [", first, ", ", first + count,
+                 ") out of range for ", e.numel());
+        const unsigned char* src = data_begin() + e.begin + static_cast<uint64_t>(first) * dtype_size(e.dtype);
+        const int64_t n = count;
         switch (e.dtype) {
             case DType::F16:
                 for (int64_t i = 0; i < n; ++i)
@@ -213,15 +233,31 @@ public:
                     dst[i] = static_cast<T>(detail::bf16_to_float(static_cast<uint16_t>(detail::load_le(src + 2 * i, 2))));
                 break;
             case DType::F32:
-                for (int64_t i = 0; i < n; ++i)
-                    dst[i] = static_cast<T>(detail::bits_to_float(static_cast<uint32_t>(detail::load_le(src + 4 * i, 4))));
+                if (detail::host_is_little_endian()) {
+                    if (std::is_same<T, float>::value) {
+                        if (n > 0) std::memcpy(static_cast<void*>(dst), src, static_cast<size_t>(n) * 4);
+                    } else {
+                        for (int64_t i = 0; i < n; ++i) {
+                            float f;
+                            std::memcpy(&f, src + 4 * i, 4);
+                            dst[i] = static_cast<T>(f);
+                        }
+                    }
+                } else {
+                    for (int64_t i = 0; i < n; ++i)
+                        dst[i] = static_cast<T>(detail::bits_to_float(static_cast<uint32_t>(detail::load_le(src + 4 * i, 4))));
+                }
                 break;
             case DType::F64:
+                if (detail::host_is_little_endian() && std::is_same<T, double>::value) {
+                    if (n > 0) std::memcpy(static_cast<void*>(dst), src, static_cast<size_t>(n) * 8);
+                    break;
+                }
                 for (int64_t i = 0; i < n; ++i) {
                     const double v = detail::bits_to_double(detail::load_le(src + 8 * i, 8));
                     dst[i] = static_cast<T>(v);
-                    if (std::isfinite(v) && !std::isfinite(dst[i]))
-                        fail("safetensors '", label_, "': tensor '", e.name, "' element ", i, " = ", v,
+                    if (std::isinf(dst[i]) && !std::isinf(v))
+                        fail("safetensors '", label_, "': tensor '", e.name, "' element ", first + i, " = ", v,
                              " does not fit in float");
                 }
                 break;
@@ -397,6 +433,13 @@ private:
 // Layout follows the safetensors writer: data sorted by dtype size (largest first), then by name, offsets
 // contiguous from 0; header = compact JSON padded with spaces to a multiple of 8 bytes.
 class SafetensorsWriter {
+    struct Pending {
+        std::string name;
+        DType dtype;
+        std::vector<int64_t> shape;
+        std::string bytes;
+    };
+
 public:
     void set_metadata(const std::string& key, const std::string& value) { metadata_[key] = value; }
 
@@ -417,7 +460,13 @@ public:
         const int64_t n = shape.numel();
         const int w = static_cast<int>(dtype_size(dtype));
         p.bytes.resize(static_cast<size_t>(n) * static_cast<size_t>(w));
-        auto* out = reinterpret_cast<unsigned char*>(&p.bytes[0]);
+        auto* out = reinterpret_cast<unsigned char*>(p.bytes.empty() ? nullptr : &p.bytes[0]);
+        const bool same = (dtype == DType::F32) == std::is_same<T, float>::value;
+        if (same && detail::host_is_little_endian()) {
+            if (n > 0) std::memcpy(out, static_cast<const void*>(data), p.bytes.size());
+            pending_.push_back(std::move(p));
+            return;
+        }
         for (int64_t i = 0; i < n; ++i) {
             if (dtype == DType::F32) {
                 const float f = static_cast<float>(data[i]);
@@ -447,12 +496,53 @@ public:
 
     // The complete file.
     std::string to_bytes() const {
+        const std::vector<const Pending*> order = sorted();
+        std::string out = header_bytes(order);
+        size_t total = out.size();
+        for (const Pending* p : order) total += p->bytes.size();
+        out.reserve(total);
+        for (const Pending* p : order) out += p->bytes;
+        return out;
+    }
+
+    // Writes to `path` through a temporary file in the same directory, renamed into place at the end, so an
+    // interrupted write never leaves a truncated file under the final name.
+    void write(const std::string& path) const {
+        const std::vector<const Pending*> order = sorted();
+        const std::string header = header_bytes(order);
+        const std::string tmp = path + ".tmp";
+        {
+            std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+            if (!out) fail("safetensors '", path, "': cannot open '", tmp, "' for writing (", std::strerror(errno), ")");
+            out.write(header.data(), static_cast<std::streamsize>(header.size()));
+            for (const Pending* p : order) out.write(p->bytes.data(), static_cast<std::streamsize>(p->bytes.size()));
+            out.flush();
+            if (!out) {
+                out.close();
+                std::remove(tmp.c_str());
+                fail("safetensors '", path, "': write error (disk full?)");
+            }
+        }
+        if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+            std::remove(tmp.c_str());
+            fail("safetensors '", path, "': cannot rename the temporary file into place (", std::strerror(errno), ")");
+        }
+    }
+
+private:
+    // Data order: largest dtype first, then by name.
+    std::vector<const Pending*> sorted() const {
         std::vector<const Pending*> order;
         for (const auto& p : pending_) order.push_back(&p);
         std::sort(order.begin(), order.end(), [](const Pending* a, const Pending* b) {
             if (dtype_size(a->dtype) != dtype_size(b->dtype)) return dtype_size(a->dtype) > dtype_size(b->dtype);
             return a->name < b->name;
         });
+        return order;
+    }
+
+    // The 8-byte length and the padded JSON header for tensors in `order`.
+    std::string header_bytes(const std::vector<const Pending*>& order) const {
         nlohmann::json h = nlohmann::json::object();
         uint64_t off = 0;
         for (const Pending* p : order) {
@@ -465,39 +555,9 @@ public:
         std::string out(8, '\0');
         detail::store_le(reinterpret_cast<unsigned char*>(&out[0]), header.size(), 8);
         out += header;
-        out.reserve(out.size() + off);
-        for (const Pending* p : order) out += p->bytes;
         return out;
     }
 
-    // Writes to `path` through a temporary file in the same directory, renamed into place at the end, so an
-    // interrupted write never leaves a truncated file under the final name.
-    void write(const std::string& path) const {
-        const std::string bytes = to_bytes();
-        const std::string tmp = path + ".tmp";
-        {
-            std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-            if (!out) fail("safetensors '", path, "': cannot open '", tmp, "' for writing (", std::strerror(errno), ")");
-            out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-            out.flush();
-            if (!out) {
-                std::remove(tmp.c_str());
-                fail("safetensors '", path, "': write error");
-            }
-        }
-        if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-            std::remove(tmp.c_str());
-            fail("safetensors '", path, "': cannot rename the temporary file into place (", std::strerror(errno), ")");
-        }
-    }
-
-private:
-    struct Pending {
-        std::string name;
-        DType dtype;
-        std::vector<int64_t> shape;
-        std::string bytes;
-    };
     std::vector<Pending> pending_;
     std::map<std::string, std::string> metadata_;
 };

@@ -7,13 +7,16 @@
 //
 // Loading is all-or-nothing: every name and shape is checked first, and a mismatch lists ALL missing,
 // unexpected and mis-shaped tensors in one message; the store is only written when everything matches.
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <map>
 #include <optional>
 #include <sstream>
 #include <string>
+#include <vector>
 
+#include "../core/finite.hpp"
 #include "../nn/parameter_store.hpp"
 #include "safetensors.hpp"
 
@@ -116,18 +119,23 @@ void load_parameters(const SafetensorsFile& f, nn::ParameterStore<T>& store, con
         s.pop_back();
         throw Error(s);
     }
-    // Convert everything first, then commit, so that a bad value leaves the store untouched.
-    std::vector<Tensor<T>> loaded;
+    // Check every value first (converted in small blocks, no second copy of the model), then copy, so a bad
+    // value leaves the store untouched.
+    constexpr int64_t kBlock = 16384;
+    std::vector<T> scratch(static_cast<size_t>(kBlock));
     for (const auto& p : store.entries()) {
-        Tensor<T> t = f.tensor<T>(prefix + p.name);
-        for (int64_t i = 0; i < t.numel(); ++i)
-            if (!std::isfinite(t[i]))
-                fail("weights '", f.label(), "': tensor '", prefix + p.name, "' element ", i, " is ", t[i],
+        const TensorEntry& e = f.entry(prefix + p.name);
+        for (int64_t b = 0; b < e.numel(); b += kBlock) {
+            const int64_t n = std::min(kBlock, e.numel() - b);
+            f.read_into(e, scratch.data(), b, n);
+            if (!all_finite(scratch.data(), n)) {
+                const int64_t i = first_non_finite(scratch.data(), n);
+                fail("weights '", f.label(), "': tensor '", e.name, "' element ", b + i, " is ", scratch[static_cast<size_t>(i)],
                      " (not finite)");
-        loaded.push_back(std::move(t));
+            }
+        }
     }
-    size_t i = 0;
-    for (auto& p : store.entries()) p.value.copy_from(loaded[i++]);
+    for (auto& p : store.entries()) f.read_into(f.entry(prefix + p.name), p.value.data());
 }
 
 // Opens, validates and loads a weights file; returns its metadata (config included).

@@ -17,10 +17,11 @@
 // (PyTorch skips parameters whose .grad is None the same way). Scalars are computed in double and rounded
 // to T where PyTorch rounds them to the tensor's dtype.
 //
-// The kernel: one pass over the flat buffer split into contiguous chunks (in parallel above
-// kParallelElements); each chunk walks the trainable segments it overlaps. Purely element-wise, so the
-// result does not depend on the thread count. adam_reference_step() is the plain per-tensor form it is
-// tested against.
+// The kernel: one pass over the trainable parts of the flat buffer, in blocks of 512 elements counted from
+// each parameter's start, whole blocks per thread (in parallel above kParallelElements). Element-wise and
+// block-aligned, so the result is bit-identical at any thread count. adam_reference_step() is the plain
+// per-tensor form it is tested against (equal up to FMA contraction, which compilers may apply to the two
+// loops differently: the test allows a few ulps; without contraction they agree exactly).
 //
 // State (step counts, m, v and the hyperparameters, lr included) saves to / restores from the weights
 // format (weights_format.md, section 5), so a resumed run is bit-identical to an uninterrupted one.
@@ -33,6 +34,7 @@
 #include <string>
 #include <vector>
 
+#include "../core/finite.hpp"
 #include "../core/ops/elementwise.hpp"
 #include "../io/safetensors.hpp"
 #include "../io/weights.hpp"
@@ -101,18 +103,42 @@ AdamScalars<T> adam_scalars(const AdamOptions& o, int64_t t) {
     return s;
 }
 
-// Elements [b, e) of one parameter.
+// The element formulas, shared by the kernel and the reference so both evaluate the very same expressions
+// (a compiler that contracts a * b + c into an FMA then does it identically in both).
+template <class T>
+inline T adam_grad(T g, T p, const AdamScalars<T>& s) {
+    return s.l2 ? g + s.wd * p : g;  // grad.add(param, alpha=weight_decay)
+}
+template <class T>
+inline void adam_moments(T& m, T& v, T g, const AdamScalars<T>& s) {
+    m = m * s.beta1 + s.one_minus_beta1 * g;      // exp_avg.mul_(beta1).add_(grad, alpha=1 - beta1)
+    v = v * s.beta2 + s.one_minus_beta2 * g * g;  // exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
+}
+// AdamW's decay p *= 1 - lr * wd comes first in PyTorch; the moments do not read p then, so applying it
+// here, right before the update, is the same computation.
+template <class T>
+inline T adam_param(T p, T m, T sqrt_v, const AdamScalars<T>& s) {
+    if (s.decoupled) p = p * s.decay;                // param.mul_(1 - lr * weight_decay)
+    const T denom = sqrt_v / s.bc2_sqrt + s.eps;      // (exp_avg_sq.sqrt() / bias_correction2_sqrt).add_(eps)
+    return p + (-s.step_size) * m / denom;          // param.addcdiv_(exp_avg, denom, value=-step_size)
+}
+
+inline constexpr int64_t kAdamBlock = 512;
+
+// Elements [b, e) (at most kAdamBlock) of one parameter: a plain loop for the moments, Eigen's vectorised
+// sqrt (a correctly rounded IEEE operation, so equal to std::sqrt), a plain loop for the update. std::sqrt
+// inside the loop would keep it scalar (errno handling blocks vectorisation).
 template <class T>
 inline void adam_kernel(T* p, const T* g, T* m, T* v, int64_t b, int64_t e, const AdamScalars<T>& s) {
-    for (int64_t i = b; i < e; ++i) {
-        T gi = g[i];
-        if (s.l2) gi = gi + s.wd * p[i];
-        if (s.decoupled) p[i] = p[i] * s.decay;
-        m[i] = m[i] * s.beta1 + s.one_minus_beta1 * gi;
-        v[i] = v[i] * s.beta2 + s.one_minus_beta2 * gi * gi;
-        const T denom = std::sqrt(v[i]) / s.bc2_sqrt + s.eps;
-        p[i] = p[i] + (-s.step_size) * m[i] / denom;
-    }
+    alignas(64) T root[kAdamBlock];
+    const int64_t n = e - b;
+    T* pb = p + b;
+    const T* gb = g + b;
+    T* mb = m + b;
+    T* vb = v + b;
+    for (int64_t i = 0; i < n; ++i) adam_moments(mb[i], vb[i], adam_grad(gb[i], pb[i], s), s);
+    ArrayMap<T>(root, n) = ConstArrayMap<T>(vb, n).sqrt();
+    for (int64_t i = 0; i < n; ++i) pb[i] = adam_param(pb[i], mb[i], root[i], s);
 }
 
 inline std::string exact_decimal(double x) {
@@ -133,13 +159,9 @@ void adam_reference_step(Tensor<T>& p, const Tensor<T>& grad, Tensor<T>& m, Tens
              m.shape().str(), ", v ", v.shape().str());
     const detail::AdamScalars<T> s = detail::adam_scalars<T>(o, t);
     for (int64_t i = 0; i < p.numel(); ++i) {
-        T gi = grad[i];
-        if (s.l2) gi = gi + s.wd * p[i];                        // grad = grad.add(param, alpha=weight_decay)
-        if (s.decoupled) p[i] = p[i] * s.decay;                 // param.mul_(1 - lr * weight_decay)
-        m[i] = m[i] * s.beta1 + s.one_minus_beta1 * gi;         // exp_avg.mul_(beta1).add_(grad, alpha=1 - beta1)
-        v[i] = v[i] * s.beta2 + s.one_minus_beta2 * gi * gi;    // exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
-        const T denom = std::sqrt(v[i]) / s.bc2_sqrt + s.eps;   // (exp_avg_sq.sqrt() / bias_correction2_sqrt).add_(eps)
-        p[i] = p[i] + (-s.step_size) * m[i] / denom;            // param.addcdiv_(exp_avg, denom, value=-step_size)
+        const T gi = detail::adam_grad(grad[i], p[i], s);
+        detail::adam_moments(m[i], v[i], gi, s);
+        p[i] = detail::adam_param(p[i], m[i], std::sqrt(v[i]), s);
     }
 }
 
@@ -174,31 +196,40 @@ public:
             for (const auto& e : entries) {
                 if (!e.trainable) continue;
                 const int64_t n = e.value.numel();
-                for (int64_t i = 0; i < n; ++i)
-                    if (!std::isfinite(g[e.offset + i]))
-                        fail(name(), ": gradient of '", e.name, "' ", e.shape().str(), " has a non-finite value (",
-                             g[e.offset + i], " at element ", i, "); no parameter was updated");
+                if (all_finite(g + e.offset, n)) continue;
+                const int64_t i = first_non_finite(g + e.offset, n);
+                fail(name(), ": gradient of '", e.name, "' ", e.shape().str(), " has a non-finite value (",
+                     g[e.offset + i], " at element ", i, "); no parameter was updated");
             }
         }
+        // Work is cut into blocks of kAdamBlock elements counted from each parameter's start, and threads
+        // take whole blocks: every element goes through the same code path (vector body or scalar tail) at any
+        // thread count, so the result is bit-identical at 1 or N threads even when the compiler contracts
+        // a * b + c into FMAs differently in the two paths.
         segments_.clear();
+        int64_t blocks = 0;
         size_t k = 0;
         for (auto& e : entries) {
             const size_t idx = k++;
-            if (!e.trainable || e.value.numel() == 0) {
-                if (e.trainable) ++steps_[idx];
-                continue;
-            }
+            if (!e.trainable) continue;
             const int64_t t = ++steps_[idx];
-            segments_.push_back({e.offset, e.offset + e.value.numel(), detail::adam_scalars<T>(opt_, t)});
+            const int64_t n = e.value.numel();
+            if (n == 0) continue;
+            segments_.push_back({e.offset, e.offset + n, blocks, detail::adam_scalars<T>(opt_, t)});
+            blocks += (n + detail::kAdamBlock - 1) / detail::kAdamBlock;
         }
         T* m = m_.data();
         T* v = v_.data();
         const std::vector<Segment>& segs = segments_;
-        sparsepose::detail::for_ranges(store_->numel(), [&](int64_t b, int64_t e) {
+        sparsepose::detail::for_chunks(blocks, store_->numel(), [&](int64_t b, int64_t e) {
             auto it = std::upper_bound(segs.begin(), segs.end(), b,
-                                       [](int64_t x, const Segment& s) { return x < s.end; });
-            for (; it != segs.end() && it->begin < e; ++it)
-                detail::adam_kernel(p, g, m, v, std::max(b, it->begin), std::min(e, it->end), it->s);
+                                       [](int64_t x, const Segment& sg) { return x < sg.first_block; });
+            --it;  // the segment holding block b (segs[0].first_block == 0 <= b)
+            for (int64_t blk = b; blk < e; ++blk) {
+                while (blk >= it->first_block + (it->end - it->begin + detail::kAdamBlock - 1) / detail::kAdamBlock) ++it;
+                const int64_t lo = it->begin + (blk - it->first_block) * detail::kAdamBlock;
+                detail::adam_kernel(p, g, m, v, lo, std::min(it->end, lo + detail::kAdamBlock), it->s);
+            }
         });
     }
 
@@ -306,7 +337,8 @@ public:
 
 private:
     struct Segment {
-        int64_t begin, end;
+        int64_t begin, end;   // element range in the flat buffers
+        int64_t first_block;  // index of its first block in this step's numbering
         detail::AdamScalars<T> s;
     };
     static bool reserved(const std::string& k) {
