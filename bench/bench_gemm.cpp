@@ -1,6 +1,6 @@
 // bench_gemm: float32 speed of sparsepose::gemm on the models' shapes, against this machine's FMA peak.
 //
-//   bench_gemm [--reps N] [--min-ms MS] [--shape MxKxN] [--threads T]
+//   bench_gemm [--reps N] [--min-ms MS] [--shape MxKxN] [--threads T] [--best]
 //
 // Prints, in this order:
 //  1. the float32 FMA peak measured with a small loop (independent accumulators, plain C++ the compiler
@@ -12,6 +12,8 @@
 //     NoGradGuard, in ns/op.
 // Every figure is the median over --reps repetitions (default 11), each repetition running for at least
 // --min-ms milliseconds (default 30). Wall-clock on a shared 2-vCPU VM is noisy: check `uptime` first.
+// --best reports the fastest repetition instead of the median: on a machine that other jobs keep busy
+// (a 2-thread region stalls whenever one of its threads is descheduled) it estimates the uncontended speed.
 // Each result of gemm is validated against gemm_ref (outside the timing) before it is timed.
 #include <algorithm>
 #include <chrono>
@@ -37,6 +39,7 @@ struct Options {
     double min_ms = 30;
     std::string shape;  // only this MxKxN when set
     int threads = 2;    // the "2 threads" column
+    bool best = false;  // report the fastest repetition instead of the median
 };
 
 using Clock = std::chrono::steady_clock;
@@ -44,7 +47,7 @@ using Clock = std::chrono::steady_clock;
 // Keeps the optimiser from dropping a result.
 volatile float g_sink = 0;
 
-// Median seconds per call of fn, over opt.reps repetitions of at least opt.min_ms each.
+// Median (or, with --best, smallest) seconds per call of fn, over opt.reps repetitions of >= opt.min_ms each.
 double time_per_call(const Options& opt, const std::function<void()>& fn) {
     // Warm up (first touch, OpenMP thread creation) and size the inner loop.
     fn();
@@ -65,6 +68,7 @@ double time_per_call(const Options& opt, const std::function<void()>& fn) {
         for (int64_t i = 0; i < inner; ++i) fn();
         per_call.push_back(std::chrono::duration<double>(Clock::now() - t0).count() / double(inner));
     }
+    if (opt.best) return *std::min_element(per_call.begin(), per_call.end());
     std::nth_element(per_call.begin(), per_call.begin() + per_call.size() / 2, per_call.end());
     return per_call[per_call.size() / 2];
 }
@@ -198,9 +202,11 @@ double tape_overhead_ns(const Options& opt, bool record) {
 
 [[noreturn]] void usage(int code) {
     std::printf(
-        "usage: bench_gemm [--reps N] [--min-ms MS] [--shape MxKxN] [--threads T]\n"
+        "usage: bench_gemm [--reps N] [--min-ms MS] [--shape MxKxN] [--threads T] [--best]\n"
         "  float32 FMA peak, GEMM GFLOP/s of the models' shapes at 1 and T (default 2) threads with their\n"
-        "  share of the peak, plain single-thread Eigen for reference, and the tape's per-op overhead.\n");
+        "  share of the peak, plain single-thread Eigen for reference, and the tape's per-op overhead.\n"
+        "  Figures are medians of --reps repetitions (default 11) of >= --min-ms ms (default 30) each;\n"
+        "  --best reports the fastest repetition instead (an estimate of the speed on an idle machine).\n");
     std::exit(code);
 }
 
@@ -219,15 +225,16 @@ int main(int argc, char** argv) {
         else if (a == "--min-ms") opt.min_ms = std::max(1.0, std::atof(value().c_str()));
         else if (a == "--shape") opt.shape = value();
         else if (a == "--threads") opt.threads = std::max(1, std::atoi(value().c_str()));
+        else if (a == "--best") opt.best = true;
         else {
             std::fprintf(stderr, "bench_gemm: unknown argument '%s'\n", a.c_str());
             usage(2);
         }
     }
 
-    std::printf("sparsepose %s bench_gemm: Eigen %d.%d.%d, OpenMP %s, %d-thread column, median of %d reps\n",
+    std::printf("sparsepose %s bench_gemm: Eigen %d.%d.%d, OpenMP %s, %d-thread column, %s of %d reps\n",
                 sp::version_string(), EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION,
-                sp::openmp_enabled() ? "on" : "off", opt.threads, opt.reps);
+                sp::openmp_enabled() ? "on" : "off", opt.threads, opt.best ? "BEST" : "median", opt.reps);
     std::printf("ISA: %s\n", Eigen::SimdInstructionSetsInUse());
 
     const double peak1 = fma_peak(opt, 1);
