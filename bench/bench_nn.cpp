@@ -4,11 +4,13 @@
 //   LSTM:    3 layers, input 118, hidden 128 and 256, 60 steps, batch 1 and 128
 // Forward runs in eval mode under NoGradGuard (no tape); forward+backward runs in training mode with
 // dropout 0.1 (encoder / decoder; LSTM 0.2 as the paper) and a random upstream gradient.
-// Prints the median of the repetitions, its spread (IQR / median) and GFLOP/s (backward counted as 2x the
-// forward multiply-adds).
+// Prints the median wall time of the repetitions, its spread (IQR / median), GFLOP/s (backward counted as
+// 2x the forward multiply-adds) and the process CPU time per repetition (all threads; on a loaded machine
+// the 1-thread CPU time is the better estimate of the unloaded wall time).
 // Usage: bench_nn [--quick] [--forward] [--reps N] [--threads N] [--only encoder|decoder|lstm]
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstring>
 #include <functional>
@@ -25,21 +27,30 @@ using namespace sparsepose::nn;
 namespace {
 
 struct Timing {
-    double median_ms = 0, iqr_rel = 0;
+    double median_ms = 0, iqr_rel = 0, cpu_ms = 0;
 };
+
+double process_cpu_ms() {
+    timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
 
 Timing time_it(int reps, const std::function<void()>& f) {
     f();  // warm-up (threads, allocator, caches)
     f();
     std::vector<double> ms;
+    const double cpu0 = process_cpu_ms();
     for (int r = 0; r < reps; ++r) {
         auto t0 = std::chrono::steady_clock::now();
         f();
         auto t1 = std::chrono::steady_clock::now();
         ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
     }
+    const double cpu = (process_cpu_ms() - cpu0) / reps;
     std::sort(ms.begin(), ms.end());
     Timing t;
+    t.cpu_ms = cpu;
     t.median_ms = ms[ms.size() / 2];
     t.iqr_rel = (ms[(ms.size() * 3) / 4] - ms[ms.size() / 4]) / t.median_ms;
     return t;
@@ -53,8 +64,9 @@ Tensor<float> random(const Shape& s, uint64_t seed) {
 }
 
 void row(const char* what, int64_t batch, int threads, const char* pass, const Timing& t, double gflop) {
-    std::printf("%-34s %6lld %4d  %-9s %10.3f ms  (iqr %4.1f%%) %8.1f GFLOP/s\n", what, static_cast<long long>(batch),
-                threads, pass, t.median_ms, 100 * t.iqr_rel, gflop / (t.median_ms * 1e-3));
+    std::printf("%-26s %6lld %4d  %-8s %10.3f ms (iqr %5.1f%%) %8.1f GFLOP/s  cpu %9.3f ms\n", what,
+                static_cast<long long>(batch), threads, pass, t.median_ms, 100 * t.iqr_rel, gflop / (t.median_ms * 1e-3),
+                t.cpu_ms);
 }
 
 TransformerLayerConfig paper_layer() {
@@ -104,7 +116,7 @@ int main(int argc, char** argv) {
     const int big_reps = quick ? 3 : std::max(3, reps / 3);
     std::printf("bench_nn: float32, median of %d reps (%d for the large batches); %s\n", reps, big_reps,
                 openmp_enabled() ? "OpenMP" : "no OpenMP");
-    std::printf("%-34s %6s %4s  %-9s %13s %13s %16s\n", "model", "batch", "thr", "pass", "time", "", "");
+    std::printf("%-26s %6s %4s  %-8s %13s\n", "model", "batch", "thr", "pass", "median wall time");
 
     const TransformerLayerConfig cfg = paper_layer();
     const int64_t E = cfg.d_model, F = cfg.dim_feedforward;

@@ -168,9 +168,23 @@ struct LstmLayerForward {
         // Input projection of every step at once: Gx [B*T, 4H] = X [B*T, I] W_ih^T.
         gemm<T>(false, true, B * TT, G4, I, T(1), x, I, w_ih, I, T(0), gates, G4);
         const LstmPlan plan = lstm_plan(B, H);
+        // Unit chunks: W_hh's rows of each chunk (its units of gates i, f, g, o) regrouped into one contiguous
+        // [4 nu, H] block, so a step is ONE matrix-vector product per chunk into a small scratch row.
+        std::vector<T> w_chunks;
+        if (plan.by_units) {
+            w_chunks.resize(static_cast<size_t>(G4 * H));
+            for (int64_t ch = 0; ch < plan.chunks; ++ch) {
+                int64_t b0, b1, u0, u1;
+                plan.chunk(ch, B, H, b0, b1, u0, u1);
+                for (int k = 0; k < 4; ++k)
+                    std::copy(w_hh + (k * H + u0) * H, w_hh + (k * H + u1) * H,
+                              w_chunks.begin() + (4 * u0 + k * (u1 - u0)) * H);
+            }
+        }
         lstm_region(plan.threads, [&](int tid, int nt) {
             int64_t ch0, ch1;
             plan.range(tid, nt, ch0, ch1);
+            std::vector<T> scratch(plan.by_units ? static_cast<size_t>(G4) : 0);
             for (int64_t t = 0; t < TT; ++t) {
                 for (int64_t ch = ch0; ch < ch1; ++ch) {
                     int64_t b0, b1, u0, u1;
@@ -180,10 +194,16 @@ struct LstmLayerForward {
                     // Recurrent product for the chunk: G_t += h_{t-1} W_hh^T (its rows of all 4 gates).
                     const T* hp = t > 0 ? y + (b0 * TT + t - 1) * H : (h0 ? h0 + b0 * H : nullptr);
                     const int64_t ldh = t > 0 ? TT * H : H;
-                    if (hp)
+                    if (hp && !plan.by_units) {
+                        gemm<T>(false, true, nb, G4, H, T(1), hp, ldh, w_hh, H, T(1), gates + (b0 * TT + t) * G4,
+                                TT * G4);
+                    } else if (hp) {  // one batch row (unit chunks exist only for B = 1)
+                        gemm<T>(false, true, 1, 4 * nu, H, T(1), hp, ldh, w_chunks.data() + 4 * u0 * H, H, T(0),
+                                scratch.data(), 4 * nu);
+                        T* g = gates + t * G4;
                         for (int k = 0; k < 4; ++k)
-                            gemm<T>(false, true, nb, nu, H, T(1), hp, ldh, w_hh + (k * H + u0) * H, H, T(1),
-                                    gates + (b0 * TT + t) * G4 + k * H + u0, TT * G4);
+                            for (int64_t j = 0; j < nu; ++j) g[k * H + u0 + j] += scratch[static_cast<size_t>(k * nu + j)];
+                    }
                     for (int64_t b = b0; b < b1; ++b) {
                         const int64_t row = b * TT + t;
                         const T* cp = t > 0 ? (c ? c + (row - 1) * H : c_last + b * H) : (c0 ? c0 + b * H : nullptr);
