@@ -49,3 +49,4 @@ sparsepose_add_test(test_data_sparse_signals SOURCES test_data_sparse_signals.cp
 sparsepose_add_test(test_cmd_fk SOURCES test_cmd_fk.cpp)
 sparsepose_add_test(test_model SOURCES test_model.cpp)
 sparsepose_add_test(test_model_paper SOURCES test_model_paper.cpp LABELS long)
+sparsepose_add_test(test_train SOURCES test_train.cpp)

@@ -8,6 +8,8 @@
 #include "cmd_fk.hpp"
 #include "cmd_gradcheck.hpp"
 #include "cmd_prepare.hpp"
+#include "cmd_train.hpp"
+#include "malloc_tuning.hpp"
 
 namespace {
 
@@ -18,6 +20,7 @@ std::vector<sparsepose::cli::Command> commands() {
         prepare_command(),
         fk_command(),
         fixtures_command(),
+        train_command(),
     };
 }
 
@@ -32,6 +35,7 @@ void print_usage(std::ostream& os) {
 
 int main(int argc, char** argv) {
     using namespace sparsepose::cli;
+    tune_malloc();
     std::vector<std::string> args(argv + 1, argv + argc);
     if (args.empty()) {
         print_usage(std::cerr);

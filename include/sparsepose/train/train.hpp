@@ -1,0 +1,153 @@
+#pragma once
+// One training run of one stage, as `sparsepose train STAGE` does it (tools/cmd_train.hpp):
+//
+//   TrainOptions o; o.stage = Stage::sparse; o.config_path = "configs/small.json"; o.data_dir = "prepared";
+//   o.out_dir = "runs/sparse"; o.prior_dir = "runs/prior";
+//   TrainResult r = train::run(o);
+//
+// Order of work (every check before anything is written, so a bad invocation leaves no run directory):
+//   1. the config (model/config.hpp + train_config.hpp; --seed overrides its seed), the thread count
+//   2. the runs this stage depends on (run_dir.hpp open_run: finished, right stage, matching sizes)
+//   3. the dataset (stage_data.hpp: matches the config), the optional CLIP targets
+//   4. RUN_DIR (run_dir.hpp prepare_run_dir: refused unless --resume / --force)
+//   5. the stage task (sequence stage: the latent cache) and the loop (trainer.hpp)
+// Stages and what they need: prior: nothing; sparse: --prior; seq: --prior when loss.motion > 0,
+// --sparse when model.sequence.motion_embedding is true (a run given but not needed is ignored, noted).
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "../core/parallel.hpp"
+#include "../model/clip_targets.hpp"
+#include "../model/config.hpp"
+#include "../version.hpp"
+#include "run_dir.hpp"
+#include "stage_data.hpp"
+#include "train_config.hpp"
+#include "train_prior.hpp"
+#include "train_sequence.hpp"
+#include "train_sparse.hpp"
+#include "trainer.hpp"
+
+namespace sparsepose::train {
+
+struct TrainOptions {
+    Stage stage = Stage::prior;
+    std::string config_path, data_dir, out_dir;
+    std::string prior_dir, sparse_dir;  // finished runs of the earlier stages ("" = not given)
+    std::string clip_path;              // CLIP targets (prior and sparse stages; "" = none)
+    bool resume = false, force = false;
+    int threads = 0;                    // > 0: set the thread count once for the run
+    int64_t max_steps = 0;              // > 0: stop after this global step as if killed
+    std::optional<uint64_t> seed;       // overrides the config's seed
+    bool progress = true;
+    std::ostream* out = &std::cout;
+};
+
+struct TrainResult {
+    LoopResult loop;
+    std::string run_dir;
+    int threads = 1;
+};
+
+inline TrainResult run(const TrainOptions& o) {
+    std::ostream& out = *o.out;
+    if (o.config_path.empty()) fail("train: no config (--config)");
+    if (o.data_dir.empty()) fail("train: no dataset (--data)");
+    if (o.out_dir.empty()) fail("train: no run directory (--out)");
+    model::Config config = model::read_config(o.config_path);
+    if (o.seed) config.seed = *o.seed;
+    const TrainConfig tc = parse_train_config(config);
+    const StageConfig& sc = tc.stage(o.stage);
+    if (o.threads > 0) set_num_threads(o.threads);
+    const int threads = num_threads();
+    auto note = [&out](const std::string& s) { out << s << "\n" << std::flush; };
+
+    // 2. dependencies
+    std::optional<RunModel> prior_run, sparse_run;
+    bool need_prior = false, need_sparse = false;
+    if (o.stage == Stage::sparse) need_prior = true;
+    if (o.stage == Stage::sequence) {
+        need_prior = config.loss.motion > 0;
+        need_sparse = config.model.sequence.motion_embedding;
+    }
+    if (need_prior && o.prior_dir.empty())
+        fail("train ", stage_name(o.stage), ": needs the motion prior run (--prior RUN_DIR)",
+             o.stage == Stage::sequence ? " for the motion loss (loss.motion > 0)" : "");
+    if (need_sparse && o.sparse_dir.empty())
+        fail("train seq: needs the sparse encoder run (--sparse RUN_DIR) for the motion embeddings "
+             "(model.sequence.motion_embedding is true; set it false for the No Motion Prior ablation)");
+    if (!o.prior_dir.empty()) {
+        if (need_prior) prior_run = open_run(o.prior_dir, Stage::prior, "--prior");
+        else note("note: --prior is not used by this run; ignored");
+    }
+    if (!o.sparse_dir.empty()) {
+        if (need_sparse) sparse_run = open_run(o.sparse_dir, Stage::sparse, "--sparse");
+        else note("note: --sparse is not used by this run; ignored");
+    }
+    if (!o.clip_path.empty() && o.stage == Stage::sequence)
+        fail("train seq: --clip is for the prior and sparse stages (the sequence losses have no CLIP terms)");
+
+    // 3. data
+    const StageData data(o.data_dir, config, sc.window_stride);
+    std::unique_ptr<model::ClipTargets> clip;
+    if (!o.clip_path.empty()) {
+        clip = std::make_unique<model::ClipTargets>(model::ClipTargets::read(o.clip_path));
+        clip->check_dim(config.model.prior.d_model);
+    }
+
+    // 4. the run directory
+    nlohmann::json identity = {{"dataset_crc32", data.fingerprint()}};
+    if (prior_run) identity["prior_model_crc32"] = prior_run->crc32;
+    if (sparse_run) identity["sparse_model_crc32"] = sparse_run->crc32;
+    if (clip) identity["clip_crc32"] = file_crc32(o.clip_path);
+    const nlohmann::json run_json = {{"format", "sparsepose-run"},
+                                     {"version", 1},
+                                     {"stage", stage_name(o.stage)},
+                                     {"identity", identity},
+                                     {"seed", config.seed},
+                                     {"threads", threads},
+                                     {"created_by", std::string("sparsepose ") + version_string()},
+                                     {"inputs",
+                                      {{"config", o.config_path},
+                                       {"data", o.data_dir},
+                                       {"prior", o.prior_dir},
+                                       {"sparse", o.sparse_dir},
+                                       {"clip", o.clip_path}}}};
+    const nlohmann::json config_json = model::to_json(config);
+    const bool resuming = prepare_run_dir(o.out_dir, o.resume, o.force, run_json, config_json);
+
+    // 5. the task and the loop
+    out << "train " << stage_name(o.stage) << ": " << data.num_windows(false) << " train windows, "
+        << data.num_windows(true) << " validation windows of " << config.window << " frames (stride " << sc.window_stride
+        << "), batch " << sc.batch << ", " << sc.epochs << " epoch(s), " << threads << " thread(s)\n"
+        << std::flush;
+    std::unique_ptr<StageTask> task;
+    if (o.stage == Stage::prior) task = std::make_unique<PriorTask>(config, sc, data, clip.get());
+    else if (o.stage == Stage::sparse) task = std::make_unique<SparseTask>(config, sc, data, *prior_run, clip.get());
+    else
+        task = std::make_unique<SequenceTask>(config, sc, data, prior_run ? &*prior_run : nullptr,
+                                              sparse_run ? &*sparse_run : nullptr,
+                                              o.out_dir + "/" + kLatentCacheFile, note);
+    out << "model " << task->model().kind() << ": " << task->model().num_parameters() << " parameters\n" << std::flush;
+
+    LoopOptions lo;
+    lo.run_dir = o.out_dir;
+    lo.config = &config;
+    lo.stage = sc;
+    lo.resume = resuming;
+    lo.max_steps = o.max_steps;
+    lo.progress = o.progress;
+    lo.out = o.out;
+    lo.model_metadata["dataset_crc32"] = std::to_string(data.fingerprint());
+    if (prior_run) lo.model_metadata["prior_model_crc32"] = std::to_string(prior_run->crc32);
+    if (sparse_run) lo.model_metadata["sparse_model_crc32"] = std::to_string(sparse_run->crc32);
+    TrainResult r;
+    r.run_dir = o.out_dir;
+    r.threads = threads;
+    r.loop = run_training_loop(*task, lo);
+    return r;
+}
+
+}  // namespace sparsepose::train

@@ -1,0 +1,223 @@
+#pragma once
+// The "train" part of a run config (docs/config.md, section `train`): one object per stage, parsed
+// strictly from the raw JSON that model::parse_config keeps in Config::train.
+//
+//   "train": {
+//     "prior":    {"epochs", "batch", "lr", "optimizer", "weight_decay", "schedule", "clip_grad_norm",
+//                  "window_stride", "checkpoint_every", "validate", "augment": {"yaw", "offset_m"}},
+//     "sparse":   {the same keys},
+//     "sequence": {the same keys except augment.offset_m, plus "latent_yaw_copies"} }
+//
+// Every key is optional and defaults to the paper's setting of that stage (the *_defaults() below;
+// shared/reference/mpsspe_code.md section 5 for the sequence model, MotionCLIP's paper_model for the
+// prior). Unknown keys, wrong JSON types and impossible values are errors naming the file and the key
+// path ("small.json: train.sequence.schedule.step_size: must be a positive integer, got 0").
+//
+// Schedules (optim/lr_schedule.hpp, evaluated per epoch):
+//   {"type": "constant"}
+//   {"type": "step", "step_size": N, "gamma": g}          lr(e) = lr * g^floor(e / N)   (StepLR)
+//   {"type": "cosine", "t_max": N, "eta_min": x}          t_max defaults to the stage's epochs
+//
+// The sequence stage has no horizontal-offset augmentation: the global position normalization (Eq. 4-7)
+// removes a horizontal offset from X_t exactly, and the frozen sparse encoder's latents are cached at
+// `latent_yaw_copies` fixed yaw angles k 2 pi / K (no offset), from which the augmentation yaw is drawn.
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "../model/config.hpp"
+#include "../model/json_reader.hpp"
+#include "../optim/lr_schedule.hpp"
+
+namespace sparsepose::train {
+
+enum class Stage { prior, sparse, sequence };
+
+inline const char* stage_name(Stage s) {
+    return s == Stage::prior ? "prior" : s == Stage::sparse ? "sparse" : "sequence";
+}
+// "prior" | "sparse" | "seq" / "sequence" (the CLI says seq).
+inline Stage parse_stage(const std::string& s) {
+    if (s == "prior") return Stage::prior;
+    if (s == "sparse") return Stage::sparse;
+    if (s == "seq" || s == "sequence") return Stage::sequence;
+    fail("unknown training stage '", s, "' (expected prior, sparse or seq)");
+}
+
+enum class ScheduleType { constant, step, cosine };
+
+struct ScheduleConfig {
+    ScheduleType type = ScheduleType::constant;
+    int64_t step_size = 15;  // step
+    double gamma = 0.5;      // step
+    int64_t t_max = 0;       // cosine; 0 = the stage's epochs
+    double eta_min = 0.0;    // cosine
+};
+
+struct AugmentConfig {
+    bool yaw = true;        // a random rotation about +Y through the origin
+    double offset_m = 0.0;  // a random horizontal offset, uniform in the disc of this radius (meters)
+};
+
+struct StageConfig {
+    int64_t epochs = 100;
+    int64_t batch = 32;
+    double lr = 1e-4;
+    bool adamw = true;           // "optimizer": "adamw" | "adam"
+    double weight_decay = 0.01;  // AdamW: decoupled decay; Adam: L2 added to the gradient
+    ScheduleConfig schedule;
+    double clip_grad_norm = 0.0;    // max global L2 norm of the gradient; 0 = off
+    int64_t window_stride = 1;      // training windows end every `window_stride` frames
+    int64_t checkpoint_every = 1000;  // steps; 0 = only the final checkpoint
+    bool validate = true;           // a validation loss at the end of every epoch
+    AugmentConfig augment;
+    int64_t latent_yaw_copies = 8;  // sequence stage: yaw angles the sparse latents are cached at
+
+    // The learning rate of epoch e (0-based).
+    double lr_at(int64_t epoch) const {
+        switch (schedule.type) {
+            case ScheduleType::step: return optim::StepLR(lr, schedule.step_size, schedule.gamma).lr(epoch);
+            case ScheduleType::cosine:
+                return optim::CosineAnnealingLR(lr, schedule.t_max > 0 ? schedule.t_max : epochs, schedule.eta_min)
+                    .lr(epoch);
+            case ScheduleType::constant: break;
+        }
+        return lr;
+    }
+};
+
+// The paper's settings per stage (also the defaults of absent keys).
+inline StageConfig prior_defaults() {
+    StageConfig c;  // MotionCLIP paper_model: AdamW lr 1e-4, batch 20
+    c.epochs = 100;
+    c.batch = 20;
+    c.lr = 1e-4;
+    c.adamw = true;
+    c.weight_decay = 0.01;
+    c.augment = {true, 0.0};
+    return c;
+}
+inline StageConfig sparse_defaults() {
+    StageConfig c = prior_defaults();
+    c.batch = 32;
+    c.augment = {true, 0.5};
+    return c;
+}
+inline StageConfig sequence_defaults() {
+    StageConfig c;  // mpsspe_code.md 5: Adam lr 0.002, StepLR(15, 0.5), batch 128, 150 epochs, no clipping
+    c.epochs = 150;
+    c.batch = 128;
+    c.lr = 0.002;
+    c.adamw = false;
+    c.weight_decay = 0.0;
+    c.schedule.type = ScheduleType::step;
+    c.schedule.step_size = 15;
+    c.schedule.gamma = 0.5;
+    c.augment = {true, 0.0};
+    c.latent_yaw_copies = 8;
+    return c;
+}
+
+struct TrainConfig {
+    StageConfig prior = prior_defaults();
+    StageConfig sparse = sparse_defaults();
+    StageConfig sequence = sequence_defaults();
+
+    const StageConfig& stage(Stage s) const { return s == Stage::prior ? prior : s == Stage::sparse ? sparse : sequence; }
+};
+
+namespace detail {
+
+using model::JsonObjectReader;
+
+inline int64_t positive_int(JsonObjectReader& r, const std::string& key, int64_t fallback) {
+    const int64_t v = r.integer(key, fallback);
+    if (v < 1) r.fail_at(key, "must be a positive integer, got ", v);
+    return v;
+}
+inline double nonneg_number(JsonObjectReader& r, const std::string& key, double fallback) {
+    const double v = r.number(key, fallback);
+    if (!std::isfinite(v) || v < 0) r.fail_at(key, "must be a finite number >= 0, got ", v);
+    return v;
+}
+
+inline ScheduleConfig parse_schedule(JsonObjectReader r, const ScheduleConfig& def) {
+    ScheduleConfig s = def;
+    const std::string def_type = def.type == ScheduleType::step ? "step" : def.type == ScheduleType::cosine ? "cosine" : "constant";
+    const std::string type = r.text("type", def_type);
+    if (type == "constant") {
+        s.type = ScheduleType::constant;
+    } else if (type == "step") {
+        s.type = ScheduleType::step;
+        s.step_size = positive_int(r, "step_size", def.step_size);
+        s.gamma = r.number("gamma", def.gamma);
+        if (!(s.gamma > 0 && s.gamma <= 1)) r.fail_at("gamma", "must be in (0, 1], got ", s.gamma);
+    } else if (type == "cosine") {
+        s.type = ScheduleType::cosine;
+        s.t_max = r.integer("t_max", 0);
+        if (s.t_max < 0) r.fail_at("t_max", "must be >= 1 (or 0 = the stage's epochs), got ", s.t_max);
+        s.eta_min = nonneg_number(r, "eta_min", 0.0);
+    } else {
+        r.fail_at("type", "unknown schedule '", type, "' (expected constant, step or cosine)");
+    }
+    r.finish();  // keys of another schedule type are unknown keys here
+    return s;
+}
+
+inline StageConfig parse_stage_config(JsonObjectReader r, const StageConfig& def, Stage stage) {
+    StageConfig c = def;
+    c.epochs = positive_int(r, "epochs", def.epochs);
+    c.batch = positive_int(r, "batch", def.batch);
+    c.lr = r.number("lr", def.lr);
+    if (!std::isfinite(c.lr) || c.lr <= 0) r.fail_at("lr", "must be a finite number > 0, got ", c.lr);
+    const std::string opt = r.text("optimizer", def.adamw ? "adamw" : "adam");
+    if (opt != "adam" && opt != "adamw") r.fail_at("optimizer", "unknown optimizer '", opt, "' (expected adam or adamw)");
+    c.adamw = opt == "adamw";
+    c.weight_decay = nonneg_number(r, "weight_decay", def.weight_decay);
+    c.schedule = parse_schedule(r.object("schedule"), def.schedule);
+    if (c.schedule.type == ScheduleType::cosine && c.schedule.eta_min > c.lr)
+        fail(r.file(), ": ", r.key_path("schedule.eta_min"), ": ", c.schedule.eta_min, " exceeds lr ", c.lr);
+    c.clip_grad_norm = nonneg_number(r, "clip_grad_norm", def.clip_grad_norm);
+    c.window_stride = positive_int(r, "window_stride", def.window_stride);
+    c.checkpoint_every = r.integer("checkpoint_every", def.checkpoint_every);
+    if (c.checkpoint_every < 0) r.fail_at("checkpoint_every", "must be >= 0 (0 = only at the end), got ", c.checkpoint_every);
+    c.validate = r.boolean("validate", def.validate);
+    {
+        JsonObjectReader a = r.object("augment");
+        c.augment.yaw = a.boolean("yaw", def.augment.yaw);
+        if (stage == Stage::sequence) {
+            if (a.has("offset_m"))
+                a.fail_at("offset_m",
+                          "the sequence stage has no offset augmentation: the global position normalization (Eq. 4-7) "
+                          "removes a horizontal offset from X_t, and the cached sparse latents are computed without one; "
+                          "remove the key");
+            c.augment.offset_m = 0.0;
+        } else {
+            c.augment.offset_m = nonneg_number(a, "offset_m", def.augment.offset_m);
+            if (c.augment.offset_m > 1000) a.fail_at("offset_m", c.augment.offset_m, " m is not a plausible offset");
+        }
+        a.finish();
+    }
+    if (stage == Stage::sequence) {
+        c.latent_yaw_copies = positive_int(r, "latent_yaw_copies", def.latent_yaw_copies);
+        if (c.latent_yaw_copies > 360) r.fail_at("latent_yaw_copies", c.latent_yaw_copies, " is more than 360 copies");
+    }
+    r.finish();
+    return c;
+}
+
+}  // namespace detail
+
+// Parses config.train (messages name config.file). Absent stages take their defaults.
+inline TrainConfig parse_train_config(const model::Config& config) {
+    const std::string file = config.file.empty() ? std::string("config") : config.file;
+    model::JsonObjectReader top(config.train, file, "train");
+    TrainConfig t;
+    t.prior = detail::parse_stage_config(top.object("prior"), prior_defaults(), Stage::prior);
+    t.sparse = detail::parse_stage_config(top.object("sparse"), sparse_defaults(), Stage::sparse);
+    t.sequence = detail::parse_stage_config(top.object("sequence"), sequence_defaults(), Stage::sequence);
+    top.finish();
+    return t;
+}
+
+}  // namespace sparsepose::train

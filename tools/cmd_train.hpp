@@ -1,0 +1,100 @@
+#pragma once
+// sparsepose train prior|sparse|seq: one training stage (include/sparsepose/train/train.hpp).
+#include <cstdio>
+#include <iostream>
+#include <sparsepose/train/train.hpp>
+
+#include "cli.hpp"
+
+namespace sparsepose::cli {
+
+inline Command train_command() {
+    Command c;
+    c.name = "train";
+    c.summary = "train a stage: the motion prior, the sparse encoder or the sequence model";
+    c.help =
+        "usage: sparsepose train prior|sparse|seq --config CFG.json --data DIR --out RUN_DIR\n"
+        "                        [--prior RUN_DIR] [--sparse RUN_DIR] [--clip FILE] [--resume] [--force]\n"
+        "                        [--threads N] [--seed N] [--max-steps N] [--quiet]\n"
+        "\n"
+        "Trains one stage of the method, in the paper's order (docs/config.md, `train` section):\n"
+        "  prior   the full motion prior (encoder + decoder, Eq. 8)\n"
+        "  sparse  the sparse motion encoder against the frozen prior (--prior RUN_DIR)\n"
+        "  seq     the LSTM sequence model (Eq. 15) with the prior and the sparse encoder frozen\n"
+        "          (--prior for the motion loss, --sparse for the motion embeddings; the No Motion Prior\n"
+        "          ablation is a config with model.sequence.motion_embedding false and needs no --sparse)\n"
+        "\n"
+        "  --config FILE    run config (configs/tiny.json, small.json, paper.json)\n"
+        "  --data DIR       a prepared dataset (sparsepose prepare)\n"
+        "  --out RUN_DIR    run directory: config.json, run.json, log.jsonl (every loss term of every step\n"
+        "                   and validation), curves.svg, checkpoints, model.safetensors (the final weights)\n"
+        "  --prior RUN_DIR  a finished prior run;  --sparse RUN_DIR  a finished sparse run\n"
+        "  --clip FILE      CLIP targets for the prior / sparse stage (docs/clip_embeddings.md)\n"
+        "  --resume         continue the run in RUN_DIR from its last checkpoint (bit-identical to an\n"
+        "                   uninterrupted run at the same thread count); starts it if RUN_DIR is new\n"
+        "  --force          delete an existing run in RUN_DIR and start over\n"
+        "  --threads N      threads (default: SPARSEPOSE_NUM_THREADS, OMP_NUM_THREADS or all cores)\n"
+        "  --seed N         override the config's seed (e.g. a second prior for Motion Distance)\n"
+        "  --max-steps N    stop after global step N as if killed (no final checkpoint; for tests)\n"
+        "  --quiet          no progress display on stderr\n"
+        "\n"
+        "Example:\n"
+        "  sparsepose train prior  --config configs/small.json --data prepared --out runs/prior\n"
+        "  sparsepose train sparse --config configs/small.json --data prepared --out runs/sparse --prior runs/prior\n"
+        "  sparsepose train seq    --config configs/small.json --data prepared --out runs/seq \\\n"
+        "                          --prior runs/prior --sparse runs/sparse\n"
+        "\n"
+        "exit: 0 trained (or stopped at --max-steps), 2 bad usage or bad input\n";
+    c.run = [](const std::vector<std::string>& argv) -> int {
+        Args args(argv, {"config", "data", "out", "prior", "sparse", "clip", "threads", "seed", "max-steps"},
+                  {"resume", "force", "quiet"});
+        if (args.positional().empty()) throw UsageError("missing the stage (prior, sparse or seq)");
+        if (args.positional().size() > 1) throw UsageError("unexpected argument '" + args.positional()[1] + "'");
+        const std::string s = args.positional()[0];
+        if (s != "prior" && s != "sparse" && s != "seq")
+            throw UsageError("unknown stage '" + s + "' (expected prior, sparse or seq)");
+        train::TrainOptions o;
+        o.stage = train::parse_stage(s);
+        o.config_path = args.required("config");
+        o.data_dir = args.required("data");
+        o.out_dir = args.required("out");
+        o.prior_dir = args.value_or("prior", "");
+        o.sparse_dir = args.value_or("sparse", "");
+        o.clip_path = args.value_or("clip", "");
+        o.resume = args.flag("resume");
+        o.force = args.flag("force");
+        if (o.resume && o.force) throw UsageError("--resume and --force contradict each other");
+        const long long threads = args.integer("threads", 0);
+        if (args.value("threads") && (threads < 1 || threads > 4096))
+            throw UsageError("--threads must be a positive integer, got " + *args.value("threads"));
+        o.threads = static_cast<int>(threads);
+        const long long max_steps = args.integer("max-steps", 0);
+        if (args.value("max-steps") && max_steps < 1)
+            throw UsageError("--max-steps must be a positive integer, got " + *args.value("max-steps"));
+        o.max_steps = max_steps;
+        if (args.value("seed")) {
+            const long long seed = args.integer("seed", 0);
+            if (seed < 0) throw UsageError("--seed must be >= 0");
+            o.seed = static_cast<uint64_t>(seed);
+        }
+        o.progress = !args.flag("quiet");
+        const train::TrainResult r = train::run(o);
+        const train::LoopResult& l = r.loop;
+        char buf[128];
+        std::snprintf(buf, sizeof buf, "%lld steps this run in %.1f s (%.1f windows/s at %d thread(s))",
+                      static_cast<long long>(l.steps_this_process), l.seconds, l.windows_per_second, r.threads);
+        if (l.finished) {
+            std::cout << "trained " << s << ": " << l.steps << " steps; " << buf << "\n";
+            if (!l.last_validation.is_null()) std::cout << "last validation loss: " << l.last_validation.dump() << "\n";
+            std::cout << "wrote " << l.model_path << " (log " << r.run_dir << "/log.jsonl, curves " << r.run_dir
+                      << "/curves.svg)\n";
+        } else {
+            std::cout << "stopped " << s << " at step " << l.steps << " (--max-steps); " << buf << "\n"
+                      << "continue with: sparsepose train " << s << " ... --out " << r.run_dir << " --resume\n";
+        }
+        return kExitOk;
+    };
+    return c;
+}
+
+}  // namespace sparsepose::cli
