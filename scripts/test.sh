@@ -4,9 +4,9 @@
 #   1. g++ Release: every test (unit and long), tools, examples, benchmarks built;
 #   2. the installed package: `cmake --install` to a staging prefix, then examples/consumer builds
 #      against find_package(sparsepose) and runs;
-#   3. clang++ Release: unit tests;
+#   3. clang++ Release: the tool and the core, layer and gradient-check suites;
 #   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: unit tests;
-#   5. g++ without OpenMP (single-threaded): unit tests.
+#   5. g++ without OpenMP (single-threaded): the same subset as clang++.
 # Ends with one line "N passed, N failed" over all ctest runs. Exit status 0 only if everything passed.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -60,9 +60,12 @@ if build gcc all -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release; then
     echo "consumer: FAILED"; status=1; total_fail=$((total_fail + 1))
   fi
 fi
-# The other builds compile only the unit tests and the tool (CI's time is bounded).
+# The other builds compile less, because CI's time is bounded: the sanitizer build every unit test and
+# the tool; the clang++ and no-OpenMP builds the tool (which includes nearly every header) and the core,
+# layer and gradient-check suites.
 unit_targets="sparsepose_unit_tests sparsepose_tool"
-if build clang "$unit_targets" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_BUILD_BENCHMARKS=OFF; then
+subset_targets="sparsepose_tool test_two_tu test_core test_gemm test_ops test_nn test_gradcheck_table"
+if build clang "$subset_targets" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_BUILD_BENCHMARKS=OFF; then
   echo "=== test clang (unit)"
   run_ctest build-test/clang -L unit -E _NOT_BUILT
 fi
@@ -71,7 +74,7 @@ if build asan "$unit_targets" -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Debug 
   echo "=== test asan+ubsan (unit)"
   ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 run_ctest build-test/asan -L unit -E _NOT_BUILT
 fi
-if build noomp "$unit_targets" -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_USE_OPENMP=OFF \
+if build noomp "$subset_targets" -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_USE_OPENMP=OFF \
      -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
   echo "=== test without OpenMP (unit)"
   run_ctest build-test/noomp -L unit -E _NOT_BUILT
