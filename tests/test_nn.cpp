@@ -6,14 +6,16 @@
 
 #include <cstdlib>
 #include <cstring>
-#include <tuple>
 #include <filesystem>
+#include <memory>
 #include <sparsepose/core/ops.hpp>
+#include <sparsepose/io/weights.hpp>
 #include <sparsepose/nn/lstm.hpp>
 #include <sparsepose/nn/multihead_attention.hpp>
 #include <sparsepose/nn/positional_encoding.hpp>
 #include <sparsepose/nn/transformer_decoder.hpp>
 #include <sparsepose/nn/transformer_encoder.hpp>
+#include <tuple>
 
 #include "../tools/fixtures/layer_cases.hpp"
 
@@ -427,4 +429,39 @@ TEST_CASE("dropout in a transformer layer: identity in eval, seeded and differen
     s0.values().copy_from(store.values());
     s0.set_training(true);
     CHECK(bit_equal(l0.forward(x).value(), e));
+}
+
+TEST_CASE("a whole transformer + LSTM model saves and loads back exactly, and computes the same") {
+    // Two models built with different seeds; loading the first's file into the second makes them equal.
+    auto build = [](ParameterStore<float>& s, uint64_t seed, std::unique_ptr<TransformerEncoder<float>>& enc,
+                    std::unique_ptr<LSTM<float>>& seq) {
+        s.rng().reseed(seed);
+        TransformerLayerConfig cfg;
+        cfg.d_model = 16;
+        cfg.nhead = 4;
+        cfg.dim_feedforward = 24;
+        cfg.activation = Activation::gelu;
+        enc = std::make_unique<TransformerEncoder<float>>(s, "encoder.", cfg, 2, true);
+        LstmConfig lc;
+        lc.input_size = 16;
+        lc.hidden_size = 8;
+        lc.num_layers = 2;
+        seq = std::make_unique<LSTM<float>>(s, "lstm.", lc);
+        s.finalize();
+        s.set_training(false);
+    };
+    ParameterStore<float> a, b;
+    std::unique_ptr<TransformerEncoder<float>> ea, eb;
+    std::unique_ptr<LSTM<float>> la, lb;
+    build(a, 1, ea, la);
+    build(b, 2, eb, lb);
+    CHECK_FALSE(bit_equal(a.values(), b.values()));
+    const std::string path = (std::filesystem::temp_directory_path() / "sparsepose_test_nn_roundtrip.safetensors").string();
+    io::save_weights(path, a, nlohmann::json{{"d_model", 16}});
+    io::load_weights(path, b);
+    std::filesystem::remove(path);
+    CHECK(bit_equal(a.values(), b.values()));
+    const Var<float> x = Var<float>::constant(rnd<float>(Shape{2, 5, 16}, 4));
+    NoGradGuard ng;
+    CHECK(bit_equal(la->forward(ea->forward(x)).y.value(), lb->forward(eb->forward(x)).y.value()));
 }
