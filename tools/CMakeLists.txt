@@ -43,4 +43,13 @@ if(SPARSEPOSE_BUILD_TESTS)
            --split ${PROJECT_SOURCE_DIR}/data/splits/no_such.json --out ${CMAKE_CURRENT_BINARY_DIR}/prepared_x)
   set_tests_properties(tool_prepare_no_split_file PROPERTIES LABELS unit
                        PASS_REGULAR_EXPRESSION "split: cannot open .*no_such.json")
+  # sparsepose demo --quick: the whole pipeline in about a minute; checks the files and the metrics.json keys.
+  add_test(NAME demo_quick COMMAND ${CMAKE_COMMAND} -DTOOL=$<TARGET_FILE:sparsepose_tool> -DSRC=${PROJECT_SOURCE_DIR}
+           -DOUT=${CMAKE_CURRENT_BINARY_DIR}/demo_quick -P ${PROJECT_SOURCE_DIR}/tests/demo_quick_check.cmake)
+  set_tests_properties(demo_quick PROPERTIES LABELS long TIMEOUT 900)
+  # sparsepose eval: usage errors.
+  add_test(NAME tool_eval_no_run COMMAND sparsepose_tool eval --data nowhere)
+  set_tests_properties(tool_eval_no_run PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "missing required option --run")
+  add_test(NAME tool_eval_bad_run COMMAND sparsepose_tool eval --run no_such_run_dir --data ${PROJECT_SOURCE_DIR}/tests/data)
+  set_tests_properties(tool_eval_bad_run PROPERTIES LABELS unit WILL_FAIL TRUE)
 endif()

@@ -6,7 +6,8 @@
 //      encoder, the sequence model, and the No Motion Prior ablation   -> OUT/runs/<name>/
 //   3. evaluate sequence, no_motion_prior and the mean-pose baseline on the test split
 //      -> the Table-1-style comparison on stdout, OUT/metrics.json, OUT/predictions/<model>/
-// --quick: the same files from 1 epoch of every stage capped at a few steps (a smoke test, ~1 minute).
+// --quick: the same files from 1 epoch of every stage over every 30th window (a smoke test; measured 435 s
+// wall / 136 CPU-s on the 2-core machine while it was loaded ~5x, most of it the sequence stage's latent cache).
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -199,7 +200,7 @@ inline Command demo_command() {
         "Run from the repository root. Prepares the bundled AMASS data, trains the small configs of the motion\n"
         "prior, a second prior with another seed (Motion Distance / FID), the sparse encoder, the sequence\n"
         "model and the No Motion Prior ablation, evaluates them with the mean-pose baseline on the test split\n"
-        "and prints the comparison. About 10 minutes on 2 cores; --quick: the same files in about a minute.\n"
+        "and prints the comparison. Target: 10 minutes on 2 cores; --quick: the same files in a few minutes.\n"
         "\n"
         "  --out DIR        output directory (default ./sparsepose-demo); refused if it exists, unless --force\n"
         "                   (which replaces a previous demo directory only)\n"

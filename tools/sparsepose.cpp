@@ -8,6 +8,8 @@
 #include "cmd_fk.hpp"
 #include "cmd_gradcheck.hpp"
 #include "cmd_prepare.hpp"
+#include "cmd_demo.hpp"
+#include "cmd_eval.hpp"
 #include "cmd_train.hpp"
 #include "malloc_tuning.hpp"
 
@@ -20,6 +22,8 @@ std::vector<sparsepose::cli::Command> commands() {
         prepare_command(),
         fk_command(),
         fixtures_command(),
+        eval_command(),
+        demo_command(),
         train_command(),
     };
 }
