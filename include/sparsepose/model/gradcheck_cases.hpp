@@ -5,7 +5,8 @@
 //    ops at 2048 matrices);
 //  - whole tiny models (d 8, 1-2 layers, T 6-8 frames) and the three stage objectives, with every
 //    trainable parameter and every differentiable data input as check inputs: a few sampled coordinates
-//    per tensor plus random directions over all of them at once (the whole-graph check). Frozen models
+//    per tensor plus random directions over all of them at once (the whole-graph check; the large
+//    threaded objective rows check directions only, to stay fast under the sanitizers). Frozen models
 //    (the prior inside the sparse and sequence objectives) are constants.
 // Model rows build the models in make_inputs (a fresh model per run); the check perturbs the store's own
 // memory (inputs are views of the flat value buffer, gradients land in the flat gradient buffer). Rows in
@@ -91,6 +92,10 @@ inline std::unique_ptr<MotionPrior<double>> frozen_prior(const ModelConfig& m, i
 }
 
 }  // namespace detail
+
+// Direction-only rows over many inputs: the direction has norm ~sqrt(#inputs), so the central difference's
+// truncation error (measured: it scales as h^2) needs a smaller relative step than the default 1e-6.
+inline constexpr double kDirectionEps = 2.5e-7;
 
 inline void add_model_gradcheck_cases(std::vector<GradcheckCase>& table) {
     using detail::GcInputs;
@@ -278,10 +283,11 @@ inline void add_model_gradcheck_cases(std::vector<GradcheckCase>& table) {
             return prior_objective(*h->model, v[0], detail::some_frames(B, T), sk, all, clip.get()).total;
         };
         table.push_back(model_case("prior_objective", label, make, fn, coords, 4));
+        if (coords == 0) table.back().options.eps = kDirectionEps;
     };
     prior_obj("Eq. 8 recon rot + pos + vel + CLIP text/image, d 8, T 6, B 3", 3, 6, 0.0, false, 3);
     prior_obj("dropout 0.1 (training), B 2", 2, 6, 0.1, true, 2);
-    prior_obj("large threaded B 4 T 32 (FK 128 frames, 2816 rotations)", 4, 32, 0.0, false, 1);
+    prior_obj("large threaded B 4 T 32 (FK 128 frames, 2816 rotations), directions only", 4, 32, 0.0, false, 0);
 
     auto sparse_obj = [&table, sk, all, clip_of](const char* label, int64_t B, int64_t T, bool with_clip, int coords) {
         auto h = std::make_shared<SparseH>();
@@ -302,10 +308,11 @@ inline void add_model_gradcheck_cases(std::vector<GradcheckCase>& table) {
                 .total;
         };
         table.push_back(model_case("sparse_objective", label, make, fn, coords, 4));
+        if (coords == 0) table.back().options.eps = kDirectionEps;
     };
     sparse_obj("latent matching + recon through the frozen decoder, d 8, T 6, B 2", 2, 6, false, 3);
     sparse_obj("with CLIP targets (Eq. 11-13) on 2 of 3 windows", 3, 6, true, 3);
-    sparse_obj("large threaded B 4 T 32", 4, 32, false, 1);
+    sparse_obj("large threaded B 4 T 32, directions only", 4, 32, false, 0);
 
     auto seq_obj = [&table, sk, all](const char* label, int64_t B, int64_t S, bool with_e, bool training, int coords) {
         auto h = std::make_shared<SeqH>();
@@ -330,10 +337,11 @@ inline void add_model_gradcheck_cases(std::vector<GradcheckCase>& table) {
                 .total;
         };
         table.push_back(model_case("sequence_objective", label, make, fn, coords, 4));
+        if (coords == 0) table.back().options.eps = kDirectionEps;
     };
     seq_obj("Eq. 15 rot + pos + vel + motion loss (frozen encoder), warm-up 2, S 8, B 2", 2, 8, true, false, 3);
     seq_obj("No Motion Prior, dropout 0.2 (training)", 2, 8, false, true, 3);
-    seq_obj("large threaded B 4 S 32", 4, 32, true, false, 1);
+    seq_obj("large threaded B 4 S 32, directions only", 4, 32, true, false, 0);
 }
 
 }  // namespace sparsepose::model
