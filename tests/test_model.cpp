@@ -292,6 +292,25 @@ TEST_CASE("models: eval mode is deterministic, training mode draws dropout, the 
     seq.set_training(true);
     CHECK((s1.array() - seq.forward(x, m).value().array()).abs().maxCoeff() > 1e-5f);
 
+    // the inference paths: eval mode for the call only, nothing recorded, the same values as forward in eval
+    seq.set_training(true);
+    const size_t tape_before = Tape<float>::active().size();
+    const Tensor<float> inf = seq.infer(x.value(), m.value());
+    CHECK(seq.training());
+    CHECK(Tape<float>::active().size() == tape_before);
+    CHECK((inf.array() == s1.array()).all());
+    prior.set_training(true);
+    const Tensor<float> lat = prior.encode_inference(motion.value());
+    CHECK(prior.training());
+    prior.set_training(false);
+    CHECK((lat.array() == prior.encode(motion).value().array()).all());
+    SparseMotionEncoder<float> enc(c);
+    const Tensor<float> sig = random_t<float>(r, Shape{2, 8, 54});
+    const Tensor<float> li = enc.infer(sig);
+    CHECK(enc.training());
+    enc.set_training(false);
+    CHECK((li.array() == enc.forward(Var<float>::constant(sig)).value().array()).all());
+
     // the same seed gives the same parameters; another seed others
     MotionPrior<float> again(c);
     CHECK((again.store().values().array() == prior.store().values().array()).all());

@@ -47,6 +47,13 @@ public:
         return out;
     }
 
+    // Inference (no recording, eval mode for the call): motion [B, T, 132] -> M [B, D].
+    Tensor<T> encode_inference(const Tensor<T>& motion) const {
+        NoGradGuard no_grad;
+        TrainingModeGuard<T> eval(this->store(), false);
+        return encode(Var<T>::constant(motion)).value();
+    }
+
     const MotionEncoder<T>& encoder() const { return *encoder_; }
     const MotionDecoder<T>& decoder() const { return *decoder_; }
     int64_t window() const { return encoder_->window(); }

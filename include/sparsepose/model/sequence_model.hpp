@@ -70,6 +70,14 @@ public:
         return head_->forward(lstm_->forward(input).y);
     }
 
+    // Inference (no recording, eval mode for the call): x [B, S, 54], latents [B, S, D] (undefined for the
+    // ablation) -> [B, S, 132]. The causal prediction of a window's last frame is row S - 1.
+    Tensor<T> infer(const Tensor<T>& x, const Tensor<T>& latents = Tensor<T>()) const {
+        NoGradGuard no_grad;
+        TrainingModeGuard<T> eval(this->store(), false);
+        return forward(Var<T>::constant(x), latents.defined() ? Var<T>::constant(latents) : Var<T>()).value();
+    }
+
     bool uses_motion_embedding() const { return cfg_.motion_embedding; }
     int64_t latent_dim() const { return latent_dim_; }
     int64_t embedding_dim() const { return emb_dim_; }

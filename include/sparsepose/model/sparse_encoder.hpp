@@ -34,6 +34,13 @@ public:
     // sparse: [B, T, 54] -> [B, D]
     Var<T> forward(const Var<T>& sparse) const { return encoder_->forward(sparse); }
 
+    // Inference (no recording, eval mode for the call): sparse [B, T, 54] -> M* [B, D].
+    Tensor<T> infer(const Tensor<T>& sparse) const {
+        NoGradGuard no_grad;
+        TrainingModeGuard<T> eval(this->store(), false);
+        return forward(Var<T>::constant(sparse)).value();
+    }
+
     // sparse: [N, 54] (one sequence) -> [N, D]; `batch` windows per forward pass.
     Tensor<T> sequence_latents(const Tensor<T>& sparse, int64_t batch = 64) const {
         if (sparse.rank() != 2 || sparse.dim(1) != kSparseDim || sparse.dim(0) < 1)
