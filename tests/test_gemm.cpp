@@ -167,7 +167,7 @@ TEST_CASE("gemm: 1 and 2 threads give bit-identical results (the split never cha
             }
 }
 
-TEST_CASE("gemm_plan: one panel below the threshold; column or row panels above it, from the shape alone") {
+TEST_CASE("gemm_plan: one panel below the threshold, column or row panels above it, from the shape alone") {
     CHECK(detail::gemm_plan(8, 8, 8).panels == 1);  // 512 multiply-adds: a fork/join would cost more
     CHECK(detail::gemm_plan(64, 64, 63).panels == 1);
     // 61-row products: two column panels (A, the shared operand, is the small one), 64-byte multiples.
@@ -259,7 +259,7 @@ TEST_CASE("gemm inside an existing parallel region runs serially with the same r
     if (openmp_enabled()) CHECK(std::memcmp(outside.data(), inside[1].data(), outside.size() * sizeof(float)) == 0);
 }
 
-TEST_CASE("set_num_threads drives OpenMP and Eigen; the environment is parsed strictly") {
+TEST_CASE("set_num_threads drives OpenMP and Eigen, and the environment is parsed strictly") {
     ThreadsGuard guard;
     set_num_threads(1);
     CHECK(num_threads() == 1);
