@@ -358,6 +358,16 @@ TEST_CASE("decoder / cross attention over a 1-token memory equals attending to t
     Tensor<double> a = dec.forward(Var<double>::constant(tgt), Var<double>::constant(mem)).value();
     Tensor<double> b = dec.forward(Var<double>::constant(tgt), Var<double>::constant(rep)).value();
     CHECK(max_abs_diff(a, b) < 1e-13);
+    // The module's shortcut for a 1-token memory (Note [memory of length 1]) against the general path,
+    // which an all-zero key padding mask forces.
+    ParameterStore<double> s2;
+    MultiheadAttention<double> mha(s2, "", 8, 2);
+    s2.finalize();
+    AttentionMask<double> none;
+    none.key_padding = Tensor<double>(Shape{2, 1});
+    Tensor<double> fast = mha.cross_attention(Var<double>::constant(tgt), Var<double>::constant(mem)).value();
+    Tensor<double> general = mha.cross_attention(Var<double>::constant(tgt), Var<double>::constant(mem), none).value();
+    CHECK(max_abs_diff(fast, general) < 1e-14);
 }
 
 TEST_CASE("module parameter names and shapes follow PyTorch's state_dict") {

@@ -7,8 +7,8 @@
 // bias ~ U(-1/sqrt(in), 1/sqrt(in)), drawn from the store's rng (weight first, row-major, then bias).
 #include <cmath>
 
-#include "../core/ops.hpp"
 #include "../core/init.hpp"
+#include "../core/ops.hpp"
 #include "parameter_store.hpp"
 
 namespace sparsepose::nn {

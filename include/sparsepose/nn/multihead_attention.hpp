@@ -12,11 +12,12 @@
 // The projections are arranged to do the least work: self attention (query, key and value the same Var)
 // is one GEMM with the whole in_proj into [B, T, 3E]; cross attention (key and value the same Var, e.g. a
 // decoder's memory) is one GEMM for q and one for k | v, with views of the weight rows (no copies).
+// A 1-token memory without masks or active dropout takes an exact shortcut (Note [memory of length 1]).
 // Masks: see AttentionMask (key padding [B, Tk], boolean or additive [Tq, Tk], causal) and
 // Note [fully masked rows] in attention_op.hpp.
+#include "../core/init.hpp"
 #include "../core/ops.hpp"
 #include "attention_op.hpp"
-#include "../core/init.hpp"
 #include "linear.hpp"
 #include "parameter_rows.hpp"
 
@@ -56,6 +57,14 @@ public:
                  value.shape().str(), " must be [B, Tk, E] with the batch of query ", query.shape().str());
         const AttentionDropout drop = attention_dropout();
         Var<T> heads_out;
+        if (key.node() == value.node() && key.dim(1) == 1 && mask.empty() && !drop.active()) {
+            // Note [memory of length 1]: softmax over a single key is exactly 1, so every query's output is
+            // that key's value: out[b, i] = out_proj(v[b, 0]) for all i, and the query gets no gradient
+            // (PyTorch's is exactly 0 too). Skip the q projection and the attention; project the one memory
+            // token and repeat it. (The paper's decoder attends to a 1-token memory in every layer.)
+            Var<T> v = linear(key, parameter_rows(*in_w_, 2 * e_, 3 * e_), parameter_rows(*in_b_, 2 * e_, 3 * e_));
+            return index_select(out_proj_.forward(v), 1, std::vector<int64_t>(static_cast<size_t>(query.dim(1)), 0));
+        }
         if (query.node() == key.node() && key.node() == value.node()) {
             Var<T> qkv = linear(query, in_w_->var(), in_b_->var());  // [B, T, 3E]
             heads_out = attention_qkv(qkv, heads_, mask, drop);
