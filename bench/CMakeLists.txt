@@ -11,3 +11,6 @@ add_executable(bench_optim bench_optim.cpp)
 target_link_libraries(bench_optim PRIVATE sparsepose_dev)
 add_executable(bench_pipeline bench_pipeline.cpp)
 target_link_libraries(bench_pipeline PRIVATE sparsepose_dev)
+
+add_executable(bench_train bench_train.cpp)
+target_link_libraries(bench_train PRIVATE sparsepose_dev)
