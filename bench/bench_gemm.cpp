@@ -1,6 +1,6 @@
 // bench_gemm: float32 speed of sparsepose::gemm on the models' shapes, against this machine's FMA peak.
 //
-//   bench_gemm [--reps N] [--min-ms MS] [--shape MxKxN] [--threads T] [--best]
+//   bench_gemm [--reps N] [--min-ms MS] [--shape MxKxN] [--threads T] [--best] [--cpu-time]
 //
 // Prints, in this order:
 //  1. the float32 FMA peak measured with a small loop (independent accumulators, plain C++ the compiler
@@ -14,6 +14,12 @@
 // --min-ms milliseconds (default 30). Wall-clock on a shared 2-vCPU VM is noisy: check `uptime` first.
 // --best reports the fastest repetition instead of the median: on a machine that other jobs keep busy
 // (a 2-thread region stalls whenever one of its threads is descheduled) it estimates the uncontended speed.
+// --cpu-time times every thread's own work with its thread CPU clock (CLOCK_THREAD_CPUTIME_ID) and takes
+// the slowest thread of a region, so time a thread spends descheduled by other jobs does not count. For the
+// multi-threaded gemm column it runs gemm's own panel plan through an identical region (gemm.hpp's driver
+// with a clock around each thread's panels). Fork/join, waiting and descheduled time are left out, the cache
+// misses other jobs cause are not, so on a busy machine it is an estimate, not a bound. The tape overhead is
+// always wall-clock.
 // Each result of gemm is validated against gemm_ref (outside the timing) before it is timed.
 #include <algorithm>
 #include <chrono>
@@ -21,6 +27,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <functional>
 #include <string>
 #include <vector>
@@ -39,7 +46,8 @@ struct Options {
     double min_ms = 30;
     std::string shape;  // only this MxKxN when set
     int threads = 2;    // the "2 threads" column
-    bool best = false;  // report the fastest repetition instead of the median
+    bool best = false;      // report the fastest repetition instead of the median
+    bool cpu_time = false;  // per-thread CPU time instead of wall-clock (see the top of this file)
 };
 
 using Clock = std::chrono::steady_clock;
@@ -47,8 +55,49 @@ using Clock = std::chrono::steady_clock;
 // Keeps the optimiser from dropping a result.
 volatile float g_sink = 0;
 
-// Median (or, with --best, smallest) seconds per call of fn, over opt.reps repetitions of >= opt.min_ms each.
+// The calling thread's CPU time in seconds (wall-clock where POSIX thread clocks are missing).
+double thread_seconds() {
+#if defined(CLOCK_THREAD_CPUTIME_ID)
+    timespec t{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+#else
+    return std::chrono::duration<double>(Clock::now().time_since_epoch()).count();
+#endif
+}
+
+double pick(const Options& opt, std::vector<double>& per_call) {
+    if (opt.best) return *std::min_element(per_call.begin(), per_call.end());
+    std::nth_element(per_call.begin(), per_call.begin() + per_call.size() / 2, per_call.end());
+    return per_call[per_call.size() / 2];
+}
+
+// Seconds per call of `timed`, which runs one call and returns the seconds it took by its own clock:
+// median (or smallest) over opt.reps repetitions of >= opt.min_ms of measured time each.
+double self_timed_per_call(const Options& opt, const std::function<double()>& timed) {
+    timed();  // warm up
+    std::vector<double> per_call;
+    for (int r = 0; r < opt.reps; ++r) {
+        double sum = 0;
+        int64_t calls = 0;
+        while (sum * 1e3 < opt.min_ms) {
+            sum += timed();
+            ++calls;
+        }
+        per_call.push_back(sum / double(calls));
+    }
+    return pick(opt, per_call);
+}
+
+// Median (or, with --best, smallest) seconds per call of fn, over opt.reps repetitions of >= opt.min_ms each;
+// wall-clock, or the calling thread's CPU time with --cpu-time.
 double time_per_call(const Options& opt, const std::function<void()>& fn) {
+    if (opt.cpu_time)
+        return self_timed_per_call(opt, [&] {
+            const double t0 = thread_seconds();
+            fn();
+            return thread_seconds() - t0;
+        });
     // Warm up (first touch, OpenMP thread creation) and size the inner loop.
     fn();
     int64_t inner = 1;
@@ -68,9 +117,27 @@ double time_per_call(const Options& opt, const std::function<void()>& fn) {
         for (int64_t i = 0; i < inner; ++i) fn();
         per_call.push_back(std::chrono::duration<double>(Clock::now() - t0).count() / double(inner));
     }
-    if (opt.best) return *std::min_element(per_call.begin(), per_call.end());
-    std::nth_element(per_call.begin(), per_call.begin() + per_call.size() / 2, per_call.end());
-    return per_call[per_call.size() / 2];
+    return pick(opt, per_call);
+}
+
+// With --cpu-time: runs `work(t, nt)` on `threads` threads in one region and returns the CPU seconds of the
+// slowest thread.
+double slowest_thread_seconds(int threads, const std::function<void(int64_t, int64_t)>& work) {
+    std::vector<double> secs(size_t(std::max(threads, 1)), 0.0);
+#ifdef _OPENMP
+#pragma omp parallel num_threads(threads)
+    {
+        const int64_t t = omp_get_thread_num(), nt = omp_get_num_threads();
+        const double t0 = thread_seconds();
+        work(t, nt);
+        secs[size_t(t)] = thread_seconds() - t0;
+    }
+#else
+    const double t0 = thread_seconds();
+    work(0, 1);
+    secs[0] = thread_seconds() - t0;
+#endif
+    return *std::max_element(secs.begin(), secs.end());
 }
 
 // ---- 1. FMA peak ----
@@ -95,6 +162,15 @@ float fma_loop(int64_t iters, float m, float a) {
 double fma_peak(const Options& opt, int threads) {
     volatile float vm = 0.9999999f, va = 1e-7f;
     const int64_t iters = 1 << 16;
+    if (opt.cpu_time) {
+        const double sec = self_timed_per_call(opt, [&] {
+            return slowest_thread_seconds(threads, [&](int64_t, int64_t) { g_sink = g_sink + fma_loop(iters, vm, va); });
+        });
+#ifndef _OPENMP
+        threads = 1;
+#endif
+        return 2.0 * kAcc * double(iters) * threads / sec / 1e9;
+    }
     double sec = time_per_call(opt, [&] {
         float m = vm, a = va;
 #ifdef _OPENMP
@@ -157,7 +233,23 @@ GemmRow bench_shape(const Options& opt, const Shape3& s) {
     sp::set_num_threads(1);
     row.gflops_1 = flops / time_per_call(opt, run) / 1e9;
     sp::set_num_threads(opt.threads);
-    row.gflops_2 = flops / time_per_call(opt, run) / 1e9;
+    if (!opt.cpu_time) {
+        row.gflops_2 = flops / time_per_call(opt, run) / 1e9;
+    } else {
+        // gemm's own driver (gemm.hpp): the same plan and panel ranges, a clock around each thread's panels.
+        const auto plan = sp::detail::gemm_plan(M, N, K);
+        const auto kernel = sp::detail::gemm_kernel(M, N, K);
+        const int threads = int(std::min<int64_t>(sp::num_threads(), plan.panels));
+        row.gflops_2 = flops /
+                       self_timed_per_call(opt, [&] {
+                           return slowest_thread_seconds(threads, [&](int64_t t, int64_t nt) {
+                               sp::detail::gemm_panels(plan, plan.panels * t / nt, plan.panels * (t + 1) / nt, kernel,
+                                                       s.trans_a, s.trans_b, M, N, K, 1.f, A.data(), lda, B.data(),
+                                                       ldb, 0.f, C.data(), N);
+                           });
+                       }) /
+                       1e9;
+    }
 
     // Plain Eigen, one thread (what the engine would get without its own split).
     sp::set_num_threads(1);
@@ -206,7 +298,9 @@ double tape_overhead_ns(const Options& opt, bool record) {
         "  float32 FMA peak, GEMM GFLOP/s of the models' shapes at 1 and T (default 2) threads with their\n"
         "  share of the peak, plain single-thread Eigen for reference, and the tape's per-op overhead.\n"
         "  Figures are medians of --reps repetitions (default 11) of >= --min-ms ms (default 30) each;\n"
-        "  --best reports the fastest repetition instead (an estimate of the speed on an idle machine).\n");
+        "  --best reports the fastest repetition instead (an estimate of the speed on an idle machine).\n"
+        "  --cpu-time times each thread's own work by its CPU clock (time descheduled by other jobs and\n"
+        "  fork/join are left out), to estimate the speed on an idle machine while other jobs run.\n");
     std::exit(code);
 }
 
@@ -226,15 +320,17 @@ int main(int argc, char** argv) {
         else if (a == "--shape") opt.shape = value();
         else if (a == "--threads") opt.threads = std::max(1, std::atoi(value().c_str()));
         else if (a == "--best") opt.best = true;
+        else if (a == "--cpu-time") opt.cpu_time = true;
         else {
             std::fprintf(stderr, "bench_gemm: unknown argument '%s'\n", a.c_str());
             usage(2);
         }
     }
 
-    std::printf("sparsepose %s bench_gemm: Eigen %d.%d.%d, OpenMP %s, %d-thread column, %s of %d reps\n",
+    std::printf("sparsepose %s bench_gemm: Eigen %d.%d.%d, OpenMP %s, %d-thread column, %s of %d reps, %s\n",
                 sp::version_string(), EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION,
-                sp::openmp_enabled() ? "on" : "off", opt.threads, opt.best ? "BEST" : "median", opt.reps);
+                sp::openmp_enabled() ? "on" : "off", opt.threads, opt.best ? "BEST" : "median", opt.reps,
+                opt.cpu_time ? "per-thread CPU time (slowest thread)" : "wall-clock");
     std::printf("ISA: %s\n", Eigen::SimdInstructionSetsInUse());
 
     const double peak1 = fma_peak(opt, 1);
