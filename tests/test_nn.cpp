@@ -475,3 +475,30 @@ TEST_CASE("a whole transformer + LSTM model saves and loads back exactly, and co
     NoGradGuard ng;
     CHECK(bit_equal(la->forward(ea->forward(x)).y.value(), lb->forward(eb->forward(x)).y.value()));
 }
+
+TEST_CASE("inference under NoGradGuard records nothing on the tape; with grad mode the same layers record") {
+    ParameterStore<float> store;
+    TransformerLayerConfig cfg;
+    cfg.d_model = 8;
+    cfg.nhead = 2;
+    cfg.dim_feedforward = 16;
+    TransformerEncoder<float> enc(store, "", cfg, 2);
+    TransformerDecoder<float> dec(store, "dec.", cfg, 1);
+    store.finalize();
+    store.set_training(false);
+    Tape<float>::active().clear();
+    const Var<float> x = Var<float>::constant(rnd<float>(Shape{1, 4, 8}, 1));
+    const Var<float> mem = Var<float>::constant(rnd<float>(Shape{1, 1, 8}, 2));
+    Tensor<float> a, b;
+    {
+        NoGradGuard ng;
+        a = dec.forward(x, enc.forward(x)).value();
+        CHECK(Tape<float>::active().size() == 0);
+        dec.forward(x, mem);
+        CHECK(Tape<float>::active().size() == 0);
+    }
+    b = dec.forward(x, enc.forward(x)).value();
+    CHECK(Tape<float>::active().size() > 0);
+    CHECK(bit_equal(a, b));
+    Tape<float>::active().clear();
+}
