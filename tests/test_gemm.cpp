@@ -91,12 +91,12 @@ struct Dims {
 };
 
 // Shapes around every switch in gemm: tiny (coefficient path), one row / one column (GEMV), the serial
-// threshold (M*N*K around 2^18), column split with a ragged last block, row split (narrow C), and K
+// threshold (M*N*K around 2^19), column panels with a ragged last one, row panels (narrow C), and K
 // larger than Eigen's depth blocking (kc), so several depth panels are accumulated.
 const std::vector<Dims> kShapes = {
-    {1, 1, 1},    {3, 4, 5},     {2, 7, 9},    {1, 37, 23},  {29, 1, 31},   {1, 300, 900}, {900, 1, 300},
-    {8, 16, 2047}, {64, 64, 64}, {64, 64, 65}, {61, 67, 64}, {61, 70, 129}, {13, 33, 700}, {300, 9, 120},
-    {77, 23, 1500}, {17, 17, 1},
+    {1, 1, 1},      {3, 4, 5},     {2, 7, 9},      {1, 37, 23},   {29, 1, 31},   {1, 300, 900},
+    {900, 1, 300},  {8, 16, 2047}, {64, 64, 127},  {64, 64, 128}, {61, 67, 129}, {61, 70, 129},
+    {13, 160, 700}, {300, 9, 200}, {77, 23, 1500}, {17, 17, 1},   {33, 250, 64},
 };
 
 }  // namespace
@@ -149,7 +149,7 @@ TEST_CASE("gemm: 1 and 2 threads give bit-identical results (the split never cha
     // The models' shapes (61-row per-frame products, a linear layer's transposed weight, a weight gradient
     // with trans_a) and a few ragged ones; each is above the serial threshold, so 2 threads really split.
     const std::vector<Dims> shapes = {{61, 512, 512}, {61, 1024, 512}, {64, 512, 118}, {61, 70, 129},
-                                      {300, 9, 200},  {13, 33, 700},   {128, 96, 61},  {1, 2048, 512}};
+                                      {300, 9, 200},  {13, 160, 700},  {128, 96, 61},  {1, 2048, 512}};
     uint64_t seed = 500;
     for (const Dims& d : shapes)
         for (bool ta : {false, true})
@@ -169,15 +169,22 @@ TEST_CASE("gemm: 1 and 2 threads give bit-identical results (the split never cha
 
 TEST_CASE("gemm_plan: one panel below the threshold, column or row panels above it, from the shape alone") {
     CHECK(detail::gemm_plan(8, 8, 8).panels == 1);  // 512 multiply-adds: a fork/join would cost more
-    CHECK(detail::gemm_plan(64, 64, 63).panels == 1);
+    CHECK(detail::gemm_plan(64, 64, 127).panels == 1);  // just below 2^19
+    CHECK(detail::gemm_plan(64, 64, 128).panels == 2);
     // 61-row products: two column panels (A, the shared operand, is the small one), 64-byte multiples.
     const detail::GemmPlan wide = detail::gemm_plan(61, 512, 512);
     CHECK(wide.panels == 2);
     CHECK(wide.by_columns);
     CHECK(wide.step == 256);
-    const detail::GemmPlan ragged = detail::gemm_plan(61, 70, 129);
+    const detail::GemmPlan ragged = detail::gemm_plan(13, 160, 700);
+    CHECK(ragged.by_columns);
     CHECK(ragged.panels == 2);
-    CHECK(ragged.step == 48);  // ceil(70 / 2) = 35, rounded up to a multiple of 16
+    CHECK(ragged.step == 80);  // ceil(160 / 2), a multiple of 16
+    // C too narrow for two 64-column panels: row panels, multiples of 8 rows.
+    const detail::GemmPlan narrow = detail::gemm_plan(61, 70, 129);
+    CHECK_FALSE(narrow.by_columns);
+    CHECK(narrow.panels == 2);
+    CHECK(narrow.step == 32);
     // Tall products share B instead: row panels.
     const detail::GemmPlan tall = detail::gemm_plan(4096, 9, 512);
     CHECK_FALSE(tall.by_columns);

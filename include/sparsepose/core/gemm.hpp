@@ -48,16 +48,20 @@ void gemm_ref(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, T alp
 
 namespace detail {
 
-// Below this many multiply-adds (M*N*K) a product is one panel (serial): a fork/join costs a few
-// microseconds, more than a second thread saves on a product this small (measured with bench/bench_gemm).
-inline constexpr double kGemmParallelMinWork = double(1 << 18);
+// Below this many multiply-adds (M*N*K) a product is one panel (serial): it takes under ~7 us on one core,
+// a fork/join costs 1-2 us even with warm threads, and cutting it would cost one thread up to 25 % more
+// (smaller panels, operands packed twice; measured on the 2-core machine).
+inline constexpr double kGemmParallelMinWork = double(1 << 19);
 // From this many multiply-adds on, a product is cut into kGemmLargePanels panels instead of 2 (more threads
 // than 2 can then share it; on 2 cores each thread runs half of them).
 inline constexpr double kGemmLargeWork = double(1 << 27);
 inline constexpr int64_t kGemmLargePanels = 4;
-// Column panels are multiples of kGemmColGrain elements (64 bytes of float), row panels of kGemmRowGrain.
+// Column panels are multiples of kGemmColGrain elements (64 bytes of float), row panels of kGemmRowGrain;
+// no panel is cut narrower than kGemmMinPanelCols columns or kGemmMinPanelRows rows.
 inline constexpr int64_t kGemmColGrain = 16;
 inline constexpr int64_t kGemmRowGrain = 8;
+inline constexpr int64_t kGemmMinPanelCols = 64;
+inline constexpr int64_t kGemmMinPanelRows = 16;
 
 template <class T>
 using StridedMap = Eigen::Map<RowMatrix<T>, Eigen::Unaligned, Eigen::OuterStride<>>;
@@ -80,6 +84,14 @@ inline void gemm_check(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t
 template <class T>
 void gemm_scale_c(int64_t M, int64_t N, T beta, T* C, int64_t ldc) {
     if (beta == T(1)) return;
+    if (ldc == N) {  // contiguous: one flat pass
+        Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>> flat(C, M * N);
+        if (beta == T(0))
+            flat.setZero();
+        else
+            flat *= beta;
+        return;
+    }
     StridedMap<T> c(C, M, N, Eigen::OuterStride<>(ldc));
     if (beta == T(0))
         c.setZero();
@@ -175,13 +187,14 @@ inline GemmPlan gemm_plan(int64_t M, int64_t N, int64_t K) {
     if (work < kGemmParallelMinWork) return p;
     // Each panel re-packs the operand it shares with the others: column panels share A ([M, K]), row panels
     // share B ([K, N]). Share the smaller one, if the other dimension can be cut at all.
-    const bool cols_possible = N >= 2 * kGemmColGrain, rows_possible = M >= 2 * kGemmRowGrain;
+    const bool cols_possible = N >= 2 * kGemmMinPanelCols, rows_possible = M >= 2 * kGemmMinPanelRows;
     if (!cols_possible && !rows_possible) return p;
     p.by_columns = cols_possible && (M <= N || !rows_possible);
     const int64_t extent = p.by_columns ? N : M, grain = p.by_columns ? kGemmColGrain : kGemmRowGrain;
+    const int64_t min_step = p.by_columns ? kGemmMinPanelCols : kGemmMinPanelRows;
     const int64_t want = work >= kGemmLargeWork ? kGemmLargePanels : 2;
     const int64_t per = (extent + want - 1) / want;
-    p.step = std::max(grain, (per + grain - 1) / grain * grain);
+    p.step = std::max(min_step, (per + grain - 1) / grain * grain);
     p.panels = (extent + p.step - 1) / p.step;
     if (p.panels <= 1) {
         p.panels = 1;
