@@ -79,12 +79,20 @@ inline TrainResult run(const TrainOptions& o) {
         fail("train seq: needs the sparse encoder run (--sparse RUN_DIR) for the motion embeddings "
              "(model.sequence.motion_embedding is true; set it false for the No Motion Prior ablation)");
     if (!o.prior_dir.empty()) {
-        if (need_prior) prior_run = open_run(o.prior_dir, Stage::prior, "--prior");
-        else note("note: --prior is not used by this run; ignored");
+        if (need_prior) {
+            prior_run = open_run(o.prior_dir, Stage::prior, "--prior");
+            check_prior_run(*prior_run, "--prior", config);
+        } else {
+            note("note: --prior is not used by this run; ignored");
+        }
     }
     if (!o.sparse_dir.empty()) {
-        if (need_sparse) sparse_run = open_run(o.sparse_dir, Stage::sparse, "--sparse");
-        else note("note: --sparse is not used by this run; ignored");
+        if (need_sparse) {
+            sparse_run = open_run(o.sparse_dir, Stage::sparse, "--sparse");
+            check_sparse_run(*sparse_run, "--sparse", config);
+        } else {
+            note("note: --sparse is not used by this run; ignored");
+        }
     }
     if (!o.clip_path.empty() && o.stage == Stage::sequence)
         fail("train seq: --clip is for the prior and sparse stages (the sequence losses have no CLIP terms)");

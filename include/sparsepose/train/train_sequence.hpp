@@ -33,14 +33,19 @@
 
 namespace sparsepose::train {
 
-// The frozen sparse encoder of a finished sparse run, checked against the config.
-inline std::unique_ptr<model::SparseMotionEncoder<Real>> load_frozen_sparse(const RunModel& run, const std::string& option,
-                                                                            const model::Config& config) {
+// Throws unless a finished sparse run fits the config (window, body, model.sparse sizes).
+inline void check_sparse_run(const RunModel& run, const std::string& option, const model::Config& config) {
     check_run_matches(run, option, config);
     if (model::to_json(run.config.model.sparse) != model::to_json(config.model.sparse))
         fail(option, " ", run.dir, " was trained with model.sparse ", model::to_json(run.config.model.sparse).dump(), " but ",
              config.file.empty() ? std::string("the config") : config.file, " says model.sparse ",
              model::to_json(config.model.sparse).dump());
+}
+
+// The frozen sparse encoder of a finished sparse run, checked against the config.
+inline std::unique_ptr<model::SparseMotionEncoder<Real>> load_frozen_sparse(const RunModel& run, const std::string& option,
+                                                                            const model::Config& config) {
+    check_sparse_run(run, option, config);
     auto enc = std::make_unique<model::SparseMotionEncoder<Real>>(run.config.model, run.config.window, 0);
     model::load_model(run.path, *enc);
     enc->freeze();

@@ -38,14 +38,19 @@ inline void check_run_matches(const RunModel& run, const std::string& option, co
              " says '", body::body_model_name(config.body), "'");
 }
 
-// The frozen motion prior of a finished prior run, checked against the config.
-inline std::unique_ptr<model::MotionPrior<Real>> load_frozen_prior(const RunModel& run, const std::string& option,
-                                                                   const model::Config& config) {
+// Throws unless a finished prior run fits the config (window, body, model.prior sizes).
+inline void check_prior_run(const RunModel& run, const std::string& option, const model::Config& config) {
     check_run_matches(run, option, config);
     if (model::to_json(run.config.model.prior) != model::to_json(config.model.prior))
         fail(option, " ", run.dir, " was trained with model.prior ", model::to_json(run.config.model.prior).dump(), " but ",
              config.file.empty() ? std::string("the config") : config.file, " says model.prior ",
              model::to_json(config.model.prior).dump());
+}
+
+// The frozen motion prior of a finished prior run, checked against the config.
+inline std::unique_ptr<model::MotionPrior<Real>> load_frozen_prior(const RunModel& run, const std::string& option,
+                                                                   const model::Config& config) {
+    check_prior_run(run, option, config);
     auto prior = std::make_unique<model::MotionPrior<Real>>(run.config.model, run.config.window, 0);
     model::load_model(run.path, *prior);
     prior->freeze();
