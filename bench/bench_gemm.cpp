@@ -294,7 +294,7 @@ double tape_overhead_ns(const Options& opt, bool record) {
 
 [[noreturn]] void usage(int code) {
     std::printf(
-        "usage: bench_gemm [--reps N] [--min-ms MS] [--shape MxKxN] [--threads T] [--best]\n"
+        "usage: bench_gemm [--reps N] [--min-ms MS] [--shape MxKxN] [--threads T] [--best] [--cpu-time]\n"
         "  float32 FMA peak, GEMM GFLOP/s of the models' shapes at 1 and T (default 2) threads with their\n"
         "  share of the peak, plain single-thread Eigen for reference, and the tape's per-op overhead.\n"
         "  Figures are medians of --reps repetitions (default 11) of >= --min-ms ms (default 30) each;\n"
@@ -327,17 +327,6 @@ int main(int argc, char** argv) {
         }
     }
 
-    std::printf("sparsepose %s bench_gemm: Eigen %d.%d.%d, OpenMP %s, %d-thread column, %s of %d reps, %s\n",
-                sp::version_string(), EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION,
-                sp::openmp_enabled() ? "on" : "off", opt.threads, opt.best ? "BEST" : "median", opt.reps,
-                opt.cpu_time ? "per-thread CPU time (slowest thread)" : "wall-clock");
-    std::printf("ISA: %s\n", Eigen::SimdInstructionSetsInUse());
-
-    const double peak1 = fma_peak(opt, 1);
-    const double peak2 = fma_peak(opt, opt.threads);
-    std::printf("\nfloat32 FMA peak: %.1f GFLOP/s on 1 thread, %.1f GFLOP/s on %d threads\n\n", peak1, peak2,
-                opt.threads);
-
     // The shapes of issue 2 as (M x K)(K x N) with both operands plain, then the same products in the
     // layouts the layers really call: linear forward x W^T (B transposed) and a weight gradient g^T x.
     std::vector<Shape3> shapes = {
@@ -355,6 +344,17 @@ int main(int argc, char** argv) {
         }
         shapes = {s, Shape3{s.M, s.K, s.N, false, true, "custom"}, Shape3{s.M, s.K, s.N, true, false, "custom"}};
     }
+
+    std::printf("sparsepose %s bench_gemm: Eigen %d.%d.%d, OpenMP %s, %d-thread column, %s of %d reps, %s\n",
+                sp::version_string(), EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION,
+                sp::openmp_enabled() ? "on" : "off", opt.threads, opt.best ? "BEST" : "median", opt.reps,
+                opt.cpu_time ? "per-thread CPU time (slowest thread)" : "wall-clock");
+    std::printf("ISA: %s\n", Eigen::SimdInstructionSetsInUse());
+
+    const double peak1 = fma_peak(opt, 1);
+    const double peak2 = fma_peak(opt, opt.threads);
+    std::printf("\nfloat32 FMA peak: %.1f GFLOP/s on 1 thread, %.1f GFLOP/s on %d threads\n\n", peak1, peak2,
+                opt.threads);
 
     std::printf("%-24s %-11s %9s %7s %9s %7s %9s %7s  %s\n", "shape (MxK)(KxN)", "use", "1 thread", "%peak", "2 threads",
                 "%peak", "Eigen 1t", "ratio", "max rel err");
