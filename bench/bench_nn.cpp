@@ -7,7 +7,7 @@
 // Prints the median wall time of the repetitions, its spread (IQR / median), GFLOP/s (backward counted as
 // 2x the forward multiply-adds) and the process CPU time per repetition (all threads; on a loaded machine
 // the 1-thread CPU time is the better estimate of the unloaded wall time).
-// Usage: bench_nn [--quick] [--forward] [--reps N] [--threads N] [--only encoder|decoder|lstm]
+// Usage: bench_nn [--quick] [--forward] [--reps N] [--threads N] [--hidden H] [--only encoder|decoder|lstm]
 #include <algorithm>
 #include <chrono>
 #include <ctime>
@@ -37,8 +37,9 @@ double process_cpu_ms() {
 }
 
 Timing time_it(int reps, const std::function<void()>& f) {
-    f();  // warm-up (threads, allocator, caches)
-    f();
+    // Warm-up (threads, allocator, caches, clock): at least 3 calls and 0.3 s.
+    const auto w0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < 3 || std::chrono::steady_clock::now() - w0 < std::chrono::milliseconds(300); ++i) f();
     std::vector<double> ms;
     const double cpu0 = process_cpu_ms();
     for (int r = 0; r < reps; ++r) {
@@ -102,14 +103,16 @@ int main(int argc, char** argv) {
     int reps = 15;
     std::string only;
     std::vector<int> thread_counts{1, 2};
+    std::vector<int64_t> hidden_sizes{128, 256};
     for (int i = 1; i < argc; ++i) {
         if (!std::strcmp(argv[i], "--quick")) quick = true;
         else if (!std::strcmp(argv[i], "--reps") && i + 1 < argc) reps = std::atoi(argv[++i]);
         else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
         else if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) thread_counts = {std::atoi(argv[++i])};
         else if (!std::strcmp(argv[i], "--forward")) forward_only = true;
+        else if (!std::strcmp(argv[i], "--hidden") && i + 1 < argc) hidden_sizes = {std::atoll(argv[++i])};
         else {
-            std::fprintf(stderr, "usage: bench_nn [--quick] [--forward] [--reps N] [--threads N] [--only encoder|decoder|lstm]\n");
+            std::fprintf(stderr, "usage: bench_nn [--quick] [--forward] [--reps N] [--threads N] [--hidden H] [--only encoder|decoder|lstm]\n");
             return 2;
         }
     }
@@ -170,7 +173,7 @@ int main(int argc, char** argv) {
             }
         }
         if (only.empty() || only == "lstm") {
-            for (int64_t H : {int64_t(128), int64_t(256)}) {
+            for (int64_t H : hidden_sizes) {
                 ParameterStore<float> store;
                 LstmConfig lc;
                 lc.input_size = 118;
@@ -181,7 +184,7 @@ int main(int argc, char** argv) {
                 store.finalize();
                 for (int64_t B : {int64_t(1), int64_t(128)}) {
                     if (quick && B > 1) continue;
-                    const int n = B == 1 ? reps * 4 : big_reps;
+                    const int n = B == 1 ? reps * 20 : big_reps;
                     const Tensor<float> x = random(Shape{B, 60, 118}, 6);
                     const Tensor<float> up = random(Shape{B, 60, H}, 7);
                     const double fl = lstm_flops(B, 60, 118, H, 3) * 1e-9;

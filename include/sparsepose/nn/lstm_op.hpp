@@ -11,7 +11,8 @@
 //   i, f, o = sigmoid(.), g = tanh(.);  c_t = f c_{t-1} + i g;  h_t = o tanh(c_t)
 // The input of layer l > 0 is layer l-1's output, through dropout (p, inverted scaling) in training.
 //
-// Forward, per layer: the input projection of ALL steps is one GEMM  Gx [B*T, 4H] = X W_ih^T; then each
+// Forward, per layer: the input projection of ALL steps is one GEMM  Gx [B*T, 4H] = X W_ih^T (cut into
+// the same chunks as the recurrence when it runs on several threads); then each
 // step adds h_{t-1} W_hh^T into its rows and one fused element-wise pass turns them into the gate
 // activations (kept in place for backward) and writes c_t and h_t.
 // Backward, per layer from the top: one reverse loop over t computes dG_t [B, 4H] (element-wise) and
@@ -20,8 +21,11 @@
 // Threads: one OpenMP region per layer recurrence, over shape-only chunks (see LstmPlan): blocks of batch
 // rows (no synchronisation), or for batch 1 blocks of hidden units with one barrier per step. No reduction
 // crosses chunks, so results are bit-identical at any thread count.
+#include <atomic>
 #include <cmath>
+#include <cstdint>
 #include <memory>
+#include <thread>
 #include <vector>
 
 #include "../core/gemm.hpp"
@@ -96,52 +100,109 @@ inline LstmPlan lstm_plan(int64_t B, int64_t H) {
     return p;
 }
 
-// Runs body(tid, nt) on `threads` threads (one region), or inline.
+// A sense-reversing spin barrier for the threads of one region. The recurrence meets once per step
+// (batch 1, unit chunks), and on this 2-vCPU VM libgomp's barrier costs about 1.5 us against 0.3 us for
+// this one (measured, 2 threads), which is a third of a 128-unit step. Waiters spin with a pause hint and
+// yield to the OS after a while, so an oversubscribed machine still makes progress.
+class SpinBarrier {
+public:
+    void reset(int n) {
+        n_ = n;
+        count_.store(0, std::memory_order_relaxed);
+        sense_.store(0, std::memory_order_relaxed);
+    }
+    // `local` is the calling thread's own sense flag (starts at 0).
+    void wait(int& local) {
+        local ^= 1;
+        if (count_.fetch_add(1, std::memory_order_acq_rel) == n_ - 1) {
+            count_.store(0, std::memory_order_relaxed);
+            sense_.store(local, std::memory_order_release);
+            return;
+        }
+        for (uint32_t spins = 0; sense_.load(std::memory_order_acquire) != local; ++spins) {
+            if (spins < (1u << 14)) {
+                cpu_relax();
+            } else {
+                std::this_thread::yield();
+            }
+        }
+    }
+
+private:
+    static void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+        __builtin_ia32_pause();
+#elif defined(__aarch64__)
+        asm volatile("yield");
+#endif
+    }
+    alignas(64) std::atomic<int> count_{0};
+    alignas(64) std::atomic<int> sense_{0};
+    int n_ = 1;
+};
+
+// What a thread of lstm_region uses to meet the others once per step.
+struct LstmSync {
+    SpinBarrier* barrier = nullptr;
+    int sense = 0;
+    void wait() {
+        if (barrier) barrier->wait(sense);
+    }
+};
+
+// Runs body(tid, nt, sync) on `threads` threads (one region), or inline (sync.wait() is then a no-op).
 template <class F>
 void lstm_region(int threads, F&& body) {
 #ifdef _OPENMP
     if (threads > 1) {
+        SpinBarrier barrier;
 #pragma omp parallel num_threads(threads)
-        body(omp_get_thread_num(), omp_get_num_threads());
+        {
+            const int nt = omp_get_num_threads();
+#pragma omp single
+            barrier.reset(nt);
+            // (the single construct ends with an OpenMP barrier: every thread sees the reset)
+            LstmSync sync;
+            if (nt > 1) sync.barrier = &barrier;
+            body(omp_get_thread_num(), nt, sync);
+        }
         return;
     }
 #endif
     (void)threads;
-    body(0, 1);
-}
-
-inline void lstm_barrier(bool needed) {
-#ifdef _OPENMP
-    if (needed) {
-#pragma omp barrier
-    }
-#else
-    (void)needed;
-#endif
+    LstmSync sync;
+    body(0, 1, sync);
 }
 
 template <class T>
 using LstmArray = Eigen::Array<T, Eigen::Dynamic, 1>;
 
-// The fused element-wise step for n units of one batch row: gate pre-activations (in place -> activations),
-// c_t = f c_prev + i g, h_t = o tanh(c_t). c_out may alias c_prev. bias (4 blocks of stride H) may be null.
+// The fused element-wise step for n units of one batch row: gate pre-activations (+ bias, + the recurrent
+// product `rec` when it was computed apart; in place -> activations), c_t = f c_prev + i g,
+// h_t = o tanh(c_t). gates and bias hold the four gate blocks at stride H, rec at stride rec_stride.
+// c_out may alias c_prev. bias, rec and c_prev may be null.
 template <class T>
-void lstm_cell_forward(int64_t n, int64_t H, T* gates, const T* bias, const T* c_prev, T* c_out, T* h_out) {
+void lstm_cell_forward(int64_t n, int64_t H, T* gates, const T* bias, const T* rec, int64_t rec_stride,
+                       const T* c_prev, T* c_out, T* h_out) {
     using A = LstmArray<T>;
-    Eigen::Map<A> i(gates, n), f(gates + H, n), g(gates + 2 * H, n), o(gates + 3 * H, n);
-    if (bias) {
-        i += Eigen::Map<const A>(bias, n);
-        f += Eigen::Map<const A>(bias + H, n);
-        g += Eigen::Map<const A>(bias + 2 * H, n);
-        o += Eigen::Map<const A>(bias + 3 * H, n);
+    using CA = Eigen::Map<const A>;
+    for (int k = 0; k < 4; ++k) {
+        Eigen::Map<A> z(gates + k * H, n);
+        if (bias && rec)
+            z += CA(bias + k * H, n) + CA(rec + k * rec_stride, n);
+        else if (bias)
+            z += CA(bias + k * H, n);
+        else if (rec)
+            z += CA(rec + k * rec_stride, n);
+        if (k == 2)
+            z = z.tanh();
+        else
+            z = z.logistic();
     }
-    i = i.logistic();
-    f = f.logistic();
-    g = g.tanh();
-    o = o.logistic();
+    Eigen::Map<A> i(gates, n), f(gates + H, n), g(gates + 2 * H, n), o(gates + 3 * H, n);
     Eigen::Map<A> c(c_out, n);
     if (c_prev)
-        c = f * Eigen::Map<const A>(c_prev, n) + i * g;
+        c = f * CA(c_prev, n) + i * g;
     else
         c = i * g;
     Eigen::Map<A>(h_out, n) = o * c.tanh();
@@ -165,9 +226,11 @@ struct LstmLayerForward {
 
     void run() const {
         const int64_t G4 = 4 * H, TT = T_;
-        // Input projection of every step at once: Gx [B*T, 4H] = X [B*T, I] W_ih^T.
-        gemm<T>(false, true, B * TT, G4, I, T(1), x, I, w_ih, I, T(0), gates, G4);
         const LstmPlan plan = lstm_plan(B, H);
+        // Input projection of every step at once: Gx [B*T, 4H] = X [B*T, I] W_ih^T. One GEMM; with several
+        // chunks each chunk computes its own block of it (its batch rows, or its units' gate columns) inside
+        // the region, which needs no synchronisation (a chunk only ever reads its own block of Gx).
+        if (plan.chunks == 1) gemm<T>(false, true, B * TT, G4, I, T(1), x, I, w_ih, I, T(0), gates, G4);
         // Unit chunks: W_hh's rows of each chunk (its units of gates i, f, g, o) regrouped into one contiguous
         // [4 nu, H] block, so a step is ONE matrix-vector product per chunk into a small scratch row.
         std::vector<T> w_chunks;
@@ -181,10 +244,22 @@ struct LstmLayerForward {
                               w_chunks.begin() + (4 * u0 + k * (u1 - u0)) * H);
             }
         }
-        lstm_region(plan.threads, [&](int tid, int nt) {
+        lstm_region(plan.threads, [&](int tid, int nt, LstmSync& sync) {
             int64_t ch0, ch1;
             plan.range(tid, nt, ch0, ch1);
             std::vector<T> scratch(plan.by_units ? static_cast<size_t>(G4) : 0);
+            for (int64_t ch = ch0; plan.chunks > 1 && ch < ch1; ++ch) {
+                int64_t b0, b1, u0, u1;
+                plan.chunk(ch, B, H, b0, b1, u0, u1);
+                if (b1 <= b0 || u1 <= u0) continue;
+                if (!plan.by_units)
+                    gemm<T>(false, true, (b1 - b0) * TT, G4, I, T(1), x + b0 * TT * I, I, w_ih, I, T(0),
+                            gates + b0 * TT * G4, G4);
+                else
+                    for (int k = 0; k < 4; ++k)
+                        gemm<T>(false, true, B * TT, u1 - u0, I, T(1), x, I, w_ih + (k * H + u0) * I, I, T(0),
+                                gates + k * H + u0, G4);
+            }
             for (int64_t t = 0; t < TT; ++t) {
                 for (int64_t ch = ch0; ch < ch1; ++ch) {
                     int64_t b0, b1, u0, u1;
@@ -194,25 +269,28 @@ struct LstmLayerForward {
                     // Recurrent product for the chunk: G_t += h_{t-1} W_hh^T (its rows of all 4 gates).
                     const T* hp = t > 0 ? y + (b0 * TT + t - 1) * H : (h0 ? h0 + b0 * H : nullptr);
                     const int64_t ldh = t > 0 ? TT * H : H;
+                    const T* rec = nullptr;  // the recurrent product when computed apart (unit chunks)
                     if (hp && !plan.by_units) {
                         gemm<T>(false, true, nb, G4, H, T(1), hp, ldh, w_hh, H, T(1), gates + (b0 * TT + t) * G4,
                                 TT * G4);
-                    } else if (hp) {  // one batch row (unit chunks exist only for B = 1)
-                        gemm<T>(false, true, 1, 4 * nu, H, T(1), hp, ldh, w_chunks.data() + 4 * u0 * H, H, T(0),
-                                scratch.data(), 4 * nu);
-                        T* g = gates + t * G4;
-                        for (int k = 0; k < 4; ++k)
-                            for (int64_t j = 0; j < nu; ++j) g[k * H + u0 + j] += scratch[static_cast<size_t>(k * nu + j)];
+                    } else if (hp) {
+                        // One batch row (unit chunks exist only for B = 1): a plain matrix-vector product
+                        // scratch [4 nu] = W_chunk [4 nu, H] h_{t-1}, written with Eigen directly (Eigen never
+                        // threads a GEMV; the shape is fixed per chunk, so so is the rounding).
+                        using Vec = Eigen::Matrix<T, Eigen::Dynamic, 1>;
+                        ConstMatrixMap<T> wc(w_chunks.data() + 4 * u0 * H, 4 * nu, H);
+                        Eigen::Map<Vec>(scratch.data(), 4 * nu).noalias() = wc * Eigen::Map<const Vec>(hp, H);
+                        rec = scratch.data();
                     }
                     for (int64_t b = b0; b < b1; ++b) {
                         const int64_t row = b * TT + t;
                         const T* cp = t > 0 ? (c ? c + (row - 1) * H : c_last + b * H) : (c0 ? c0 + b * H : nullptr);
                         T* co = c ? c + row * H : c_last + b * H;
-                        lstm_cell_forward(nu, H, gates + row * G4 + u0, bias ? bias + u0 : nullptr, cp ? cp + u0 : nullptr,
-                                          co + u0, y + row * H + u0);
+                        lstm_cell_forward(nu, H, gates + row * G4 + u0, bias ? bias + u0 : nullptr, rec, nu,
+                                          cp ? cp + u0 : nullptr, co + u0, y + row * H + u0);
                     }
                 }
-                lstm_barrier(plan.by_units && nt > 1);
+                if (plan.by_units) sync.wait();
             }
         });
         for (int64_t b = 0; b < B; ++b) {
@@ -254,7 +332,7 @@ struct LstmLayerBackward {
         if (dh_n) std::copy(dh_n, dh_n + B * H, dh.begin());
         if (dc_n) std::copy(dc_n, dc_n + B * H, dc.begin());
         const LstmPlan plan = lstm_plan(B, H);
-        lstm_region(plan.threads, [&](int tid, int nt) {
+        lstm_region(plan.threads, [&](int tid, int nt, LstmSync& sync) {
             int64_t ch0, ch1;
             plan.range(tid, nt, ch0, ch1);
             for (int64_t t = TT - 1; t >= 0; --t) {
@@ -284,7 +362,7 @@ struct LstmLayerBackward {
                         dcm *= f;  // dc_{t-1}
                     }
                 }
-                lstm_barrier(plan.by_units && nt > 1);
+                if (plan.by_units) sync.wait();
                 // dh_{t-1} [chunk rows, chunk units] = dG_t [chunk rows, all 4H] W_hh [4H, chunk units]
                 for (int64_t ch = ch0; ch < ch1; ++ch) {
                     int64_t b0, b1, u0, u1;
