@@ -27,10 +27,11 @@ using GcInputs = std::vector<GradcheckInput>;
 using GcVars = std::vector<Var<double>>;
 
 inline GradcheckCase model_case(std::string op, std::string label, std::function<GcInputs(Rng&)> make, GradcheckFn fn,
-                                int max_coords, int directions) {
+                                int max_coords, int directions, double atol = GradcheckOptions{}.atol) {
     GradcheckOptions o;
     o.max_coords = max_coords;
     o.directions = directions;
+    o.atol = atol;
     return GradcheckCase{std::move(op), std::move(label), std::move(make), std::move(fn), o};
 }
 
@@ -92,6 +93,13 @@ inline std::unique_ptr<MotionPrior<double>> frozen_prior(const ModelConfig& m, i
 }
 
 }  // namespace detail
+
+// Whole-model rows reduce hundreds of outputs to one scalar of magnitude ~10, whose rounding (~1e-14)
+// divided by the step (1e-6) puts ~1e-8 of noise on every numerical derivative. Gradients that are
+// structurally zero (the key bias of attention: softmax ignores a per-query constant) see only that noise:
+// at -O1 (the sanitizer build) it measured 1.02e-8, above the default atol 1e-8. These rows allow 1e-7;
+// their real gradients are O(0.1..10) and must still meet rtol 1e-6.
+inline constexpr double kWholeModelAtol = 1e-7;
 
 // Direction-only rows over many inputs: the direction has norm ~sqrt(#inputs), so the central difference's
 // truncation error (measured: it scales as h^2) needs a smaller relative step than the default 1e-6.
@@ -212,7 +220,7 @@ inline void add_model_gradcheck_cases(std::vector<GradcheckCase>& table) {
                                                    reshape(o.recon, Shape{o.recon.numel()})},
                           0);
         };
-        table.push_back(model_case("model.MotionPrior", label, make, fn, 3, 4));
+        table.push_back(model_case("model.MotionPrior", label, make, fn, 3, 4, kWholeModelAtol));
     };
     prior_forward("encode + decode, 2 layers each, d 8, T 6", 2, 0.0, false);
     prior_forward("1 layer, dropout 0.2 (training)", 1, 0.2, true);
@@ -228,7 +236,7 @@ inline void add_model_gradcheck_cases(std::vector<GradcheckCase>& table) {
             return in;
         };
         table.push_back(model_case("model.SparseMotionEncoder", "2 layers, d 8, T 7", make,
-                                   [h](const GcVars& v) { return h->model->forward(v[0]); }, 3, 4));
+                                   [h](const GcVars& v) { return h->model->forward(v[0]); }, 3, 4, kWholeModelAtol));
     }
     using SeqH = detail::Holder<SequenceModel<double>>;
     for (bool with_e : {true, false}) {
@@ -248,7 +256,7 @@ inline void add_model_gradcheck_cases(std::vector<GradcheckCase>& table) {
         table.push_back(model_case("model.SequenceModel",
                                    with_e ? "with motion embedding, LSTM 2 layers H 6, dropout 0.2 (training), S 6"
                                           : "No Motion Prior ablation, dropout 0.2 (training), S 6",
-                                   make, fn, 4, 4));
+                                   make, fn, 4, 4, kWholeModelAtol));
     }
 
     // ---- stage objectives (model + loss composition) ----
