@@ -21,6 +21,7 @@
 #include <sparsepose/model/baselines.hpp>
 #include <sparsepose/model/model_io.hpp>
 #include <sparsepose/train/run_dir.hpp>
+#include <sparsepose/train/sequence_run.hpp>
 #include <sstream>
 
 #include "cli.hpp"
@@ -87,43 +88,18 @@ struct LoadedRun {
     std::unique_ptr<eval::SequenceModelPredictor<float>> predictor;
 };
 
-inline std::string resolve_sparse_run(const std::string& run_dir, const std::string& override_dir) {
-    if (!override_dir.empty()) return override_dir;
-    const std::string run_json = run_dir + "/" + train::kRunFile;
-    if (!std::filesystem::exists(run_json))
-        fail("eval: run ", run_dir, " has no ", train::kRunFile, " naming its sparse encoder run; give --sparse RUN_DIR");
-    const nlohmann::json j = train::read_json_file(run_json);
-    std::string s;
-    if (j.contains("inputs") && j["inputs"].is_object() && j["inputs"].value("sparse", std::string()) != "")
-        s = j["inputs"]["sparse"].get<std::string>();
-    if (s.empty()) fail("eval: ", run_json, " names no sparse encoder run (inputs.sparse); give --sparse RUN_DIR");
-    if (std::filesystem::exists(s + "/" + train::kModelFile)) return s;
-    const std::string rel = (std::filesystem::path(run_dir).parent_path() / std::filesystem::path(s).filename()).string();
-    if (std::filesystem::exists(rel + "/" + train::kModelFile)) return rel;
-    fail("eval: the sparse encoder run '", s, "' of ", run_dir, " (", run_json, " inputs.sparse) is not found (also tried ",
-         rel, "); give --sparse RUN_DIR");
-}
-
+// The run and its sparse encoder run are resolved and CRC-checked by train/sequence_run.hpp (shared with
+// `sparsepose export`).
 inline LoadedRun load_sequence_run(const std::string& run_dir, const std::string& sparse_override) {
     LoadedRun r;
-    const train::RunModel rm = train::open_run(run_dir, train::Stage::sequence, "--run");
-    r.seq = std::make_unique<model::SequenceModel<float>>(rm.config);
-    model::load_model(rm.path, *r.seq);
-    if (r.seq->uses_motion_embedding()) {
-        const std::string sdir = resolve_sparse_run(run_dir, sparse_override);
-        const train::RunModel sm = train::open_run(sdir, train::Stage::sparse, "sparse encoder run");
-        const io::WeightsInfo info = io::weights_info(io::SafetensorsFile::open(rm.path));
-        auto it = info.metadata.find("sparse_model_crc32");
-        if (sparse_override.empty() && it != info.metadata.end() && it->second != std::to_string(sm.crc32))
-            fail("eval: the sparse encoder ", sm.path, " (CRC-32 ", sm.crc32, ") is not the one run ", run_dir,
-                 " was trained with (CRC-32 ", it->second, ")");
-        r.sparse = std::make_unique<model::SparseMotionEncoder<float>>(sm.config);
-        model::load_model(sm.path, *r.sparse);
-        if (r.sparse->d_model() != r.seq->latent_dim())
-            fail("eval: the sparse encoder of ", sdir, " has d_model ", r.sparse->d_model(), ", the sequence model of ",
-                 run_dir, " expects ", r.seq->latent_dim());
+    const train::SequenceRunFiles files = train::open_sequence_run(run_dir, sparse_override, "eval", "--run");
+    r.seq = std::make_unique<model::SequenceModel<float>>(files.seq.config);
+    model::load_model(files.seq.path, *r.seq);
+    if (files.sparse) {
+        r.sparse = std::make_unique<model::SparseMotionEncoder<float>>(files.sparse->config);
+        model::load_model(files.sparse->path, *r.sparse);
     }
-    r.predictor = std::make_unique<eval::SequenceModelPredictor<float>>(*r.seq, r.sparse.get(), rm.config.window);
+    r.predictor = std::make_unique<eval::SequenceModelPredictor<float>>(*r.seq, r.sparse.get(), files.seq.config.window);
     return r;
 }
 
