@@ -51,6 +51,7 @@ sparsepose_add_test(test_model SOURCES test_model.cpp)
 sparsepose_add_test(test_model_paper SOURCES test_model_paper.cpp LABELS long)
 sparsepose_add_test(test_train SOURCES test_train.cpp)
 sparsepose_add_test(test_train_long SOURCES test_train_long.cpp LABELS long)
+sparsepose_add_test(test_io_bvh SOURCES test_io_bvh.cpp)
 sparsepose_add_test(test_runtime_pipeline SOURCES test_runtime_pipeline.cpp)
 if(SPARSEPOSE_BUILD_TOOLS)
   # The SIGKILL test runs the real tool.

@@ -132,7 +132,7 @@ public:
             error(t.line, "unexpected '", t.text, "' after the hierarchy (a second ROOT is not supported)");
         }
         if (motion_line == lines_.size())
-            error(static_cast<int>(lines_.size()), "no MOTION section (the file ends after the hierarchy)");
+            error(tokens_.back().line, "no MOTION section (the file ends after the hierarchy)");
         parse_motion(m, motion_line);
         return m;
     }
