@@ -1,0 +1,418 @@
+#pragma once
+// runtime::Tracker: the per-frame API of the library (docs/tracker.md). Once per frame the caller pushes a
+// timestamp and the headset and controller poses; the tracker returns the full body in the caller's frame.
+//
+//   runtime::TrackerOptions opt;                         // frame, device offsets, calibration, limits
+//   opt.frame = runtime::Frame::openxr;
+//   opt.offsets = runtime::DeviceOffsets::vr_estimates();
+//   runtime::Tracker tracker("model.safetensors", opt);  // a `sparsepose export` file
+//   const runtime::BodyPose& pose = tracker.push(t, head, left, right);
+//   if (pose.valid) use(pose.global_positions[15]);
+//
+// Per push (t in seconds, strictly increasing):
+//   1. each device pose is checked (tracked flag, NaN / inf, unit quaternion within
+//      limits.quaternion_tolerance: small deviations are normalized; a matrix orthonormal within
+//      limits.matrix_tolerance; a jump of more than limits.max_jump_m from the last good pose), mapped to the
+//      internal frame (coordinates.hpp), the floor subtracted and the device-to-joint offset applied
+//      (calibration.hpp). A rejected device is held: its last good world pose for up to limits.hold_seconds,
+//      then (hands only) held rigidly relative to the head, so a lost hand follows the body. A hand never
+//      seen yet is placed at the rest skeleton's hand relative to the head. Until the head has been seen
+//      once, no pose is produced (valid = false).
+//   2. resampling to the model's 30 fps: ticks at t0 + k / 30 (t0 = the first push); every tick in
+//      (t_prev, t] runs one model frame on the poses interpolated between the two pushes that bracket it
+//      (positions linearly, rotations by slerp). A push before the next tick runs nothing and returns the
+//      last pose; a gap longer than limits.max_gap_seconds restarts the tick clock at t (one tick, no
+//      interpolation across the gap). Time that is not finite, repeated or going backwards is rejected
+//      (time_rejected) and changes nothing.
+//   3. each model frame: X_t (data/sparse_signals.hpp, positions divided by the user scale) into the
+//      StreamingPipeline (runtime/pipeline.hpp: sparse encoder + embedding + sequence model, eval's causal
+//      predictor, cold start padded by repeating the first frame).
+//   4. the newest frame's 6D -> local rotations (Gram-Schmidt, as eval), FK of the scaled rest skeleton,
+//      the root placed so the head joint sits at the tracked head (as eval's head alignment), the floor
+//      added back and everything mapped to the caller's frame.
+//
+// Steady state (after the first model frame) allocates nothing; results are deterministic.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <string>
+
+#include "../body/forward_kinematics.hpp"
+#include "../body/rotations.hpp"
+#include "../body/skeleton.hpp"
+#include "../core/error.hpp"
+#include "../data/sparse_signals.hpp"
+#include "calibration.hpp"
+#include "coordinates.hpp"
+#include "model_bundle.hpp"
+#include "pipeline.hpp"
+
+namespace sparsepose::runtime {
+
+inline constexpr double kModelFps = 30.0;
+inline constexpr int kPoseJoints = body::kNumJoints;  // 22
+
+enum class RotationInput { quaternion = 0, matrix = 1 };
+
+// One device sample in the caller's frame.
+struct DevicePose {
+    double position[3] = {0, 0, 0};
+    double quaternion[4] = {0, 0, 0, 1};                // [x, y, z, w], used when rotation == quaternion
+    double matrix[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};     // row-major, used when rotation == matrix
+    RotationInput rotation = RotationInput::quaternion;
+    bool tracked = true;
+
+    static DevicePose from_quaternion(const double* p, const double* xyzw, bool tracked = true) {
+        DevicePose d;
+        std::copy(p, p + 3, d.position);
+        std::copy(xyzw, xyzw + 4, d.quaternion);
+        d.tracked = tracked;
+        return d;
+    }
+    static DevicePose from_matrix(const double* p, const double* R, bool tracked = true) {
+        DevicePose d;
+        std::copy(p, p + 3, d.position);
+        std::copy(R, R + 9, d.matrix);
+        d.rotation = RotationInput::matrix;
+        d.tracked = tracked;
+        return d;
+    }
+};
+
+// What became of one device's sample in a push.
+enum class InputStatus : uint8_t {
+    used = 0,           // the sample was good and used
+    held = 1,           // rejected (see reasons): the last good world pose was used
+    held_relative = 2,  // rejected for longer than hold_seconds: the last good pose relative to the head
+    default_pose = 3,   // no good sample yet (hands): the rest skeleton's hand relative to the head
+    missing = 4,        // no good head sample yet: no pose produced
+};
+inline const char* input_status_name(InputStatus s) {
+    switch (s) {
+        case InputStatus::used: return "used";
+        case InputStatus::held: return "held";
+        case InputStatus::held_relative: return "held_relative";
+        case InputStatus::default_pose: return "default_pose";
+        case InputStatus::missing: return "missing";
+    }
+    return "?";
+}
+// Why a sample was rejected (bit flags).
+enum InputReason : uint32_t {
+    kReasonNone = 0,
+    kReasonNotTracked = 1u << 0,   // tracked == false
+    kReasonNonFinite = 1u << 1,    // NaN / inf in position or rotation
+    kReasonBadRotation = 1u << 2,  // quaternion norm off by more than the tolerance, or a matrix that is not a rotation
+    kReasonJump = 1u << 3,         // moved more than max_jump_m since the last good sample
+};
+
+struct InputReport {
+    InputStatus status = InputStatus::missing;
+    uint32_t reasons = kReasonNone;  // InputReason bits (0 when used)
+};
+
+struct TrackingLimits {
+    double quaternion_tolerance = 0.05;  // | |q| - 1 | beyond this rejects; below it q is normalized
+    double matrix_tolerance = 1e-3;      // max |R^T R - I| beyond this (or det <= 0) rejects
+    double max_jump_m = 0.5;             // per push; checked only while the last good sample is recent
+    double hold_seconds = 0.5;           // world hold, then hands follow the head
+    double max_gap_seconds = 0.5;        // a longer gap between pushes restarts the 30 fps clock
+};
+
+struct TrackerOptions {
+    Frame frame = Frame::internal;
+    DeviceOffsets offsets = DeviceOffsets::none();
+    Calibration calibration;
+    TrackingLimits limits;
+};
+
+// The body of the newest 30 fps tick, in the caller's frame. Joint order: SMPL (body::joint_name).
+struct BodyPose {
+    double local_quaternions[kPoseJoints][4];  // [x, y, z, w]; joint 0 = root orientation (world)
+    double local_rotations[kPoseJoints][9];    // row-major; child frame relative to the parent's
+    double global_rotations[kPoseJoints][9];   // world orientation of each joint
+    double global_quaternions[kPoseJoints][4];
+    double global_positions[kPoseJoints][3];   // meters
+    double root_translation[3];                // the pelvis' world position (= global_positions[0])
+    double time = 0;                           // seconds: the tick this pose belongs to
+    bool valid = false;                        // a pose has been produced (the head was seen)
+    bool cold_start = true;                    // fewer model frames than the model's windows so far
+    bool time_rejected = false;                // this push's timestamp was rejected (nothing changed)
+    bool gap_restart = false;                  // this push restarted the 30 fps clock after a long gap
+    int model_frames_run = 0;                  // model frames run by this push (0, 1 or more)
+    int64_t frames_seen = 0;                   // model frames since the start / reset()
+    InputReport inputs[3];                     // head, left hand, right hand
+};
+
+class Tracker {
+public:
+    Tracker(const std::string& model_path, const TrackerOptions& options = {})
+        : Tracker(load_model_bundle(model_path), options) {}
+    Tracker(const ModelBundle& bundle, const TrackerOptions& options = {})
+        : bundle_(bundle), pipeline_(bundle_), options_(options), map_(options.frame) {
+        const TrackingLimits& L = options.limits;
+        auto check = [](const char* name, double v, bool allow_zero) {
+            if (!std::isfinite(v) || v < 0 || (!allow_zero && v == 0))
+                fail("Tracker: limits.", name, " must be ", allow_zero ? "finite and >= 0" : "positive", ", got ", v);
+        };
+        check("quaternion_tolerance", L.quaternion_tolerance, true);
+        check("matrix_tolerance", L.matrix_tolerance, true);
+        check("max_jump_m", L.max_jump_m, false);
+        check("hold_seconds", L.hold_seconds, true);
+        check("max_gap_seconds", L.max_gap_seconds, false);
+        for (int k = 0; k < 3; ++k) {
+            const DeviceOffset& o = options.offsets[k];
+            for (double v : o.translation)
+                if (!std::isfinite(v)) fail("Tracker: offsets[", k, "].translation is not finite");
+            const double n = std::sqrt(o.rotation_xyzw[0] * o.rotation_xyzw[0] + o.rotation_xyzw[1] * o.rotation_xyzw[1] +
+                                       o.rotation_xyzw[2] * o.rotation_xyzw[2] + o.rotation_xyzw[3] * o.rotation_xyzw[3]);
+            if (!(std::fabs(n - 1) <= 1e-3)) fail("Tracker: offsets[", k, "].rotation_xyzw is not a unit quaternion (norm ", n, ")");
+            offset_[k].p = body::Vec3<double>(o.translation[0], o.translation[1], o.translation[2]);
+            offset_[k].R = xyzw_to_matrix(o.rotation_xyzw);
+        }
+        scale_ = options.calibration.scale(bundle_.skeleton);
+        rest_ = scaled_rest_joints(bundle_.skeleton, scale_);
+        window_ = std::max<int64_t>(bundle_.sequence_window(), bundle_.encoder_window());
+        reset();
+    }
+
+    // Starts over: forgets every sample, the clock and the model's history.
+    void reset() {
+        pipeline_.reset();
+        pose_ = BodyPose{};
+        have_sample_ = false;
+        have_prev_frame_ = false;
+        frames_seen_ = 0;
+        for (auto& d : dev_) d = DeviceState{};
+        init_pose_identity();
+    }
+
+    const BodyPose& push(double t, const DevicePose& head, const DevicePose& left, const DevicePose& right) {
+        pose_.model_frames_run = 0;
+        pose_.time_rejected = false;
+        pose_.gap_restart = false;
+        if (!std::isfinite(t) || (have_sample_ && !(t > t_prev_))) {
+            pose_.time_rejected = true;
+            return pose_;
+        }
+        const DevicePose* in[3] = {&head, &left, &right};
+        RigidPose cur[3];
+        if (!resolve(0, *in[0], t, nullptr, cur[0], pose_.inputs[0])) {
+            for (int k = 1; k < 3; ++k) pose_.inputs[k] = InputReport{InputStatus::missing, kReasonNone};
+            return pose_;  // no head yet: nothing to anchor the body to
+        }
+        for (int k = 1; k < 3; ++k) resolve(k, *in[k], t, &cur[0], cur[k], pose_.inputs[k]);
+
+        if (!have_sample_ || t - t_prev_ > options_.limits.max_gap_seconds) {
+            if (have_sample_) pose_.gap_restart = true;
+            have_sample_ = true;
+            t0_ = t;
+            tick_ = 0;
+            t_prev_ = t;
+            for (int k = 0; k < 3; ++k) prev_[k] = cur[k];
+        }
+        RigidPose at[3];
+        for (;;) {
+            const double tau = t0_ + static_cast<double>(tick_) / kModelFps;
+            if (tau > t + kTickSlack) break;
+            const double a = t > t_prev_ ? std::clamp((tau - t_prev_) / (t - t_prev_), 0.0, 1.0) : 1.0;
+            for (int k = 0; k < 3; ++k) interpolate(prev_[k], cur[k], a, at[k]);
+            run_model_frame(at);
+            pose_.time = tau;
+            ++tick_;
+            ++pose_.model_frames_run;
+        }
+        for (int k = 0; k < 3; ++k) prev_[k] = cur[k];
+        t_prev_ = t;
+        if (pose_.model_frames_run > 0) finish_pose(at[0].p);
+        return pose_;
+    }
+
+    const BodyPose& pose() const { return pose_; }
+    const TrackerOptions& options() const { return options_; }
+    const ModelBundle& bundle() const { return bundle_; }
+    double scale() const { return scale_; }
+    // Rest joints after the user-height scale, [22 * 3], internal frame.
+    const double* rest_joints() const { return rest_.data(); }
+    // The newest model frame's raw output (132 6D values), for comparisons with eval.
+    const float* raw_output() const { return raw6d_; }
+
+private:
+    static constexpr double kTickSlack = 1e-6;  // seconds: a push this close before a tick still gets it
+
+    struct DeviceState {
+        bool has_good = false;
+        RigidPose good;           // last good joint pose (internal frame, user space)
+        double good_time = 0;
+        bool relative = false;    // held relative to the head
+        RigidPose rel;            // pose in the head's frame
+    };
+
+    void init_pose_identity() {
+        for (int j = 0; j < kPoseJoints; ++j) {
+            for (int a = 0; a < 9; ++a) pose_.local_rotations[j][a] = pose_.global_rotations[j][a] = a % 4 == 0 ? 1.0 : 0.0;
+            for (int a = 0; a < 4; ++a) pose_.local_quaternions[j][a] = pose_.global_quaternions[j][a] = a == 3 ? 1.0 : 0.0;
+            for (int a = 0; a < 3; ++a) pose_.global_positions[j][a] = 0;
+        }
+        for (double& v : pose_.root_translation) v = 0;
+        for (auto& r : pose_.inputs) r = InputReport{};
+    }
+
+    // Checks one sample and turns it into a joint pose (internal frame, floor removed, offset applied).
+    // Returns false only for the head when no good head pose exists yet.
+    bool resolve(int k, const DevicePose& d, double t, const RigidPose* head, RigidPose& out, InputReport& report) {
+        DeviceState& s = dev_[k];
+        uint32_t reasons = kReasonNone;
+        RigidPose joint;
+        if (!d.tracked) {
+            reasons |= kReasonNotTracked;
+        } else {
+            body::Mat3<double> R;
+            bool finite = std::isfinite(d.position[0]) && std::isfinite(d.position[1]) && std::isfinite(d.position[2]);
+            if (d.rotation == RotationInput::quaternion) {
+                for (double v : d.quaternion) finite = finite && std::isfinite(v);
+                if (finite) {
+                    const double n = std::sqrt(d.quaternion[0] * d.quaternion[0] + d.quaternion[1] * d.quaternion[1] +
+                                               d.quaternion[2] * d.quaternion[2] + d.quaternion[3] * d.quaternion[3]);
+                    if (!(std::fabs(n - 1) <= options_.limits.quaternion_tolerance)) reasons |= kReasonBadRotation;
+                    else R = xyzw_to_matrix(d.quaternion);  // normalizes
+                }
+            } else {
+                for (double v : d.matrix) finite = finite && std::isfinite(v);
+                if (finite) {
+                    const Eigen::Map<const body::Mat3<double>> M(d.matrix);
+                    const double dev = (M.transpose() * M - body::Mat3<double>::Identity()).cwiseAbs().maxCoeff();
+                    if (!(dev <= options_.limits.matrix_tolerance) || !(M.determinant() > 0)) reasons |= kReasonBadRotation;
+                    else R = body::quaternion_to_matrix<double>(body::matrix_to_quaternion<double>(M));  // re-orthonormalized
+                }
+            }
+            if (!finite) reasons |= kReasonNonFinite;
+            if (reasons == kReasonNone) {
+                RigidPose dev;
+                dev.p = map_.position_to_internal(Eigen::Map<const body::Vec3<double>>(d.position));
+                dev.p.y() -= options_.calibration.floor_height;
+                dev.R = map_.rotation_to_internal(R);
+                joint.p = dev.p + dev.R * offset_[k].p;
+                joint.R = dev.R * offset_[k].R;
+                if (s.has_good && t - s.good_time <= options_.limits.hold_seconds &&
+                    (joint.p - s.good.p).norm() > options_.limits.max_jump_m)
+                    reasons |= kReasonJump;
+            }
+        }
+        report.reasons = reasons;
+        if (reasons == kReasonNone) {
+            s.has_good = true;
+            s.good = joint;
+            s.good_time = t;
+            s.relative = false;
+            out = joint;
+            report.status = InputStatus::used;
+            return true;
+        }
+        if (!s.has_good) {
+            if (k == 0) {
+                report.status = InputStatus::missing;
+                return false;
+            }
+            // The rest skeleton's wrist relative to the head joint, in the head's frame.
+            const int j = body::kTrackedJoints[k];
+            const body::Vec3<double> rel(rest_[3 * j] - rest_[3 * body::kHead], rest_[3 * j + 1] - rest_[3 * body::kHead + 1],
+                                         rest_[3 * j + 2] - rest_[3 * body::kHead + 2]);
+            out.p = head->p + head->R * rel;
+            out.R = head->R;
+            report.status = InputStatus::default_pose;
+            return true;
+        }
+        if (k != 0 && t - s.good_time > options_.limits.hold_seconds) {
+            if (!s.relative) {  // switch to following the head, continuously from the held pose
+                s.relative = true;
+                s.rel.p = head->R.transpose() * (s.good.p - head->p);
+                s.rel.R = head->R.transpose() * s.good.R;
+            }
+            out.p = head->p + head->R * s.rel.p;
+            out.R = head->R * s.rel.R;
+            report.status = InputStatus::held_relative;
+            return true;
+        }
+        out = s.good;
+        report.status = InputStatus::held;
+        return true;
+    }
+
+    static void interpolate(const RigidPose& a, const RigidPose& b, double w, RigidPose& out) {
+        if (w >= 1.0) {
+            out = b;
+        } else if (w <= 0.0) {
+            out = a;
+        } else {
+            out.p = (1.0 - w) * a.p + w * b.p;
+            out.R = body::slerp<double>(a.R, b.R, w);
+        }
+    }
+
+    void run_model_frame(const RigidPose* at) {
+        data::TrackedFrame<double> f;
+        for (int k = 0; k < 3; ++k) {
+            for (int a = 0; a < 3; ++a) f.position[k][a] = at[k].p[a] / scale_;  // the model sees the mean body
+            Eigen::Map<body::Mat3<double>>(f.rotation[k]) = at[k].R;
+        }
+        double x[data::kSparseSignalSize];
+        data::sparse_signal_frame<double>(f, have_prev_frame_ ? &prev_frame_ : nullptr, data::SignalLayout::paper, x);
+        for (int i = 0; i < data::kSparseSignalSize; ++i) x32_[i] = static_cast<float>(x[i]);
+        const float* y = pipeline_.step(x32_);
+        std::copy(y, y + 6 * kPoseJoints, raw6d_);
+        prev_frame_ = f;
+        have_prev_frame_ = true;
+        ++frames_seen_;
+    }
+
+    // Output of the newest model frame; head: the tracked head joint (internal frame, floor removed).
+    void finish_pose(const body::Vec3<double>& head) {
+        double local[9 * kPoseJoints], global[9 * kPoseJoints], joints[3 * kPoseJoints];
+        for (int j = 0; j < kPoseJoints; ++j) {
+            double x6[6];
+            for (int a = 0; a < 6; ++a) x6[a] = static_cast<double>(raw6d_[6 * j + a]);
+            body::rot6d_to_matrix<double>(x6, local + 9 * j, body::Rot6dLayout::columns);
+        }
+        body::forward_kinematics_frame<double>(local, nullptr, rest_.data(), global, joints);
+        body::Vec3<double> shift = head - Eigen::Map<const body::Vec3<double>>(joints + 3 * body::kHead);
+        shift.y() += options_.calibration.floor_height;
+        for (int j = 0; j < kPoseJoints; ++j) {
+            const body::Vec3<double> p = Eigen::Map<const body::Vec3<double>>(joints + 3 * j) + shift;
+            map_.position_from_internal(p.data(), pose_.global_positions[j]);
+            const body::Mat3<double> L = map_.rotation_from_internal(Eigen::Map<const body::Mat3<double>>(local + 9 * j));
+            const body::Mat3<double> G = map_.rotation_from_internal(Eigen::Map<const body::Mat3<double>>(global + 9 * j));
+            Eigen::Map<body::Mat3<double>>(pose_.local_rotations[j]) = L;
+            Eigen::Map<body::Mat3<double>>(pose_.global_rotations[j]) = G;
+            matrix_to_xyzw(L, pose_.local_quaternions[j]);
+            matrix_to_xyzw(G, pose_.global_quaternions[j]);
+        }
+        std::copy(pose_.global_positions[0], pose_.global_positions[0] + 3, pose_.root_translation);
+        pose_.valid = true;
+        pose_.frames_seen = frames_seen_;
+        pose_.cold_start = frames_seen_ < window_;
+    }
+
+    ModelBundle bundle_;
+    StreamingPipeline pipeline_;
+    TrackerOptions options_;
+    FrameMap map_;
+    RigidPose offset_[3];
+    double scale_ = 1;
+    std::array<double, 3 * body::kNumJoints> rest_{};
+    int64_t window_ = 1;
+
+    BodyPose pose_{};
+    bool have_sample_ = false;
+    double t_prev_ = 0, t0_ = 0;
+    int64_t tick_ = 0;
+    RigidPose prev_[3];
+    DeviceState dev_[3];
+    data::TrackedFrame<double> prev_frame_{};
+    bool have_prev_frame_ = false;
+    int64_t frames_seen_ = 0;
+    float x32_[data::kSparseSignalSize] = {};
+    float raw6d_[6 * kPoseJoints] = {};
+};
+
+}  // namespace sparsepose::runtime
