@@ -153,7 +153,9 @@ TEST_CASE("pipeline: streaming equals the offline causal predictor on a real mot
         CHECK(p.frames_seen() == 0);
         const Tensor<float> got = stream(p, x);
         CHECK(p.frames_seen() == x.dim(0));
-        CHECK(max_abs_diff(got, want) < 1e-5);
+        const double d = max_abs_diff(got, want);
+        MESSAGE("streaming vs predict_6d, real motion, embedding ", emb, ": max |diff| ", d);
+        CHECK(d < 1e-5);
         // The first frame alone (cold start) is exactly a predict_6d of one frame.
         p.reset();
         CHECK(p.frames_seen() == 0);
@@ -178,6 +180,8 @@ TEST_CASE("pipeline: long synthetic stream, windows wrap many times, 1 and 2 thr
     runtime::StreamingPipeline c(m.bundle());
     const Tensor<float> two_again = stream(c, x);
     set_num_threads(saved);
+    MESSAGE("streaming vs predict_6d, 70 synthetic frames: max |diff| ", max_abs_diff(one, want), " (1 thread), ",
+            max_abs_diff(two, want), " (2 threads)");
     CHECK(max_abs_diff(one, want) < 1e-5);
     CHECK(max_abs_diff(two, want) < 1e-5);
     CHECK(max_abs_diff(one, two) < 1e-5);
