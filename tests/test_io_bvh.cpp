@@ -460,3 +460,36 @@ TEST_CASE("viewer: prediction files, SMPL BVHs, frame-count notice, skeleton mis
     CHECK(std::filesystem::file_size(out) == io::viewer_html(mixed).size());
     for (const std::string& f : {npz, bvh, only_truth, out}) std::remove(f.c_str());
 }
+
+// The inputs of the browser test (tests/viewer_browser_test.sh): tests/data/viewer/predictions.npz
+// (true_joints = 50 frames of CMU 01_01 at 30 fps, pred_joints = the same 8 frames later) and
+// tests/data/viewer/truth.bvh (60 frames of the same motion, our writer). SPARSEPOSE_REGENERATE_TEST_DATA=1
+// rewrites them; otherwise the committed copies must still load and agree with the data they came from.
+TEST_CASE("viewer: the committed browser-test inputs agree with their source motion") {
+    const body::Skeleton sk = body::Skeleton::make(body::BodyModel::neutral);
+    const RealMotion r = real_motion(0, 60, 4);
+    const std::string dir = data_dir() + "/viewer/";
+    const char* regen = std::getenv("SPARSEPOSE_REGENERATE_TEST_DATA");
+    if (regen && std::string(regen) == "1") {
+        std::filesystem::create_directories(dir);
+        const std::string npz = write_predictions("pred_regen.npz", r, 50, 8);
+        std::filesystem::copy_file(npz, dir + "predictions.npz", std::filesystem::copy_options::overwrite_existing);
+        std::remove(npz.c_str());
+        io::BvhWriteOptions o;
+        o.decimals = 5;
+        io::write_bvh(dir + "truth.bvh", sk, r.local, r.root, 30.0, o);
+    }
+    const io::ViewerMotion p = io::load_viewer_motion(dir + "predictions.npz", io::ViewerRole::pred);
+    const io::ViewerMotion t = io::load_viewer_motion(dir + "predictions.npz", io::ViewerRole::truth);
+    const io::ViewerMotion b = io::load_viewer_motion(dir + "truth.bvh", io::ViewerRole::truth);
+    REQUIRE(p.frames == 50);
+    REQUIRE(t.frames == 50);
+    REQUIRE(b.frames == 60);
+    double worst = 0;
+    for (int64_t i = 0; i < 50 * 66; ++i) {
+        worst = std::max(worst, std::fabs(t.positions[static_cast<size_t>(i)] - r.joints[i]));
+        worst = std::max(worst, std::fabs(p.positions[static_cast<size_t>(i)] - r.joints[i + 8 * 66]));
+    }
+    for (int64_t i = 0; i < 60 * 66; ++i) worst = std::max(worst, std::fabs(b.positions[static_cast<size_t>(i)] - r.joints[i]));
+    CHECK(worst < 1e-4);
+}

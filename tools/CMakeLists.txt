@@ -52,4 +52,17 @@ if(SPARSEPOSE_BUILD_TESTS)
   set_tests_properties(tool_eval_no_run PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "missing required option --run")
   add_test(NAME tool_eval_bad_run COMMAND sparsepose_tool eval --run no_such_run_dir --data ${PROJECT_SOURCE_DIR}/tests/data)
   set_tests_properties(tool_eval_bad_run PROPERTIES LABELS unit WILL_FAIL TRUE)
+  # sparsepose view: the page in headless chromium (docs/viewer.md; -DSPARSEPOSE_BROWSER_TESTS=OFF leaves it out,
+  # SPARSEPOSE_SKIP_BROWSER_TESTS=1 skips it outside CI), and the input errors.
+  if(SPARSEPOSE_BROWSER_TESTS)
+    add_test(NAME tool_view_browser COMMAND bash ${PROJECT_SOURCE_DIR}/tests/viewer_browser_test.sh $<TARGET_FILE:sparsepose_tool>
+             ${PROJECT_SOURCE_DIR}/tests/data ${CMAKE_CURRENT_BINARY_DIR}/view_browser)
+    set_tests_properties(tool_view_browser PROPERTIES LABELS unit SKIP_RETURN_CODE 77 TIMEOUT 300)
+  endif()
+  add_test(NAME tool_view_skeleton_mismatch COMMAND sparsepose_tool view --pred ${PROJECT_SOURCE_DIR}/tests/data/viewer/predictions.npz
+           --truth ${PROJECT_SOURCE_DIR}/tests/data/bvh/cmu_01_01_first120.bvh --out ${CMAKE_CURRENT_BINARY_DIR}/view_unused.html)
+  set_tests_properties(tool_view_skeleton_mismatch PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "has 22 joints, truth .* has 31 joints")
+  add_test(NAME tool_view_no_truth COMMAND sparsepose_tool view --pred ${PROJECT_SOURCE_DIR}/tests/data/viewer/predictions.npz
+           --out ${CMAKE_CURRENT_BINARY_DIR}/view_unused.html)
+  set_tests_properties(tool_view_no_truth PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "missing required option --truth")
 endif()

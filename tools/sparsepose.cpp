@@ -11,6 +11,7 @@
 #include "cmd_demo.hpp"
 #include "cmd_eval.hpp"
 #include "cmd_train.hpp"
+#include "cmd_view.hpp"
 #include "malloc_tuning.hpp"
 
 namespace {
@@ -25,6 +26,7 @@ std::vector<sparsepose::cli::Command> commands() {
         eval_command(),
         demo_command(),
         train_command(),
+        view_command(),
     };
 }
 
