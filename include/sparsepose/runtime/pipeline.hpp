@@ -111,9 +111,14 @@ inline void softmax_row(float* s, int64_t n) {
     for (int64_t j = 0; j < n; ++j) s[j] *= inv;
 }
 
-// y [n] = W [n, k] x [k] (+ beta y), row-major W, through gemm (one row: Eigen's GEMV).
-inline void gemv(const float* W, const float* x, float* y, int64_t n, int64_t k, float beta = 0.0f) {
-    gemm<float>(false, true, 1, n, k, 1.0f, x, k, W, k, beta, y, n);
+using Vec = Eigen::Matrix<float, Eigen::Dynamic, 1>;
+using StridedRows = Eigen::Map<const RowMatrix<float>, Eigen::Unaligned, Eigen::OuterStride<>>;
+
+// y [n] = W [n, k] x [k], row-major W (contiguous), with Eigen's GEMV directly: gemm's one-row path (an
+// Eigen product of strided maps) heap-allocates a temporary per call, this form does not (checked by
+// tests/test_runtime_no_alloc.cpp).
+inline void gemv(const float* W, const float* x, float* y, int64_t n, int64_t k) {
+    Eigen::Map<Vec>(y, n).noalias() = ConstMatrixMap<float>(W, n, k) * Eigen::Map<const Vec>(x, k);
 }
 
 }  // namespace detail
@@ -306,11 +311,13 @@ private:
         float* o = attn_.data();  // row 0: the latent token's attention output [D]
         for (int64_t hd = 0; hd < nh_; ++hd) {
             float* s = scores_.data() + hd * L * L;
-            // s [L] = scale * K_h q_h
-            gemm<float>(false, true, 1, L, dh_, scale, q + hd * dh_, dh_, kv + hd * dh_, D2, 0.0f, s, L);
+            // s [L] = scale * K_h q_h   (K_h: [L, dh] at row stride 2D)
+            const detail::StridedRows Kh(kv + hd * dh_, L, dh_, Eigen::OuterStride<>(D2));
+            const detail::StridedRows Vh(kv + D + hd * dh_, L, dh_, Eigen::OuterStride<>(D2));
+            Eigen::Map<detail::Vec>(s, L).noalias() = scale * (Kh * Eigen::Map<const detail::Vec>(q + hd * dh_, dh_));
             detail::softmax_row(s, L);
-            // o_h [dh] = s V_h
-            gemm<float>(false, false, 1, dh_, L, 1.0f, s, L, kv + D + hd * dh_, D2, 0.0f, o + hd * dh_, dh_);
+            // o_h [dh] = V_h^T s
+            Eigen::Map<detail::Vec>(o + hd * dh_, dh_).noalias() = Vh.transpose() * Eigen::Map<const detail::Vec>(s, L);
         }
         float* m = latent_.data();
         float* x1 = x1_.data();  // row 0 as scratch

@@ -1,0 +1,167 @@
+// runtime/pipeline.hpp allocates nothing in its steady state. This TU replaces the global operator new /
+// delete (every form) with counting versions, and builds Eigen with EIGEN_RUNTIME_NO_MALLOC (Eigen's own
+// heap allocations, e.g. GEMM packing buffers above its stack limit, go through aligned_malloc, which then
+// checks is_malloc_allowed; eigen_assert is redirected to a flag here so a violation fails the test instead
+// of aborting). After a warm-up (the first frames, OpenMP's thread team), 200 steps must make zero
+// allocations, at 1 and 2 threads, for a model small enough for the sanitizer build and for one whose
+// products are large enough for gemm to cut them into panels (M*N*K >= 2^19) and run them on 2 threads.
+// Expected value: 0 allocations (the contract); the counter itself is checked to work (a std::vector).
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_news{0};
+std::atomic<long> g_eigen_violations{0};
+const char* g_eigen_first = "";  // the first failed Eigen assertion (file:line expression)
+void eigen_failed(const char* what) {
+    if (g_eigen_violations.fetch_add(1) == 0) g_eigen_first = what;
+}
+void* counted_alloc(std::size_t n) {
+    if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
+    void* p = std::malloc(n == 0 ? 1 : n);
+    if (!p) throw std::bad_alloc();
+    return p;
+}
+void* counted_aligned_alloc(std::size_t n, std::size_t align) {
+    if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
+    if (align < sizeof(void*)) align = sizeof(void*);
+    const std::size_t size = (n + align - 1) / align * align;
+    void* p = std::aligned_alloc(align, size == 0 ? align : size);
+    if (!p) throw std::bad_alloc();
+    return p;
+}
+}  // namespace
+
+void* operator new(std::size_t n) { return counted_alloc(n); }
+void* operator new[](std::size_t n) { return counted_alloc(n); }
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
+    try {
+        return counted_alloc(n);
+    } catch (...) {
+        return nullptr;
+    }
+}
+void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
+    try {
+        return counted_alloc(n);
+    } catch (...) {
+        return nullptr;
+    }
+}
+void* operator new(std::size_t n, std::align_val_t a) { return counted_aligned_alloc(n, static_cast<std::size_t>(a)); }
+void* operator new[](std::size_t n, std::align_val_t a) { return counted_aligned_alloc(n, static_cast<std::size_t>(a)); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+
+#define EIGEN_RUNTIME_NO_MALLOC
+#define SPARSEPOSE_STR2(x) #x
+#define SPARSEPOSE_STR(x) SPARSEPOSE_STR2(x)
+#define eigen_assert(x)                                              \
+    do {                                                             \
+        if (!(x)) eigen_failed(__FILE__ ":" SPARSEPOSE_STR(__LINE__) " " #x); \
+    } while (0)
+
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <sparsepose/core/parallel.hpp>
+#include <sparsepose/runtime/pipeline.hpp>
+#include <string>
+#include <vector>
+
+using namespace sparsepose;
+
+namespace {
+
+model::Config config(int64_t d, int64_t ff, int64_t hidden) {
+    nlohmann::json j = nlohmann::json::parse(R"({
+      "format": "sparsepose-config", "version": 1, "name": "na", "seed": 2, "window": 60,
+      "model": {"prior": {"d_model": 32, "layers": 2, "heads": 4, "feedforward": 64},
+                "sparse": {"d_model": 32, "layers": 2, "heads": 4, "feedforward": 64},
+                "embedding_dim": 16, "sequence": {"hidden": 32, "layers": 2}}})");
+    for (const char* k : {"prior", "sparse"}) {
+        j["model"][k]["d_model"] = d;
+        j["model"][k]["feedforward"] = ff;
+    }
+    j["model"]["sequence"]["hidden"] = hidden;
+    return model::parse_config(j, "no-alloc-test");
+}
+
+struct Counts {
+    long news = 0, eigen = 0;
+    double checksum = 0;
+    std::string first;  // the first failed Eigen assertion
+};
+
+Counts steady_state_allocations(const model::Config& cfg, int threads) {
+    set_num_threads(threads);
+    model::SequenceModel<float> seq(cfg);
+    model::SparseMotionEncoder<float> sparse(cfg);
+    runtime::StreamingPipeline p(runtime::borrow_model_bundle(seq, cfg, &sparse, &cfg));
+    std::vector<float> x(54);
+    auto frame = [&](int64_t t) {
+        for (int k = 0; k < 54; ++k) x[static_cast<size_t>(k)] = static_cast<float>(std::sin(0.01 * double(t * (k + 1))));
+    };
+    for (int64_t t = 0; t < 70; ++t) {  // warm-up: past a full window, threads started
+        frame(t);
+        p.step(x.data());
+    }
+    Counts c;
+    g_news = 0;
+    g_eigen_violations = 0;
+    Eigen::internal::set_is_malloc_allowed(false);
+    g_counting = true;
+    for (int64_t t = 70; t < 270; ++t) {
+        frame(t);
+        const float* y = p.step(x.data());
+        c.checksum += static_cast<double>(y[0]);
+    }
+    g_counting = false;
+    Eigen::internal::set_is_malloc_allowed(true);
+    c.news = g_news.load();
+    c.eigen = g_eigen_violations.load();
+    c.first = g_eigen_first;
+    return c;
+}
+
+}  // namespace
+
+TEST_CASE("no-alloc: the counters see allocations") {
+    g_news = 0;
+    g_counting = true;
+    std::vector<int>* v = new std::vector<int>(100);
+    g_counting = false;
+    CHECK(g_news.load() >= 2);
+    delete v;
+    g_eigen_violations = 0;
+    Eigen::internal::set_is_malloc_allowed(false);
+    Eigen::VectorXf big(1000);  // a heap allocation Eigen must report
+    Eigen::internal::set_is_malloc_allowed(true);
+    CHECK(g_eigen_violations.load() >= 1);
+    big.setZero();
+    CHECK(big.sum() == 0.0f);
+}
+
+TEST_CASE("no-alloc: 200 steady-state steps allocate nothing (demo-size and gemm-panel-size models, 1 and 2 threads)") {
+    const int saved = num_threads();
+    for (int threads : {1, 2}) {
+        for (const model::Config& cfg : {config(32, 64, 32), config(128, 256, 64)}) {
+            CAPTURE(threads);
+            CAPTURE(cfg.model.sparse.d_model);
+            const Counts c = steady_state_allocations(cfg, threads);
+            CHECK(c.news == 0);
+            CAPTURE(c.first);
+            CHECK(c.eigen == 0);
+            CHECK(std::isfinite(c.checksum));
+        }
+    }
+    set_num_threads(saved);
+}
