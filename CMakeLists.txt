@@ -80,6 +80,18 @@ if(SPARSEPOSE_SANITIZE)
   target_link_options(sparsepose_dev INTERFACE -fsanitize=address,undefined)
 endif()
 
+# The C API (include/sparsepose/runtime/sparsepose_c.h): a shared library over the header-only tracker. Only the
+# sp_* functions are exported (hidden visibility for everything else).
+add_library(sparsepose_c SHARED src/sparsepose_c.cpp)
+add_library(sparsepose::sparsepose_c ALIAS sparsepose_c)
+target_link_libraries(sparsepose_c PRIVATE sparsepose_dev)
+target_include_directories(sparsepose_c PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_definitions(sparsepose_c PRIVATE SPARSEPOSE_C_BUILD)
+set_target_properties(sparsepose_c PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON
+                      VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR} EXPORT_NAME sparsepose_c)
+
 if(SPARSEPOSE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
@@ -95,7 +107,9 @@ if(SPARSEPOSE_BUILD_BENCHMARKS)
 endif()
 
 # ---- install + export + find_package(sparsepose) ----
-install(TARGETS sparsepose EXPORT sparseposeTargets)
+install(TARGETS sparsepose sparsepose_c EXPORT sparseposeTargets
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT sparseposeTargets NAMESPACE sparsepose::
         DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/sparsepose)

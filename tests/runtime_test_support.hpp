@@ -21,6 +21,9 @@ namespace rt_test {
 
 using namespace sparsepose;
 
+// The window of data/models/tiny_tracker.safetensors (the C example and the C API test use that file).
+inline constexpr int64_t kTinyModelWindow = 8;
+
 inline model::Config tiny_config(int64_t window, bool embedding = true) {
     nlohmann::json j = nlohmann::json::parse(R"({
       "format": "sparsepose-config", "version": 1, "name": "tiny-tracker", "seed": 11,

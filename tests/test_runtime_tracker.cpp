@@ -11,6 +11,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <sparsepose/eval/evaluate.hpp>
 
 #include "runtime_test_support.hpp"
@@ -460,4 +461,30 @@ TEST_CASE("Tracker: bad options are errors naming the field") {
     o.calibration.user_height = 0.2;
     CHECK_THROWS_WITH_AS(Tracker(m.bundle, o), doctest::Contains("user_height 0.2 m"), Error);
     CHECK_THROWS_AS(Tracker("no_such_model.safetensors"), Error);
+}
+
+TEST_CASE("data/models/tiny_tracker.safetensors is the tiny random-init model of runtime_test_support.hpp") {
+    // The C example and the C API test load this file. Regenerate after a format change with
+    //   SPARSEPOSE_WRITE_TINY_MODEL=1 build/tests/test_runtime_tracker -tc='data/models*'
+    const std::string path = rt_test::source_dir() + "/data/models/tiny_tracker.safetensors";
+    TinyModel m(rt_test::kTinyModelWindow);
+    if (std::getenv("SPARSEPOSE_WRITE_TINY_MODEL"))
+        write_model_bundle(path, *m.seq, m.cfg, m.enc.get(), &m.cfg, {{"note", "random-init tiny model for tests and examples"}});
+    const ModelBundle b = load_model_bundle(path);
+    CHECK(b.sequence_window() == rt_test::kTinyModelWindow);
+    REQUIRE(b.sparse);
+    double worst = 0;
+    for (size_t i = 0; i < m.seq->store().entries().size(); ++i) {
+        const Tensor<float>& a = m.seq->store().entries()[i].value;
+        const Tensor<float>& c = b.seq->store().entries()[i].value;
+        REQUIRE(a.numel() == c.numel());
+        for (int64_t k = 0; k < a.numel(); ++k) worst = std::max(worst, static_cast<double>(std::fabs(a[k] - c[k])));
+    }
+    for (size_t i = 0; i < m.enc->store().entries().size(); ++i) {
+        const Tensor<float>& a = m.enc->store().entries()[i].value;
+        const Tensor<float>& c = b.sparse->store().entries()[i].value;
+        REQUIRE(a.numel() == c.numel());
+        for (int64_t k = 0; k < a.numel(); ++k) worst = std::max(worst, static_cast<double>(std::fabs(a[k] - c[k])));
+    }
+    CHECK(worst < 1e-6);  // the same random init (up to libm rounding on another machine)
 }

@@ -1,0 +1,159 @@
+// The C API (include/sparsepose/runtime/sparsepose_c.h) over runtime::Tracker. Every entry point catches
+// everything: no exception crosses the boundary; failures set the thread's last error and return a status.
+#include "sparsepose/runtime/sparsepose_c.h"
+
+#include <algorithm>
+#include <exception>
+#include <memory>
+#include <new>
+#include <string>
+
+#include "sparsepose/runtime/tracker.hpp"
+#include "sparsepose/version.hpp"
+
+struct sp_tracker {
+    std::unique_ptr<sparsepose::runtime::Tracker> tracker;
+};
+
+namespace {
+
+thread_local std::string g_last_error;
+
+sp_status set_error(sp_status s, const std::string& msg) {
+    g_last_error = msg;
+    return s;
+}
+
+// Runs f, turning exceptions into a status and the last error.
+template <class F>
+sp_status guarded(const char* fn, sp_status on_error, F&& f) {
+    try {
+        return f();
+    } catch (const std::bad_alloc&) {
+        return set_error(SP_ERROR_INTERNAL, std::string(fn) + ": out of memory");
+    } catch (const std::exception& e) {
+        return set_error(on_error, std::string(fn) + ": " + e.what());
+    } catch (...) {
+        return set_error(SP_ERROR_INTERNAL, std::string(fn) + ": unknown exception");
+    }
+}
+
+sparsepose::runtime::DevicePose device(const sp_device_pose& d) {
+    return sparsepose::runtime::DevicePose::from_quaternion(d.position, d.rotation_xyzw, d.tracked != 0);
+}
+
+}  // namespace
+
+extern "C" {
+
+SPARSEPOSE_C_API const char* SPARSEPOSE_C_CALL sp_version(void) { return sparsepose::version_string(); }
+
+SPARSEPOSE_C_API const char* SPARSEPOSE_C_CALL sp_last_error(void) { return g_last_error.c_str(); }
+
+SPARSEPOSE_C_API void SPARSEPOSE_C_CALL sp_tracker_options_default(sp_tracker_options* o) {
+    if (!o) return;
+    const sparsepose::runtime::TrackerOptions d;
+    *o = sp_tracker_options{};
+    o->struct_size = static_cast<int32_t>(sizeof(sp_tracker_options));
+    o->frame = SP_FRAME_INTERNAL;
+    o->offsets = SP_OFFSETS_NONE;
+    o->floor_height = d.calibration.floor_height;
+    o->user_height = d.calibration.user_height;
+    o->max_jump_m = d.limits.max_jump_m;
+    o->hold_seconds = d.limits.hold_seconds;
+    o->quaternion_tolerance = d.limits.quaternion_tolerance;
+    o->max_gap_seconds = d.limits.max_gap_seconds;
+}
+
+SPARSEPOSE_C_API sp_tracker* SPARSEPOSE_C_CALL sp_tracker_create(const char* model_path, const sp_tracker_options* options) {
+    sp_tracker* out = nullptr;
+    guarded("sp_tracker_create", SP_ERROR_MODEL, [&]() -> sp_status {
+        if (!model_path) return set_error(SP_ERROR_INVALID_ARGUMENT, "sp_tracker_create: model_path is NULL");
+        sp_tracker_options o;
+        sp_tracker_options_default(&o);
+        if (options) {
+            if (options->struct_size != static_cast<int32_t>(sizeof(sp_tracker_options)))
+                return set_error(SP_ERROR_INVALID_ARGUMENT, "sp_tracker_create: options.struct_size is " +
+                                                                std::to_string(options->struct_size) + ", expected " +
+                                                                std::to_string(sizeof(sp_tracker_options)) +
+                                                                " (call sp_tracker_options_default first)");
+            o = *options;
+        }
+        if (o.frame < SP_FRAME_INTERNAL || o.frame > SP_FRAME_UNITY)
+            return set_error(SP_ERROR_INVALID_ARGUMENT, "sp_tracker_create: options.frame " + std::to_string(o.frame) +
+                                                            " is not an sp_frame (0..3)");
+        if (o.offsets != SP_OFFSETS_NONE && o.offsets != SP_OFFSETS_VR_ESTIMATES)
+            return set_error(SP_ERROR_INVALID_ARGUMENT, "sp_tracker_create: options.offsets " + std::to_string(o.offsets) +
+                                                            " is not an sp_offsets (0 or 1)");
+        sparsepose::runtime::TrackerOptions to;
+        to.frame = static_cast<sparsepose::runtime::Frame>(o.frame);
+        to.offsets = o.offsets == SP_OFFSETS_VR_ESTIMATES ? sparsepose::runtime::DeviceOffsets::vr_estimates()
+                                                          : sparsepose::runtime::DeviceOffsets::none();
+        to.calibration.floor_height = o.floor_height;
+        to.calibration.user_height = o.user_height;
+        to.limits.max_jump_m = o.max_jump_m;
+        to.limits.hold_seconds = o.hold_seconds;
+        to.limits.quaternion_tolerance = o.quaternion_tolerance;
+        to.limits.max_gap_seconds = o.max_gap_seconds;
+        auto h = std::make_unique<sp_tracker>();
+        h->tracker = std::make_unique<sparsepose::runtime::Tracker>(std::string(model_path), to);
+        out = h.release();
+        return SP_OK;
+    });
+    return out;
+}
+
+SPARSEPOSE_C_API void SPARSEPOSE_C_CALL sp_tracker_destroy(sp_tracker* tracker) { delete tracker; }
+
+SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_reset(sp_tracker* tracker) {
+    return guarded("sp_tracker_reset", SP_ERROR_INTERNAL, [&]() -> sp_status {
+        if (!tracker) return set_error(SP_ERROR_INVALID_ARGUMENT, "sp_tracker_reset: tracker is NULL");
+        tracker->tracker->reset();
+        return SP_OK;
+    });
+}
+
+SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_push(sp_tracker* tracker, double t, const sp_device_pose* head,
+                                                             const sp_device_pose* left, const sp_device_pose* right) {
+    return guarded("sp_tracker_push", SP_ERROR_INTERNAL, [&]() -> sp_status {
+        if (!tracker) return set_error(SP_ERROR_INVALID_ARGUMENT, "sp_tracker_push: tracker is NULL");
+        if (!head || !left || !right)
+            return set_error(SP_ERROR_INVALID_ARGUMENT, std::string("sp_tracker_push: the ") +
+                                                            (!head ? "head" : !left ? "left" : "right") + " pose is NULL");
+        tracker->tracker->push(t, device(*head), device(*left), device(*right));
+        return SP_OK;
+    });
+}
+
+SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_get_pose(const sp_tracker* tracker, double* local_xyzw,
+                                                                 double* local_matrices, double* global_positions,
+                                                                 double* global_xyzw, double* root_translation,
+                                                                 sp_pose_info* info) {
+    return guarded("sp_tracker_get_pose", SP_ERROR_INTERNAL, [&]() -> sp_status {
+        if (!tracker) return set_error(SP_ERROR_INVALID_ARGUMENT, "sp_tracker_get_pose: tracker is NULL");
+        const sparsepose::runtime::BodyPose& p = tracker->tracker->pose();
+        if (info) {
+            *info = sp_pose_info{};
+            info->time = p.time;
+            info->frames_seen = p.frames_seen;
+            info->valid = p.valid;
+            info->cold_start = p.cold_start;
+            info->time_rejected = p.time_rejected;
+            info->model_frames_run = p.model_frames_run;
+            for (int k = 0; k < 3; ++k) {
+                info->input_status[k] = static_cast<int32_t>(p.inputs[k].status);
+                info->input_reasons[k] = p.inputs[k].reasons;
+            }
+        }
+        if (!p.valid) return set_error(SP_NO_POSE, "sp_tracker_get_pose: no pose yet (the head has not been tracked)");
+        const int J = SP_NUM_JOINTS;
+        if (local_xyzw) std::copy(&p.local_quaternions[0][0], &p.local_quaternions[0][0] + 4 * J, local_xyzw);
+        if (local_matrices) std::copy(&p.local_rotations[0][0], &p.local_rotations[0][0] + 9 * J, local_matrices);
+        if (global_positions) std::copy(&p.global_positions[0][0], &p.global_positions[0][0] + 3 * J, global_positions);
+        if (global_xyzw) std::copy(&p.global_quaternions[0][0], &p.global_quaternions[0][0] + 4 * J, global_xyzw);
+        if (root_translation) std::copy(p.root_translation, p.root_translation + 3, root_translation);
+        return SP_OK;
+    });
+}
+
+}  // extern "C"

@@ -1,0 +1,123 @@
+// The C API (runtime/sparsepose_c.h) against the C++ Tracker it wraps: the same pushes give the same
+// arrays (bit for bit); every error path returns a status and a message, no exception escapes; the struct
+// layouts match docs/c_api.md (offsets and sizes the C# declarations rely on).
+#include <doctest/doctest.h>
+
+#include <cstddef>
+#include <cstring>
+#include <string>
+#include <sparsepose/runtime/sparsepose_c.h>
+#include <sparsepose/version.hpp>
+
+#include "runtime_test_support.hpp"
+
+using namespace sparsepose;
+
+namespace {
+std::string tiny_model() { return rt_test::source_dir() + "/data/models/tiny_tracker.safetensors"; }
+
+sp_device_pose c_pose(const runtime::DevicePose& d) {
+    sp_device_pose p{};
+    std::memcpy(p.position, d.position, sizeof p.position);
+    runtime::matrix_to_xyzw(Eigen::Map<const body::Mat3<double>>(d.matrix), p.rotation_xyzw);
+    p.tracked = d.tracked ? 1 : 0;
+    return p;
+}
+}  // namespace
+
+TEST_CASE("C API: struct layouts of docs/c_api.md") {
+    CHECK(sizeof(sp_device_pose) == 64);
+    CHECK(offsetof(sp_device_pose, rotation_xyzw) == 24);
+    CHECK(offsetof(sp_device_pose, tracked) == 56);
+    CHECK(sizeof(sp_tracker_options) == 64);
+    CHECK(offsetof(sp_tracker_options, floor_height) == 16);
+    CHECK(offsetof(sp_tracker_options, max_gap_seconds) == 56);
+    CHECK(sizeof(sp_pose_info) == 56);
+    CHECK(offsetof(sp_pose_info, valid) == 16);
+    CHECK(offsetof(sp_pose_info, input_status) == 32);
+    CHECK(offsetof(sp_pose_info, input_reasons) == 44);
+    CHECK(std::string(sp_version()) == version_string());
+}
+
+TEST_CASE("C API: the same pushes give the C++ tracker's pose") {
+    sp_tracker_options o;
+    sp_tracker_options_default(&o);
+    o.frame = SP_FRAME_OPENXR;
+    sp_tracker* t = sp_tracker_create(tiny_model().c_str(), &o);
+    REQUIRE_MESSAGE(t != nullptr, sp_last_error());
+    runtime::TrackerOptions to;
+    to.frame = runtime::Frame::openxr;
+    runtime::Tracker ref(tiny_model(), to);
+    const rt_test::Recording rec = rt_test::amass_recording(12);
+    double lq[22 * 4], lm[22 * 9], gp[22 * 3], gq[22 * 4], root[3];
+    sp_pose_info info;
+    CHECK(sp_tracker_get_pose(t, lq, lm, gp, gq, root, &info) == SP_NO_POSE);
+    CHECK(info.valid == 0);
+    CHECK(std::string(sp_last_error()).find("no pose yet") != std::string::npos);
+    for (int64_t f = 0; f < rec.n; ++f) {
+        sp_device_pose d[3];
+        runtime::DevicePose dq[3];
+        for (int k = 0; k < 3; ++k) {
+            d[k] = c_pose(rec.device(f, k));
+            dq[k] = runtime::DevicePose::from_quaternion(d[k].position, d[k].rotation_xyzw);
+        }
+        if (f == 5) d[1].tracked = dq[1].tracked = false;
+        REQUIRE(sp_tracker_push(t, f / 30.0, &d[0], &d[1], &d[2]) == SP_OK);
+        const runtime::BodyPose& p = ref.push(f / 30.0, dq[0], dq[1], dq[2]);
+        REQUIRE(sp_tracker_get_pose(t, lq, lm, gp, gq, root, &info) == SP_OK);
+        CHECK(std::memcmp(lq, p.local_quaternions, sizeof lq) == 0);
+        CHECK(std::memcmp(lm, p.local_rotations, sizeof lm) == 0);
+        CHECK(std::memcmp(gp, p.global_positions, sizeof gp) == 0);
+        CHECK(std::memcmp(gq, p.global_quaternions, sizeof gq) == 0);
+        CHECK(std::memcmp(root, p.root_translation, sizeof root) == 0);
+        CHECK(info.valid == 1);
+        CHECK(info.frames_seen == f + 1);
+        CHECK(info.cold_start == (f + 1 < rt_test::kTinyModelWindow ? 1 : 0));
+        CHECK(info.input_status[1] == (f == 5 ? SP_INPUT_HELD : SP_INPUT_USED));
+        CHECK(info.input_reasons[1] == (f == 5 ? SP_REASON_NOT_TRACKED : 0u));
+    }
+    // Repeated time: not an error, flagged.
+    sp_device_pose d0 = c_pose(rec.device(0, 0));
+    CHECK(sp_tracker_push(t, 0.0, &d0, &d0, &d0) == SP_OK);
+    CHECK(sp_tracker_get_pose(t, nullptr, nullptr, nullptr, nullptr, nullptr, &info) == SP_OK);
+    CHECK(info.time_rejected == 1);
+    CHECK(sp_tracker_reset(t) == SP_OK);
+    CHECK(sp_tracker_get_pose(t, nullptr, nullptr, nullptr, nullptr, nullptr, &info) == SP_NO_POSE);
+    sp_tracker_destroy(t);
+}
+
+TEST_CASE("C API: errors are statuses and messages") {
+    CHECK(sp_tracker_create(nullptr, nullptr) == nullptr);
+    CHECK(std::string(sp_last_error()).find("model_path is NULL") != std::string::npos);
+    CHECK(sp_tracker_create("no_such_model.safetensors", nullptr) == nullptr);
+    CHECK(std::string(sp_last_error()).find("sp_tracker_create: ") == 0);
+    CHECK(std::string(sp_last_error()).find("no_such_model.safetensors") != std::string::npos);
+    sp_tracker_options o;
+    sp_tracker_options_default(&o);
+    o.struct_size = 12;
+    CHECK(sp_tracker_create(tiny_model().c_str(), &o) == nullptr);
+    CHECK(std::string(sp_last_error()).find("struct_size is 12, expected 64") != std::string::npos);
+    sp_tracker_options_default(&o);
+    o.frame = 9;
+    CHECK(sp_tracker_create(tiny_model().c_str(), &o) == nullptr);
+    CHECK(std::string(sp_last_error()).find("options.frame 9") != std::string::npos);
+    sp_tracker_options_default(&o);
+    o.max_jump_m = -1;
+    CHECK(sp_tracker_create(tiny_model().c_str(), &o) == nullptr);
+    CHECK(std::string(sp_last_error()).find("limits.max_jump_m") != std::string::npos);
+    sp_tracker_options_default(&o);
+    o.user_height = 7;
+    CHECK(sp_tracker_create(tiny_model().c_str(), &o) == nullptr);
+    CHECK(std::string(sp_last_error()).find("user_height 7 m") != std::string::npos);
+    sp_device_pose d{};
+    d.rotation_xyzw[3] = 1;
+    CHECK(sp_tracker_push(nullptr, 0.0, &d, &d, &d) == SP_ERROR_INVALID_ARGUMENT);
+    sp_tracker* t = sp_tracker_create(tiny_model().c_str(), nullptr);
+    REQUIRE(t != nullptr);
+    CHECK(sp_tracker_push(t, 0.0, &d, nullptr, &d) == SP_ERROR_INVALID_ARGUMENT);
+    CHECK(std::string(sp_last_error()).find("the left pose is NULL") != std::string::npos);
+    CHECK(sp_tracker_get_pose(nullptr, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr) == SP_ERROR_INVALID_ARGUMENT);
+    CHECK(sp_tracker_reset(nullptr) == SP_ERROR_INVALID_ARGUMENT);
+    sp_tracker_destroy(t);
+    sp_tracker_destroy(nullptr);
+}
