@@ -1,0 +1,146 @@
+// runtime/tracker.hpp allocates nothing in its steady state (push + reading the pose). The counting global
+// operator new / delete and the EIGEN_RUNTIME_NO_MALLOC redirection below are the harness of
+// tests/test_runtime_no_alloc.cpp (the pipeline's test), repeated here because a replacement operator new must
+// live in its own executable.
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_news{0};
+std::atomic<long> g_eigen_violations{0};
+const char* g_eigen_first = "";  // the first failed Eigen assertion (file:line expression)
+void eigen_failed(const char* what) {
+    if (g_eigen_violations.fetch_add(1) == 0) g_eigen_first = what;
+}
+void* counted_alloc(std::size_t n) {
+    if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
+    void* p = std::malloc(n == 0 ? 1 : n);
+    if (!p) throw std::bad_alloc();
+    return p;
+}
+void* counted_aligned_alloc(std::size_t n, std::size_t align) {
+    if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
+    if (align < sizeof(void*)) align = sizeof(void*);
+    const std::size_t size = (n + align - 1) / align * align;
+    void* p = std::aligned_alloc(align, size == 0 ? align : size);
+    if (!p) throw std::bad_alloc();
+    return p;
+}
+}  // namespace
+
+void* operator new(std::size_t n) { return counted_alloc(n); }
+void* operator new[](std::size_t n) { return counted_alloc(n); }
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
+    try {
+        return counted_alloc(n);
+    } catch (...) {
+        return nullptr;
+    }
+}
+void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
+    try {
+        return counted_alloc(n);
+    } catch (...) {
+        return nullptr;
+    }
+}
+void* operator new(std::size_t n, std::align_val_t a) { return counted_aligned_alloc(n, static_cast<std::size_t>(a)); }
+void* operator new[](std::size_t n, std::align_val_t a) { return counted_aligned_alloc(n, static_cast<std::size_t>(a)); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+
+#define EIGEN_RUNTIME_NO_MALLOC
+#define SPARSEPOSE_STR2(x) #x
+#define SPARSEPOSE_STR(x) SPARSEPOSE_STR2(x)
+#define eigen_assert(x)                                              \
+    do {                                                             \
+        if (!(x)) eigen_failed(__FILE__ ":" SPARSEPOSE_STR(__LINE__) " " #x); \
+    } while (0)
+
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <sparsepose/core/parallel.hpp>
+#include <string>
+#include <vector>
+
+#include "runtime_test_support.hpp"
+
+using namespace sparsepose;
+using namespace sparsepose::runtime;
+
+// Tracker::push + reading the pose allocates nothing in its steady state: 300 pushes over a real recording
+// (CMU 01_01, 30 fps and irregular times, several ticks per push and pushes with none), with rejected inputs
+// (NaN, not tracked for longer than hold_seconds: held, then held relative to the head), in the openxr frame
+// with the VR offset estimates and a user-height scale, at 1 and 2 threads. Expected: 0 (the contract); the
+// counters themselves are checked in test_runtime_no_alloc.cpp's first case and here by a std::string.
+TEST_CASE("tracker no-alloc: steady-state pushes allocate nothing") {
+    const int saved = num_threads();
+    const rt_test::Recording rec = rt_test::amass_recording(400);
+    for (int threads : {1, 2}) {
+        CAPTURE(threads);
+        set_num_threads(threads);
+        TrackerOptions o;
+        o.frame = Frame::openxr;
+        o.offsets = DeviceOffsets::vr_estimates();
+        o.calibration.user_height = 1.8;
+        o.calibration.floor_height = -1.5;
+        Tracker tr(rt_test::source_dir() + "/data/models/tiny_tracker.safetensors", o);
+        const FrameMap map(Frame::openxr);
+        std::vector<DevicePose> dev(static_cast<size_t>(rec.n * 3));
+        for (int64_t f = 0; f < rec.n; ++f)
+            for (int k = 0; k < 3; ++k) {
+                const DevicePose d = rec.device(f, k);
+                const body::Vec3<double> p = map.position_from_internal(Eigen::Map<const body::Vec3<double>>(d.position));
+                double q[4];
+                matrix_to_xyzw(map.rotation_from_internal(Eigen::Map<const body::Mat3<double>>(d.matrix)), q);
+                DevicePose& out = dev[static_cast<size_t>(f * 3 + k)];
+                out = DevicePose::from_quaternion(p.data(), q);
+                if (k > 0 && f >= 150 && f < 200) out.tracked = false;  // > hold_seconds: held, then relative
+                if (k == 2 && f >= 220 && f < 225) out.position[0] = std::nan("");
+            }
+        auto push = [&](int64_t f, double t) -> const BodyPose& {
+            return tr.push(t, dev[static_cast<size_t>(3 * f)], dev[static_cast<size_t>(3 * f + 1)], dev[static_cast<size_t>(3 * f + 2)]);
+        };
+        for (int64_t f = 0; f < 30; ++f) push(f, f / 30.0);  // warm-up
+        g_news = 0;
+        g_eigen_violations = 0;
+        Eigen::internal::set_is_malloc_allowed(false);
+        g_counting = true;
+        double checksum = 0;
+        int64_t frames = 0;
+        int statuses = 0;
+        for (int64_t f = 30; f < rec.n; ++f) {
+            // 30 fps, then from frame 250 on irregular: 0.6 .. 1.7 frame periods per push
+            const double t = f < 250 ? f / 30.0 : 250 / 30.0 + (f - 250) * (0.6 + 1.1 * std::fabs(std::sin(0.7 * double(f)))) / 30.0;
+            const BodyPose& p = push(f, t);
+            checksum += p.global_positions[20][1] + p.local_quaternions[3][0];
+            frames += p.model_frames_run;
+            statuses |= 1 << static_cast<int>(p.inputs[1].status);
+        }
+        g_counting = false;
+        Eigen::internal::set_is_malloc_allowed(true);
+        CHECK(g_news.load() == 0);
+        CAPTURE(std::string(g_eigen_first));
+        CHECK(g_eigen_violations.load() == 0);
+        CHECK(std::isfinite(checksum));
+        CHECK(frames > 300);
+        CHECK(statuses == ((1 << 0) | (1 << 1) | (1 << 2)));  // used, held and held_relative all ran
+        // The counter works: a heap string inside the window is seen.
+        g_news = 0;
+        g_counting = true;
+        std::string* s = new std::string(100, 'x');
+        g_counting = false;
+        CHECK(g_news.load() >= 1);
+        delete s;
+    }
+    set_num_threads(saved);
+}
