@@ -445,6 +445,25 @@ TEST_CASE("viewer: prediction files, SMPL BVHs, frame-count notice, skeleton mis
     const std::string only_truth = tmp_path("only_truth.npz");
     io::write_npz(only_truth, {{"true_joints", io::make_npy({1, 22, 3}, std::vector<double>(66, 0.0).data())}});
     CHECK(error_of([&] { io::load_viewer_motion(only_truth, io::ViewerRole::pred); }).find("no array 'pred_joints'") != std::string::npos);
+    // Frame rate of prediction files: --fps, else index.json beside the file, else 30.
+    CHECK(p.fps == 30.0);
+    const std::string pdir = tmp_path("preds_dir");
+    std::filesystem::create_directories(pdir);
+    std::filesystem::copy_file(npz, pdir + "/0_seq.npz", std::filesystem::copy_options::overwrite_existing);
+    {
+        std::ofstream idx(pdir + "/index.json");
+        idx << R"({"format": "sparsepose-predictions", "version": 1, "model": "m", "sequences": [{"name": "a", "file": "1_other.npz", "frames": 50, "fps": 24.0}, {"name": "b", "file": "0_seq.npz", "frames": 50, "fps": 60.0}]})";
+    }
+    CHECK(io::load_viewer_motion(pdir + "/0_seq.npz", io::ViewerRole::pred).fps == 60.0);
+    io::ViewerLoadOptions fps25;
+    fps25.npz_fps = 25;
+    CHECK(io::load_viewer_motion(pdir + "/0_seq.npz", io::ViewerRole::pred, fps25).fps == 25.0);
+    {
+        std::ofstream idx(pdir + "/index.json");
+        idx << "{not json";
+    }
+    CHECK(io::load_viewer_motion(pdir + "/0_seq.npz", io::ViewerRole::pred).fps == 30.0);
+    std::filesystem::remove_all(pdir);
     // The page: self-contained, both colours, the data.
     const std::string html = io::viewer_html(mixed, "a <test> title");
     CHECK(html.find("<title>a &lt;test&gt; title</title>") != std::string::npos);

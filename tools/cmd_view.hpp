@@ -25,7 +25,8 @@ inline Command view_command() {
         "shorter is shown, with a notice. See docs/viewer.md.\n"
         "\n"
         "  --bvh-scale S  BVH units -> meters (default 1; 0.01 for centimeter files)\n"
-        "  --fps F        frame rate of .npz prediction files (default 30)\n"
+        "  --fps F        frame rate of .npz prediction files (default: the file's entry in the\n"
+        "                 index.json beside it, else 30)\n"
         "  --title TEXT   page title (default 'sparsepose viewer')\n"
         "\n"
         "exit: 0 written, 2 bad usage or bad input (unreadable file, different skeletons)\n";
@@ -35,9 +36,9 @@ inline Command view_command() {
         const std::string pred = args.required("pred"), truth = args.required("truth"), out = args.required("out");
         io::ViewerLoadOptions opt;
         opt.bvh_scale = args.number("bvh-scale", 1.0);
-        opt.npz_fps = args.number("fps", 30.0);
+        opt.npz_fps = args.number("fps", 0.0);
         if (!(opt.bvh_scale > 0)) throw UsageError("--bvh-scale must be positive");
-        if (!(opt.npz_fps > 0)) throw UsageError("--fps must be positive");
+        if (args.value("fps") && !(opt.npz_fps > 0)) throw UsageError("--fps must be positive");
         io::ViewerPair pair = io::match_viewer_motions(io::load_viewer_motion(pred, io::ViewerRole::pred, opt),
                                                        io::load_viewer_motion(truth, io::ViewerRole::truth, opt));
         if (!pair.notice.empty()) std::cerr << "sparsepose view: notice: " << pair.notice << "\n";

@@ -129,7 +129,7 @@ public:
         if (pos_ < tokens_.size()) {
             const BvhToken& t = tokens_[pos_];
             if (t.text == "}") error(t.line, "unbalanced braces: '}' without a matching '{'");
-            error(t.line, "unexpected '", t.text, "' after the hierarchy (a second ROOT is not supported)");
+            error(t.line, "unexpected '", t.text, "' after the hierarchy (expected MOTION at the start of a line; a second ROOT is not supported)");
         }
         if (motion_line == lines_.size())
             error(tokens_.back().line, "no MOTION section (the file ends after the hierarchy)");

@@ -13,7 +13,8 @@
 //         parents; otherwise the file's whole hierarchy (End Sites excluded).
 //   .npz  a prediction file of `sparsepose eval --save-predictions` (docs/predictions_format.md):
 //         role pred reads `pred_joints`, role truth reads `true_joints` ([N, 22, 3]); frame rate
-//         `npz_fps` (the files carry none; 30, the dataset rate, by default).
+//         `npz_fps` if set, else the file's entry in the `index.json` beside it, else 30 (the dataset
+//         rate).
 // Matching two motions: the frame count becomes the shorter one's (with a notice); the joint trees
 // must be the same (count and parents), else an error saying what differs. Per-frame error = mean
 // over joints of |pred - truth|, in cm.
@@ -21,6 +22,9 @@
 #include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -45,7 +49,7 @@ struct ViewerMotion {
 
 struct ViewerLoadOptions {
     double bvh_scale = 1.0;  // BVH file units -> meters
-    double npz_fps = 30.0;   // frame rate of prediction files
+    double npz_fps = 0;      // frame rate of prediction files; 0: from index.json beside the file, else 30
 };
 
 namespace detail {
@@ -55,6 +59,26 @@ inline bool ends_with_ci(const std::string& s, const std::string& suffix) {
         if (std::tolower(static_cast<unsigned char>(s[s.size() - suffix.size() + i])) != suffix[i]) return false;
     return true;
 }
+
+// The "fps" of `path`'s entry in the index.json beside it (docs/predictions_format.md), else 30. A
+// malformed index is ignored (it only supplies the playback rate).
+inline double predictions_index_fps(const std::string& path) {
+    const std::filesystem::path p(path);
+    const std::filesystem::path index = p.parent_path() / "index.json";
+    std::ifstream f(index);
+    if (!f) return 30.0;
+    try {
+        const nlohmann::json j = nlohmann::json::parse(f);
+        for (const auto& s : j.at("sequences"))
+            if (s.at("file").get<std::string>() == p.filename().string()) {
+                const double fps = s.at("fps").get<double>();
+                if (fps > 0 && std::isfinite(fps)) return fps;
+            }
+    } catch (const std::exception&) {
+    }
+    return 30.0;
+}
+
 }  // namespace detail
 
 inline ViewerMotion viewer_motion_from_bvh(const BvhMotion& bvh, double scale) {
@@ -94,7 +118,7 @@ inline ViewerMotion load_viewer_motion(const std::string& path, ViewerRole role,
     if (detail::ends_with_ci(path, ".bvh")) return viewer_motion_from_bvh(read_bvh(path), opt.bvh_scale);
     if (!detail::ends_with_ci(path, ".npz"))
         fail("viewer: --", role_name, " ", path, ": expected a .bvh file or a prediction file (.npz)");
-    if (!(opt.npz_fps > 0) || !std::isfinite(opt.npz_fps)) fail("viewer: fps must be positive, got ", opt.npz_fps);
+    if (!(opt.npz_fps >= 0) || !std::isfinite(opt.npz_fps)) fail("viewer: fps must be positive, got ", opt.npz_fps);
     NpzFile f(path);
     const std::string key = role == ViewerRole::pred ? "pred_joints" : "true_joints";
     if (!f.contains(key))
@@ -106,7 +130,7 @@ inline ViewerMotion load_viewer_motion(const std::string& path, ViewerRole role,
     if (a.shape[0] < 1) fail("viewer: ", path, ": array '", key, "' has no frames");
     ViewerMotion m;
     m.source = path + ":" + key;
-    m.fps = opt.npz_fps;
+    m.fps = opt.npz_fps > 0 ? opt.npz_fps : detail::predictions_index_fps(path);
     m.frames = a.shape[0];
     m.positions = a.to_double();
     for (size_t i = 0; i < m.positions.size(); ++i)
@@ -132,7 +156,7 @@ inline ViewerPair match_viewer_motions(ViewerMotion pred, ViewerMotion truth) {
     if (pred.joints() != truth.joints())
         fail("viewer: pred (", pred.source, ") has ", pred.joints(), " joints, truth (", truth.source, ") has ",
              truth.joints(),
-             "; the viewer needs the same skeleton on both sides (a BVH is mapped to SMPL only when it names all "
+             " joints; the viewer needs the same skeleton on both sides (a BVH is mapped to SMPL only when it names all "
              "22 SMPL joints)");
     for (int j = 0; j < pred.joints(); ++j)
         if (pred.parents[static_cast<size_t>(j)] != truth.parents[static_cast<size_t>(j)])
