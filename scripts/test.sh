@@ -2,8 +2,8 @@
 # The test command of README.md (and of CI, through .ci/run). On a fresh Debian machine it installs what
 # is missing, then builds and tests five ways:
 #   1. g++ Release: every test (unit and long), tools, examples, benchmarks built;
-#   2. the installed package: `cmake --install` to a staging prefix, then examples/consumer builds
-#      against find_package(sparsepose) and runs;
+#   2. the installed package: `cmake --install` to a staging prefix, then examples/consumer (C++) and
+#      examples/c_tracker (plain C, the sparsepose_c shared library) build against find_package(sparsepose) and run;
 #   3. clang++ Release: the tool and the core, layer and gradient-check suites;
 #   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: unit tests;
 #   5. g++ without OpenMP (single-threaded): the same subset as clang++.
@@ -58,6 +58,15 @@ if build gcc all -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release; then
     echo "consumer: OK"; total_pass=$((total_pass + 1))
   else
     echo "consumer: FAILED"; status=1; total_fail=$((total_fail + 1))
+  fi
+  # The C API from plain C against the installed package (sparsepose::sparsepose_c), on the bundled tiny model.
+  rm -rf build-test/c_tracker
+  if cmake -S examples/c_tracker -B build-test/c_tracker -G Ninja -DCMAKE_PREFIX_PATH="$PWD/build-test/stage" >/dev/null &&
+     cmake --build build-test/c_tracker -j"$jobs" &&
+     build-test/c_tracker/c_tracker data/models/tiny_tracker.safetensors 2 | tail -1; then
+    echo "c_tracker: OK"; total_pass=$((total_pass + 1))
+  else
+    echo "c_tracker: FAILED"; status=1; total_fail=$((total_fail + 1))
   fi
 fi
 # The other builds compile less, because CI's time is bounded: the sanitizer build every unit test and

@@ -65,4 +65,25 @@ if(SPARSEPOSE_BUILD_TESTS)
   add_test(NAME tool_view_no_truth COMMAND sparsepose_tool view --pred ${PROJECT_SOURCE_DIR}/tests/data/viewer/predictions.npz
            --out ${CMAKE_CURRENT_BINARY_DIR}/view_unused.html)
   set_tests_properties(tool_view_no_truth PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "missing required option --truth")
+  # sparsepose track: the bundled OpenXR CSV to BVH and JSON lines (tiny random model), and bad inputs.
+  add_test(NAME tool_track_csv_bvh COMMAND sparsepose_tool track --model ${PROJECT_SOURCE_DIR}/data/models/tiny_tracker.safetensors
+           --input ${PROJECT_SOURCE_DIR}/tests/data/track/cmu_01_01_openxr.csv --frame openxr --out ${CMAKE_CURRENT_BINARY_DIR}/track_csv.bvh)
+  set_tests_properties(tool_track_csv_bvh PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "-> 60 frames at 30 fps")
+  add_test(NAME tool_track_npz_jsonl COMMAND sparsepose_tool track --model ${PROJECT_SOURCE_DIR}/data/models/tiny_tracker.safetensors
+           --input ${PROJECT_SOURCE_DIR}/data/amass_smplh/smplminitask__ACCAD_A1_Stand.npz --out ${CMAKE_CURRENT_BINARY_DIR}/track_npz.jsonl)
+  set_tests_properties(tool_track_npz_jsonl PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "frame amass, offsets none")
+  add_test(NAME tool_track_bad_column COMMAND sparsepose_tool track --model ${PROJECT_SOURCE_DIR}/data/models/tiny_tracker.safetensors
+           --input ${PROJECT_SOURCE_DIR}/tests/data/track/bad_column.csv --frame openxr --out ${CMAKE_CURRENT_BINARY_DIR}/track_x.bvh)
+  set_tests_properties(tool_track_bad_column PROPERTIES LABELS unit
+                       PASS_REGULAR_EXPRESSION "bad_column.csv:1: column 8: unknown column name 'head_qwx'")
+  add_test(NAME tool_track_bad_number COMMAND sparsepose_tool track --model ${PROJECT_SOURCE_DIR}/data/models/tiny_tracker.safetensors
+           --input ${PROJECT_SOURCE_DIR}/tests/data/track/bad_number.csv --frame openxr --out ${CMAKE_CURRENT_BINARY_DIR}/track_x.bvh)
+  set_tests_properties(tool_track_bad_number PROPERTIES LABELS unit
+                       PASS_REGULAR_EXPRESSION "bad_number.csv:3: column 4 \\(head_pz\\): '0.1.2' is not a number")
+  add_test(NAME tool_track_no_frame COMMAND sparsepose_tool track --model ${PROJECT_SOURCE_DIR}/data/models/tiny_tracker.safetensors
+           --input ${PROJECT_SOURCE_DIR}/tests/data/track/cmu_01_01_openxr.csv --out ${CMAKE_CURRENT_BINARY_DIR}/track_x.bvh)
+  set_tests_properties(tool_track_no_frame PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "missing required option --frame")
+  add_test(NAME tool_track_no_model COMMAND sparsepose_tool track --model no_such_model.safetensors
+           --input ${PROJECT_SOURCE_DIR}/tests/data/track/cmu_01_01_openxr.csv --frame openxr --out ${CMAKE_CURRENT_BINARY_DIR}/track_x.bvh)
+  set_tests_properties(tool_track_no_model PROPERTIES LABELS unit WILL_FAIL TRUE)
 endif()

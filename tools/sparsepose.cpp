@@ -12,6 +12,7 @@
 #include "cmd_eval.hpp"
 #include "cmd_train.hpp"
 #include "cmd_view.hpp"
+#include "cmd_track.hpp"
 #include "malloc_tuning.hpp"
 
 namespace {
@@ -27,6 +28,7 @@ std::vector<sparsepose::cli::Command> commands() {
         demo_command(),
         train_command(),
         view_command(),
+        track_command(),
     };
 }
 

@@ -35,6 +35,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <string>
 
 #include "../body/forward_kinematics.hpp"
@@ -148,6 +149,8 @@ class Tracker {
 public:
     Tracker(const std::string& model_path, const TrackerOptions& options = {})
         : Tracker(load_model_bundle(model_path), options) {}
+    Tracker(const Tracker&) = delete;  // the pipeline refers to the bundle member
+    Tracker& operator=(const Tracker&) = delete;
     Tracker(const ModelBundle& bundle, const TrackerOptions& options = {})
         : bundle_(bundle), pipeline_(bundle_), options_(options), map_(options.frame) {
         const TrackingLimits& L = options.limits;
@@ -221,12 +224,20 @@ public:
             pose_.time = tau;
             ++tick_;
             ++pose_.model_frames_run;
+            if (on_tick_) {  // every tick's pose, not only the newest (recorders: `sparsepose track`)
+                finish_pose(at[0].p);
+                on_tick_(pose_);
+            }
         }
         for (int k = 0; k < 3; ++k) prev_[k] = cur[k];
         t_prev_ = t;
-        if (pose_.model_frames_run > 0) finish_pose(at[0].p);
+        if (pose_.model_frames_run > 0 && !on_tick_) finish_pose(at[0].p);
         return pose_;
     }
+
+    // Called with the pose of every 30 fps tick as it is computed (a push may run several ticks; push()
+    // returns only the newest). Empty: off. Setting it may allocate; calling it does not.
+    void set_tick_callback(std::function<void(const BodyPose&)> f) { on_tick_ = std::move(f); }
 
     const BodyPose& pose() const { return pose_; }
     const TrackerOptions& options() const { return options_; }
@@ -413,6 +424,7 @@ private:
     int64_t frames_seen_ = 0;
     float x32_[data::kSparseSignalSize] = {};
     float raw6d_[6 * kPoseJoints] = {};
+    std::function<void(const BodyPose&)> on_tick_;
 };
 
 }  // namespace sparsepose::runtime

@@ -1,0 +1,10 @@
+# The C API from plain C: builds against the installed package (find_package(sparsepose)), or in the
+# source tree when added from examples/CMakeLists.txt.
+cmake_minimum_required(VERSION 3.16)
+project(sparsepose_c_tracker LANGUAGES C)
+if(NOT TARGET sparsepose::sparsepose_c)
+  find_package(sparsepose 0.1 REQUIRED)
+endif()
+add_executable(c_tracker main.c)
+set_target_properties(c_tracker PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
+target_link_libraries(c_tracker PRIVATE sparsepose::sparsepose_c m)

@@ -1,0 +1,71 @@
+// Replays an AMASS recording through the tracker as if it were live: the head and wrist joints from FK
+// (AMASS Z-up frame, zero device offsets) pushed at 30 fps, and the wall time of each push + reading the
+// pose measured. Prints p50 / p90 / max over the frames after a warm-up.
+//
+//   replay_amass MODEL.safetensors AMASS.npz [--threads N] [--repeat K]
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include <sparsepose/body/forward_kinematics.hpp>
+#include <sparsepose/core/parallel.hpp>
+#include <sparsepose/data/amass.hpp>
+#include <sparsepose/data/resample.hpp>
+#include <sparsepose/runtime/tracker.hpp>
+
+int main(int argc, char** argv) {
+    using namespace sparsepose;
+    if (argc < 3) {
+        std::fprintf(stderr, "usage: %s MODEL.safetensors AMASS.npz [--threads N] [--repeat K]\n", argv[0]);
+        return 2;
+    }
+    int threads = 1, repeat = 1;
+    for (int i = 3; i + 1 < argc; i += 2) {
+        if (!std::strcmp(argv[i], "--threads")) threads = std::atoi(argv[i + 1]);
+        else if (!std::strcmp(argv[i], "--repeat")) repeat = std::atoi(argv[i + 1]);
+        else { std::fprintf(stderr, "unknown option %s\n", argv[i]); return 2; }
+    }
+    if (threads < 1 || repeat < 1) { std::fprintf(stderr, "--threads and --repeat must be >= 1\n"); return 2; }
+    try {
+        set_num_threads(threads);
+        runtime::TrackerOptions options;
+        options.frame = runtime::Frame::amass;  // the file's own Z-up frame
+        runtime::Tracker tracker(argv[1], options);
+        const data::Motion m = data::resample_interpolate(data::load_amass(argv[2]), runtime::kModelFps);
+        const int64_t n = m.frames();
+        std::vector<double> G(static_cast<size_t>(n * 22 * 9)), P(static_cast<size_t>(n * 22 * 3));
+        body::forward_kinematics_axis_angle<double>(m.poses.data(), 66, m.trans.data(), n, tracker.bundle().skeleton.data(),
+                                                    G.data(), P.data());
+        std::vector<double> ms;
+        ms.reserve(static_cast<size_t>(n * repeat));
+        double sink = 0;
+        for (int r = 0; r < repeat; ++r) {
+            for (int64_t f = 0; f < n; ++f) {
+                runtime::DevicePose d[3];
+                for (int k = 0; k < 3; ++k) {
+                    const int j = body::kTrackedJoints[k];
+                    d[k] = runtime::DevicePose::from_matrix(&P[static_cast<size_t>((f * 22 + j) * 3)], &G[static_cast<size_t>((f * 22 + j) * 9)]);
+                }
+                const double t = static_cast<double>(r * n + f) / runtime::kModelFps;
+                const auto t0 = std::chrono::steady_clock::now();
+                const runtime::BodyPose& p = tracker.push(t, d[0], d[1], d[2]);
+                sink += p.global_positions[10][2];  // read the pose
+                const auto t1 = std::chrono::steady_clock::now();
+                if (r * n + f >= 60) ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+            }
+        }
+        if (ms.empty()) { std::fprintf(stderr, "replay_amass: too few frames (%lld)\n", static_cast<long long>(n)); return 1; }
+        std::sort(ms.begin(), ms.end());
+        auto q = [&ms](double f) { return ms[static_cast<size_t>(f * static_cast<double>(ms.size() - 1))]; };
+        std::printf("%s: %lld frames x %d, %d thread(s): push+read p50 %.3f ms  p90 %.3f ms  max %.3f ms  (checksum %.3f)\n",
+                    argv[2], static_cast<long long>(n), repeat, threads, q(0.5), q(0.9), ms.back(), sink);
+    } catch (const Error& e) {
+        std::fprintf(stderr, "replay_amass: %s\n", e.what());
+        return 1;
+    }
+    return 0;
+}

@@ -1,0 +1,155 @@
+#pragma once
+// sparsepose track: runs the streaming tracker (runtime/tracker.hpp) over a recorded device stream (a CSV,
+// docs/track_input.md, or the head / wrists of an AMASS file) and writes the body of every 30 fps tick as a
+// BVH (io/bvh_writer.hpp, internal Y-up frame) or a JSON pose stream (io/pose_stream.hpp, the input's frame).
+#include <algorithm>
+#include <chrono>
+#include <fstream>
+#include <iostream>
+#include <sparsepose/core/parallel.hpp>
+#include <sparsepose/io/bvh_writer.hpp>
+#include <sparsepose/io/pose_stream.hpp>
+#include <sparsepose/runtime/device_recording.hpp>
+#include <sparsepose/runtime/tracker.hpp>
+#include <string>
+#include <vector>
+
+#include "cli.hpp"
+
+namespace sparsepose::cli {
+
+namespace detail {
+inline bool ends_with(const std::string& s, const std::string& suffix) {
+    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+}  // namespace detail
+
+inline Command track_command() {
+    Command c;
+    c.name = "track";
+    c.summary = "run the streaming tracker over a recorded device stream (CSV or AMASS .npz) to BVH / JSON lines";
+    c.help =
+        "usage: sparsepose track --model MODEL.safetensors --input SIGNALS.csv|AMASS.npz --out OUT.bvh|OUT.jsonl\n"
+        "                        [--frame openxr|unity|amass|internal] [--offsets none|vr] [--floor M]\n"
+        "                        [--user-height M] [--threads N] [--quiet]\n"
+        "\n"
+        "Pushes every sample of the input through runtime::Tracker as a live stream would (timestamps as\n"
+        "recorded, resampled to the model's 30 fps) and writes the body of every 30 fps tick.\n"
+        "\n"
+        "  --model FILE      a tracker model (`sparsepose export`)\n"
+        "  --input FILE      a CSV of device poses (docs/track_input.md), or an AMASS .npz: its head and\n"
+        "                    wrist joints from FK (model body, AMASS Z-up frame, 30 fps) are the devices\n"
+        "  --frame F         the input's coordinate frame; required for a CSV; an .npz is always amass\n"
+        "  --offsets O       device-to-joint offsets: none, or vr (the documented headset / controller\n"
+        "                    estimates, docs/tracker.md); default vr for openxr and unity, none otherwise\n"
+        "  --floor M         up-coordinate of the floor in the input's frame (default 0)\n"
+        "  --user-height M   the user's height in meters: scales the skeleton (default 0: the model body)\n"
+        "  --out FILE        .bvh: BVH in the internal Y-up frame, meters, 30 fps, the (scaled) SMPL skeleton\n"
+        "                    (docs/bvh.md); .jsonl: a JSON pose stream in the input's frame (docs/pose_stream.md)\n"
+        "  --threads N       threads of the model (default: all)\n"
+        "  --quiet           no summary line\n"
+        "\n"
+        "exit: 0 written, 2 bad usage or input (the message names the file, line and column of a bad CSV)\n";
+    c.run = [](const std::vector<std::string>& argv) -> int {
+        Args args(argv, {"model", "input", "out", "frame", "offsets", "floor", "user-height", "threads"}, {"quiet"});
+        if (!args.positional().empty()) throw UsageError("unexpected argument '" + args.positional()[0] + "'");
+        const std::string model_path = args.required("model");
+        const std::string input = args.required("input");
+        const std::string out = args.required("out");
+        const bool bvh = detail::ends_with(out, ".bvh");
+        if (!bvh && !detail::ends_with(out, ".jsonl"))
+            throw UsageError("--out must end in .bvh or .jsonl, got '" + out + "'");
+        const bool npz = detail::ends_with(input, ".npz");
+        runtime::TrackerOptions o;
+        if (npz) {
+            if (args.value("frame") && *args.value("frame") != "amass")
+                throw UsageError("--frame: an AMASS .npz input is in the amass frame, got '" + *args.value("frame") + "'");
+            o.frame = runtime::Frame::amass;
+        } else {
+            if (!args.value("frame")) throw UsageError("missing required option --frame (openxr, unity, amass or internal) for a CSV input");
+            try {
+                o.frame = runtime::parse_frame(*args.value("frame"));
+            } catch (const Error& e) {
+                throw UsageError(std::string("--frame: ") + e.what());
+            }
+        }
+        const bool vr_frame = o.frame == runtime::Frame::openxr || o.frame == runtime::Frame::unity;
+        const std::string offsets = args.value_or("offsets", vr_frame ? "vr" : "none");
+        if (offsets == "vr") o.offsets = runtime::DeviceOffsets::vr_estimates();
+        else if (offsets != "none") throw UsageError("--offsets must be none or vr, got '" + offsets + "'");
+        o.calibration.floor_height = args.number("floor", 0.0);
+        o.calibration.user_height = args.number("user-height", 0.0);
+        if (args.value("threads")) {
+            const long long th = args.integer("threads", 1);
+            if (th < 1) throw UsageError("--threads must be positive, got " + std::to_string(th));
+            set_num_threads(static_cast<int>(th));
+        }
+
+        runtime::Tracker tracker(model_path, o);
+        const std::vector<runtime::DeviceSample> samples =
+            npz ? runtime::amass_device_samples(input, tracker.bundle().skeleton) : runtime::read_device_csv(input);
+
+        // Every tick's pose: local rotations and root in the internal frame (BVH), or the caller-frame pose (JSONL).
+        const runtime::FrameMap map(o.frame);
+        std::vector<double> local, root;
+        std::vector<io::PoseFrame> frames;
+        tracker.set_tick_callback([&](const runtime::BodyPose& p) {
+            if (bvh) {
+                for (int j = 0; j < runtime::kPoseJoints; ++j) {
+                    const body::Mat3<double> L = map.rotation_to_internal(Eigen::Map<const body::Mat3<double>>(p.local_rotations[j]));
+                    local.insert(local.end(), L.data(), L.data() + 9);
+                }
+                const body::Vec3<double> r = map.position_to_internal(Eigen::Map<const body::Vec3<double>>(p.root_translation));
+                root.insert(root.end(), r.data(), r.data() + 3);
+            } else {
+                io::PoseFrame f;
+                f.time = p.time;
+                for (int k = 0; k < 3; ++k) f.root_translation[static_cast<size_t>(k)] = p.root_translation[k];
+                for (int j = 0; j < runtime::kPoseJoints; ++j)
+                    for (int k = 0; k < 4; ++k) {
+                        f.local_quaternions[static_cast<size_t>(j)][static_cast<size_t>(k)] = p.local_quaternions[j][k];
+                        if (k < 3) f.global_positions[static_cast<size_t>(j)][static_cast<size_t>(k)] = p.global_positions[j][k];
+                    }
+                frames.push_back(f);
+            }
+        });
+        int64_t rejected_times = 0, held[3] = {0, 0, 0};
+        std::vector<double> ms;
+        ms.reserve(samples.size());
+        for (const runtime::DeviceSample& s : samples) {
+            const auto t0 = std::chrono::steady_clock::now();
+            const runtime::BodyPose& p = tracker.push(s.t, s.device[0], s.device[1], s.device[2]);
+            ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+            if (p.time_rejected) ++rejected_times;
+            else
+                for (int k = 0; k < 3; ++k) held[k] += p.inputs[k].status != runtime::InputStatus::used;
+        }
+        const int64_t n = tracker.pose().frames_seen;
+        if (n == 0) fail("track ", input, ": no pose was produced (the head was never tracked, or every timestamp was rejected)");
+        if (bvh) {
+            Tensor<double> L(Shape{n, runtime::kPoseJoints, 3, 3}), R(Shape{n, 3});
+            std::copy(local.begin(), local.end(), L.data());
+            // The scaled skeleton: offsets s * J (BvhWriteOptions::scale), root channels unchanged (divided here).
+            io::BvhWriteOptions bo;
+            bo.scale = tracker.scale();
+            for (int64_t i = 0; i < n * 3; ++i) R[i] = root[static_cast<size_t>(i)] / bo.scale;
+            io::write_bvh(out, tracker.bundle().skeleton, L, R, runtime::kModelFps, bo);
+        } else {
+            std::ofstream f(out, std::ios::binary | std::ios::trunc);
+            if (!f) fail("track: cannot open ", out, " for writing");
+            io::PoseStreamWriter w(f, runtime::frame_name(o.frame));
+            for (const io::PoseFrame& pf : frames) w.write(pf);
+        }
+        if (!args.flag("quiet")) {
+            std::sort(ms.begin(), ms.end());
+            std::cout << "track: " << samples.size() << " samples (" << rejected_times << " timestamps rejected; held head "
+                      << held[0] << ", left " << held[1] << ", right " << held[2] << ") -> " << n << " frames at 30 fps -> "
+                      << out << " (frame " << runtime::frame_name(o.frame) << ", offsets " << offsets << ", scale "
+                      << tracker.scale() << "); push p50 " << ms[ms.size() / 2] << " ms\n";
+        }
+        return kExitOk;
+    };
+    return c;
+}
+
+}  // namespace sparsepose::cli
