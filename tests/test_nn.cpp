@@ -502,3 +502,54 @@ TEST_CASE("inference under NoGradGuard records nothing on the tape; with grad mo
     CHECK(bit_equal(a, b));
     Tape<float>::active().clear();
 }
+
+// Expected values: the same layer's full forward (and its gradients), restricted to the first rows.
+TEST_CASE("transformer encoder forward_first equals the first rows of forward, values and gradients") {
+    for (bool norm_first : {false, true})
+        for (bool padded : {false, true}) {
+            CAPTURE(norm_first);
+            CAPTURE(padded);
+            ParameterStore<double> store;
+            TransformerLayerConfig cfg;
+            cfg.d_model = 16;
+            cfg.nhead = 4;
+            cfg.dim_feedforward = 24;
+            cfg.norm_first = norm_first;
+            TransformerEncoder<double> enc(store, "", cfg, 2);
+            store.finalize();
+            store.set_training(false);
+            AttentionMask<double> mask;
+            if (padded) {
+                mask.key_padding = Tensor<double>(Shape{2, 9});
+                mask.key_padding[8] = 1.0;  // batch 0: the last key is padding
+                mask.key_padding[9 + 7] = 1.0;
+            }
+            const Tensor<double> x0 = rnd<double>(Shape{2, 9, 16}, 21);
+            const Tensor<double> up = rnd<double>(Shape{2, 2, 16}, 22);
+            auto run = [&](bool first) {
+                store.zero_grad();
+                Var<double> x = Var<double>::leaf(x0.clone());
+                Var<double> y = first ? enc.forward_first(x, 2, mask) : slice(enc.forward(x, mask), 1, 0, 2);
+                backward(y, up);
+                return std::make_tuple(y.value().clone(), x.grad().clone(), store.grads().clone());
+            };
+            auto a = run(true), b = run(false);
+            CHECK(std::get<0>(a).shape() == Shape{2, 2, 16});
+            CHECK(max_abs_diff(std::get<0>(a), std::get<0>(b)) < 1e-12);
+            CHECK(max_abs_diff(std::get<1>(a), std::get<1>(b)) < 1e-12);
+            CHECK(max_abs_diff(std::get<2>(a), std::get<2>(b)) < 1e-12);
+            CHECK(std::get<2>(a).array().abs().maxCoeff() > 1e-3);  // the gradients are not trivially zero
+        }
+    ParameterStore<float> store;
+    TransformerLayerConfig cfg;
+    cfg.d_model = 8;
+    cfg.nhead = 2;
+    cfg.dim_feedforward = 8;
+    TransformerEncoderLayer<float> layer(store, "l.", cfg);
+    store.finalize();
+    const Var<float> x = Var<float>::constant(rnd<float>(Shape{1, 3, 8}, 1));
+    CHECK_THROWS_WITH_AS(layer.forward_first(x, 4), doctest::Contains("forward_first needs 1 <= rows <= T = 3, got 4"), Error);
+    AttentionMask<float> causal;
+    causal.causal = true;
+    CHECK_THROWS_WITH_AS(layer.forward_first(x, 1, causal), doctest::Contains("key padding mask only"), Error);
+}

@@ -8,7 +8,7 @@
 //   tokens = [latent_token ; h]                                [B, T + 1, D]  (token 0 is learned)
 //   tokens = dropout(tokens + PE[0 .. T])                      sinusoidal, over the T + 1 tokens
 //   out    = TransformerEncoder(tokens)                        post-norm layers, no final norm
-//   M      = out[:, 0, :]
+//   M      = out[:, 0, :]        (the last layer computes token 0 only: forward_first)
 // Parameters (names under the module's prefix): input.weight [D, I], input.bias [D], latent_token [D],
 //   encoder.layers.<i>.{self_attn.in_proj_weight, self_attn.in_proj_bias, self_attn.out_proj.weight,
 //   self_attn.out_proj.bias, linear1.*, linear2.*, norm1.*, norm2.*}.
@@ -56,8 +56,10 @@ public:
         Var<T> h = input_.forward(x);                                                 // [B, T, D]
         Var<T> tok = add(Var<T>::constant(Tensor<T>(Shape{B, 1, D})), token_->var());  // [B, 1, D]
         Var<T> tokens = drop_.forward(pe_.forward(concat(std::vector<Var<T>>{tok, h}, 1)));
-        Var<T> out = encoder_.forward(tokens);                                        // [B, T + 1, D]
-        return reshape(slice(out, 1, 0, 1), Shape{B, D});
+        // Only token 0 of the last layer is read, so that layer computes token 0 alone (exact; about 1/L
+        // of the encoder's multiply-adds saved: 9 % of the paper-size 8-layer encoder, 40 % of the 2-layer small one).
+        Var<T> out = encoder_.forward_first(tokens, 1);                               // [B, 1, D]
+        return reshape(out, Shape{B, D});
     }
 
     int64_t input_dim() const { return in_; }

@@ -13,6 +13,7 @@
 #include <memory>
 #include <vector>
 
+#include "../core/ops/shape_ops.hpp"
 #include "dropout.hpp"
 #include "layer_norm.hpp"
 #include "linear.hpp"
@@ -45,6 +46,32 @@ public:
             return add(y, drop_.forward(feed_forward(norm2_.forward(y))));
         }
         Var<T> y = norm1_.forward(add(x, drop_.forward(self_attn_.self_attention(x, mask))));
+        return norm2_.forward(add(y, drop_.forward(feed_forward(y))));
+    }
+
+    // The first `rows` positions of forward(x) only: x [B, T, E] -> [B, rows, E], 1 <= rows <= T.
+    // Exact: a position's output depends on every key and value but only on its own query, so the queries,
+    // the residuals, the norms and the feed-forward are computed for the first rows alone (the keys and
+    // values for all T). A caller that reads only the first positions of a stack's last layer (MotionEncoder:
+    // the latent token) saves that layer's feed-forward and most of its projections. Masks: key padding
+    // only (a [Tq, Tk] or causal mask is per query row; not needed here, so refused).
+    Var<T> forward_first(const Var<T>& x, int64_t rows, const AttentionMask<T>& mask = AttentionMask<T>()) const {
+        if (x.rank() != 3 || x.dim(2) != cfg_.d_model)
+            fail("TransformerEncoderLayer '", this->prefix(), "': input must be [B, T, ", cfg_.d_model, "], got ",
+                 x.shape().str());
+        if (rows < 1 || rows > x.dim(1))
+            fail("TransformerEncoderLayer '", this->prefix(), "': forward_first needs 1 <= rows <= T = ", x.dim(1),
+                 ", got ", rows);
+        if (mask.attn.defined() || mask.causal)
+            fail("TransformerEncoderLayer '", this->prefix(), "': forward_first takes a key padding mask only");
+        if (rows == x.dim(1)) return forward(x, mask);
+        if (cfg_.norm_first) {
+            Var<T> h = norm1_.forward(x);
+            Var<T> y = add(slice(x, 1, 0, rows), drop_.forward(self_attn_.forward(slice(h, 1, 0, rows), h, h, mask)));
+            return add(y, drop_.forward(feed_forward(norm2_.forward(y))));
+        }
+        Var<T> q = slice(x, 1, 0, rows);
+        Var<T> y = norm1_.forward(add(q, drop_.forward(self_attn_.forward(q, x, x, mask))));
         return norm2_.forward(add(y, drop_.forward(feed_forward(y))));
     }
 
@@ -83,6 +110,15 @@ public:
     Var<T> forward(const Var<T>& x, const AttentionMask<T>& mask = AttentionMask<T>()) const {
         Var<T> h = x;
         for (const auto& layer : layers_) h = layer->forward(h, mask);
+        return norm_ ? norm_->forward(h) : h;
+    }
+
+    // The first `rows` positions of forward(x): x [B, T, E] -> [B, rows, E]. Every layer but the last runs
+    // in full; the last computes only those positions (TransformerEncoderLayer::forward_first; exact).
+    Var<T> forward_first(const Var<T>& x, int64_t rows, const AttentionMask<T>& mask = AttentionMask<T>()) const {
+        Var<T> h = x;
+        for (size_t i = 0; i + 1 < layers_.size(); ++i) h = layers_[i]->forward(h, mask);
+        h = layers_.back()->forward_first(h, rows, mask);
         return norm_ ? norm_->forward(h) : h;
     }
 
