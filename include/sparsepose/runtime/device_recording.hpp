@@ -127,7 +127,7 @@ inline std::vector<DeviceSample> parse_device_csv(std::istream& in, const std::s
                     else d.quaternion[f - 3] = x;
                 }
             } else {
-                bool tracked;
+                bool tracked = false;
                 if (v == "1" || v == "true") tracked = true;
                 else if (v == "0" || v == "false") tracked = false;
                 else bad("a tracked flag (1, 0, true or false)");
