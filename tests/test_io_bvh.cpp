@@ -266,6 +266,18 @@ TEST_CASE("bvh reader: one malformed file per error, each message names the file
         CHECK(e.find(std::string("bvh ") + dir + c.file + c.line) == 0);
         CHECK(e.find(c.text) != std::string::npos);
     }
+    // A huge Frames: count fails on the missing lines, without allocating for them.
+    std::ifstream good_file(dir + "good.bvh");
+    std::stringstream good_text;
+    good_text << good_file.rdbuf();
+    std::string huge = good_text.str();
+    huge.replace(huge.find("Frames: 2"), 9, "Frames: 900000000000");
+    CHECK(error_of([&] { io::parse_bvh(huge, "huge.bvh"); }).find("the file ends after 2 frame lines") != std::string::npos);
+    huge.replace(huge.find("Frames: 900000000000"), 20, "Frames: 1e300");
+    CHECK(error_of([&] { io::parse_bvh(huge, "huge.bvh"); }).find("is not a frame count") != std::string::npos);
+    // Two BVHs with the same non-SMPL hierarchy pair up in the viewer.
+    const io::ViewerMotion cmu = io::load_viewer_motion(data_dir() + "/bvh/cmu_01_01_first120.bvh", io::ViewerRole::pred);
+    CHECK(io::match_viewer_motions(cmu, cmu).mean_error_cm == 0.0);
     CHECK(error_of([] { io::read_bvh("no_such_file_zz.bvh"); }).find("no_such_file_zz.bvh: cannot open") != std::string::npos);
 }
 

@@ -11,7 +11,10 @@ TOOL=$1 DATA=$2 OUT=$3
 mkdir -p "$OUT"
 
 CHROMIUM=${SPARSEPOSE_CHROMIUM:-}
-if [ -z "$CHROMIUM" ]; then
+if [ -n "$CHROMIUM" ] && [ ! -x "$CHROMIUM" ]; then
+  echo "SPARSEPOSE_CHROMIUM=$CHROMIUM is not an executable file"
+  CHROMIUM=""
+elif [ -z "$CHROMIUM" ]; then
   for c in chromium chromium-browser google-chrome; do
     if command -v "$c" > /dev/null 2>&1; then CHROMIUM=$(command -v "$c"); break; fi
   done

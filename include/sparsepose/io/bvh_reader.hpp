@@ -17,6 +17,7 @@
 // braces, unknown keyword or channel, a CHANNELS count that does not match its names, a non-numeric
 // or non-finite value, a frame line with the wrong number of values, fewer or more frame lines than
 // "Frames:" says, a non-positive frame time).
+#include <algorithm>
 #include <array>
 #include <cctype>
 #include <cmath>
@@ -268,7 +269,7 @@ private:
             std::string v = lines_[l][0].substr(7);
             if (v.empty() && lines_[l].size() > 1) v = lines_[l][1];
             const double n = number(v, line_no(l), "Frames");
-            if (n < 0 || n != std::floor(n)) error(line_no(l), "Frames: '", v, "' is not a frame count");
+            if (n < 0 || n != std::floor(n) || n > 1e12) error(line_no(l), "Frames: '", v, "' is not a frame count");
             m.frames = static_cast<int64_t>(n);
         }
         ++l;
@@ -282,7 +283,9 @@ private:
             if (!(m.frame_time > 0)) error(line_no(l), "Frame Time ", v, " is not positive");
         }
         ++l;
-        m.values.reserve(static_cast<size_t>(m.frames) * static_cast<size_t>(m.num_channels));
+        // At most one frame per remaining line (a wrong, huge Frames: count must not allocate).
+        const size_t lines_left = lines_.size() - l;
+        m.values.reserve(std::min(static_cast<size_t>(m.frames), lines_left) * static_cast<size_t>(m.num_channels));
         int64_t got = 0;
         for (; l < lines_.size(); ++l) {
             const auto& row = lines_[l];
