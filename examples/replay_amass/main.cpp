@@ -1,13 +1,18 @@
 // Replays an AMASS recording through the tracker as if it were live: the head and wrist joints from FK
 // (AMASS Z-up frame, zero device offsets) pushed at 30 fps, and the wall time of each push + reading the
-// pose measured. Prints p50 / p90 / max over the frames after a warm-up.
+// pose measured. Prints p50 / p90 / max over the frames after a warm-up (the first 60).
 //
-//   replay_amass MODEL.safetensors AMASS.npz [--threads N] [--repeat K]
+//   replay_amass MODEL.safetensors|CONFIG.json AMASS.npz [--threads N] [--repeat K]
+//
+// CONFIG.json (e.g. configs/paper.json, configs/small.json): random-init models of that size instead of a
+// model file, for timing only (the latency does not depend on the weights). --repeat K plays the recording
+// K times, forwards and backwards in turn (no jump at the turns), with time running on.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -15,6 +20,7 @@
 #include <sparsepose/core/parallel.hpp>
 #include <sparsepose/data/amass.hpp>
 #include <sparsepose/data/resample.hpp>
+#include <sparsepose/model/config.hpp>
 #include <sparsepose/runtime/tracker.hpp>
 
 int main(int argc, char** argv) {
@@ -34,7 +40,21 @@ int main(int argc, char** argv) {
         set_num_threads(threads);
         runtime::TrackerOptions options;
         options.frame = runtime::Frame::amass;  // the file's own Z-up frame
-        runtime::Tracker tracker(argv[1], options);
+        const std::string model_arg = argv[1];
+        const bool random_init = model_arg.size() > 5 && model_arg.compare(model_arg.size() - 5, 5, ".json") == 0;
+        std::unique_ptr<model::SequenceModel<float>> seq;
+        std::unique_ptr<model::SparseMotionEncoder<float>> enc;
+        model::Config cfg;
+        runtime::ModelBundle bundle;
+        if (random_init) {
+            cfg = model::read_config(model_arg);
+            seq = std::make_unique<model::SequenceModel<float>>(cfg);
+            if (cfg.model.sequence.motion_embedding) enc = std::make_unique<model::SparseMotionEncoder<float>>(cfg);
+            bundle = runtime::borrow_model_bundle(*seq, cfg, enc.get(), enc ? &cfg : nullptr);
+        } else {
+            bundle = runtime::load_model_bundle(model_arg);
+        }
+        runtime::Tracker tracker(bundle, options);
         const data::Motion m = data::resample_interpolate(data::load_amass(argv[2]), runtime::kModelFps);
         const int64_t n = m.frames();
         std::vector<double> G(static_cast<size_t>(n * 22 * 9)), P(static_cast<size_t>(n * 22 * 3));
@@ -44,18 +64,19 @@ int main(int argc, char** argv) {
         ms.reserve(static_cast<size_t>(n * repeat));
         double sink = 0;
         for (int r = 0; r < repeat; ++r) {
-            for (int64_t f = 0; f < n; ++f) {
+            for (int64_t i = 0; i < n; ++i) {
+                const int64_t f = r % 2 == 0 ? i : n - 1 - i;  // forwards, then backwards
                 runtime::DevicePose d[3];
                 for (int k = 0; k < 3; ++k) {
                     const int j = body::kTrackedJoints[k];
                     d[k] = runtime::DevicePose::from_matrix(&P[static_cast<size_t>((f * 22 + j) * 3)], &G[static_cast<size_t>((f * 22 + j) * 9)]);
                 }
-                const double t = static_cast<double>(r * n + f) / runtime::kModelFps;
+                const double t = static_cast<double>(r * n + i) / runtime::kModelFps;
                 const auto t0 = std::chrono::steady_clock::now();
                 const runtime::BodyPose& p = tracker.push(t, d[0], d[1], d[2]);
                 sink += p.global_positions[10][2];  // read the pose
                 const auto t1 = std::chrono::steady_clock::now();
-                if (r * n + f >= 60) ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+                if (r * n + i >= 60) ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
             }
         }
         if (ms.empty()) { std::fprintf(stderr, "replay_amass: too few frames (%lld)\n", static_cast<long long>(n)); return 1; }

@@ -207,7 +207,10 @@ public:
         for (int k = 1; k < 3; ++k) resolve(k, *in[k], t, &cur[0], cur[k], pose_.inputs[k]);
 
         if (!have_sample_ || t - t_prev_ > options_.limits.max_gap_seconds) {
-            if (have_sample_) pose_.gap_restart = true;
+            if (have_sample_) {
+                pose_.gap_restart = true;
+                have_prev_frame_ = false;  // no velocity across the gap: X_t as at a first frame
+            }
             have_sample_ = true;
             t0_ = t;
             tick_ = 0;
