@@ -31,9 +31,9 @@ if [ -z "$CHROMIUM" ]; then
 fi
 
 status=0
-run_case() {  # name, expected notice (grep pattern, "" for none), view arguments...
-  local name=$1 notice=$2
-  shift 2
+run_case() {  # name, URL fragment (opening frame N: "frame=N", or ""), expected notice (grep pattern or ""), view arguments...
+  local name=$1 fragment=$2 notice=$3
+  shift 3
   local html="$OUT/$name.html" log="$OUT/$name.view.log" dom="$OUT/$name.dom.html" profile
   if ! "$TOOL" view "$@" --out "$html" > "$log" 2>&1; then
     echo "FAIL [$name]: sparsepose view failed:"; cat "$log"; status=1; return
@@ -44,7 +44,7 @@ run_case() {  # name, expected notice (grep pattern, "" for none), view argument
   profile=$(mktemp -d "${TMPDIR:-/tmp}/sparsepose_chromium.XXXXXX")
   timeout 120 "$CHROMIUM" --headless --no-sandbox --disable-gpu --disable-quic --no-first-run \
     --disable-background-networking --disable-component-update --disable-sync --disable-extensions \
-    --user-data-dir="$profile" --dump-dom "file://$html" > "$dom" 2> "$OUT/$name.chromium.log"
+    --user-data-dir="$profile" --dump-dom "file://$html${fragment:+#$fragment}" > "$dom" 2> "$OUT/$name.chromium.log"
   local rc=$?
   rm -rf "$profile"
   if [ $rc -ne 0 ]; then
@@ -58,14 +58,17 @@ run_case() {  # name, expected notice (grep pattern, "" for none), view argument
   case "$check" in *'data-status="ok"'*) ;; *) echo "FAIL [$name]: self-check status is not ok (script error?)"; status=1 ;; esac
   case "$check" in *'"errors":[]'*) ;; *) echo "FAIL [$name]: the page reported errors"; status=1 ;; esac
   case "$check" in *'"changed":true'*) ;; *) echo "FAIL [$name]: moving the slider did not change the picture"; status=1 ;; esac
+  local want_frame=0
+  [ -n "$fragment" ] && want_frame=${fragment#frame=}
+  if [ "$(num frame)" != "$want_frame" ]; then echo "FAIL [$name]: the page opened at frame '$(num frame)', expected $want_frame"; status=1; fi
   for k in pred_pixels truth_pixels pred_pixels_1 truth_pixels_1; do
     local v; v=$(num $k)
     if [ -z "$v" ] || [ "$v" -lt 200 ]; then echo "FAIL [$name]: $k = '${v}' (fewer than 200 pixels of that skeleton's colour)"; status=1; fi
   done
 }
 
-run_case npz_both "" --pred "$DATA/viewer/predictions.npz" --truth "$DATA/viewer/predictions.npz"
-run_case npz_vs_bvh "showing the first 50" --pred "$DATA/viewer/predictions.npz" --truth "$DATA/viewer/truth.bvh" \
+run_case npz_both "frame=10" "" --pred "$DATA/viewer/predictions.npz" --truth "$DATA/viewer/predictions.npz"
+run_case npz_vs_bvh "" "showing the first 50" --pred "$DATA/viewer/predictions.npz" --truth "$DATA/viewer/truth.bvh" \
   --title "prediction file vs BVH"
 [ $status -eq 0 ] && echo "PASS"
 exit $status
