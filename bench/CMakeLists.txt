@@ -14,3 +14,6 @@ target_link_libraries(bench_pipeline PRIVATE sparsepose_dev)
 
 add_executable(bench_train bench_train.cpp)
 target_link_libraries(bench_train PRIVATE sparsepose_dev)
+
+add_executable(bench_tracker bench_tracker.cpp)
+target_link_libraries(bench_tracker PRIVATE sparsepose_dev)

@@ -7,7 +7,8 @@
 //  - determinism: bit-identical outputs across two pipelines, after reset(), at 1 and 2 threads (up to
 //    float rounding between thread counts, compared at 1e-5);
 //  - the bundle file: a written and re-loaded bundle predicts bit-identically; every validation error is
-//    provoked with a handcrafted file (one defect each) and its message checked for the field named.
+//    provoked with a handcrafted file (one defect each) and its message checked for the field named;
+//  - export: handmade run directories (the CRC check of the sparse run, as eval; the ablation).
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -20,6 +21,11 @@
 #include <sparsepose/runtime/pipeline.hpp>
 #include <sparsepose/runtime/reference_pipeline.hpp>
 #include <unistd.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "../tools/cmd_export.hpp"
 
 using namespace sparsepose;
 namespace fs = std::filesystem;
@@ -322,4 +328,76 @@ TEST_CASE("model bundle: every validation error names the file, the field and th
     model::save_model(single, *m.seq, m.seq_cfg);
     CHECK(error_of([&] { runtime::load_model_bundle(single); }).find("holds a sequence_model") != std::string::npos);
     fs::remove_all(dir);
+}
+
+// ---- sparsepose export (tools/cmd_export.hpp) over handmade run directories ------------------------------
+
+namespace {
+
+// A finished run directory of `stage` holding `model` (model.safetensors + run.json).
+template <class M>
+void make_run(const fs::path& dir, const M& model, const model::Config& cfg, const std::string& stage,
+              const std::map<std::string, std::string>& extra, const nlohmann::json& inputs) {
+    fs::create_directories(dir);
+    std::map<std::string, std::string> meta = extra;
+    meta["stage"] = stage;
+    model::save_model((dir / "model.safetensors").string(), model, cfg, meta);
+    std::ofstream((dir / "run.json").string()) << nlohmann::json({{"stage", stage}, {"inputs", inputs}}).dump(2);
+}
+
+}  // namespace
+
+TEST_CASE("export: a sequence run + its sparse run -> one tracker model; CRC and ablation checks") {
+    const fs::path dir = temp_dir() / "export";
+    const Models m = make_models(6, 8, true);
+    const fs::path sdir = dir / "sparse", qdir = dir / "seq", pdir = dir / "prior", odir = dir / "other_sparse";
+    make_run(sdir, *m.sparse, m.sparse_cfg, "sparse", {}, nlohmann::json::object());
+    const uint32_t crc = train::file_crc32((sdir / "model.safetensors").string());
+    make_run(qdir, *m.seq, m.seq_cfg, "seq", {{"sparse_model_crc32", std::to_string(crc)}}, {{"sparse", sdir.string()}});
+    model::MotionPrior<float> prior(m.seq_cfg);
+    make_run(pdir, prior, m.seq_cfg, "prior", {}, nlohmann::json::object());
+    std::ostringstream log;
+    cli::ExportRequest q;
+    q.seq_dir = qdir.string();
+    q.prior_dir = pdir.string();
+    q.out = (dir / "out" / "model.safetensors").string();
+    q.log = &log;
+    const runtime::ModelBundle b = cli::run_export(q);
+    CHECK(log.str().find("wrote") != std::string::npos);
+    CHECK(b.metadata.at("sparse_model_crc32") == std::to_string(crc));
+    CHECK(b.metadata.count("prior_model_crc32") == 1);
+    // The exported file predicts exactly what the run's models predict.
+    const Tensor<float> x = real_sparse();
+    runtime::StreamingPipeline p1(m.bundle()), p2(runtime::load_model_bundle(q.out));
+    CHECK(bit_identical(stream(p1, x), stream(p2, x)));
+
+    // A different sparse encoder in the run's place: the CRC check refuses it (as eval does).
+    model::SparseMotionEncoder<float> other(make_config(8, true, 16, 2, 99));
+    make_run(odir, other, m.sparse_cfg, "sparse", {}, nlohmann::json::object());
+    fs::remove_all(sdir);
+    fs::rename(odir, sdir);
+    CHECK(error_of([&] { cli::run_export(q); }).find("is not the one run") != std::string::npos);
+    // An explicit --sparse is taken as given.
+    q.sparse_dir = sdir.string();
+    CHECK_NOTHROW(cli::run_export(q));
+    // The wrong stage for --prior / --seq.
+    q.prior_dir = sdir.string();
+    CHECK(error_of([&] { cli::run_export(q); }).find("--prior") != std::string::npos);
+    q.prior_dir.clear();
+    q.seq_dir = sdir.string();
+    CHECK(error_of([&] { cli::run_export(q); }).find("--seq") != std::string::npos);
+
+    // The No Motion Prior ablation exports without a sparse encoder, and refuses one.
+    const Models nmp = make_models(6, 8, false);
+    const fs::path ndir = dir / "nmp";
+    make_run(ndir, *nmp.seq, nmp.seq_cfg, "seq", {}, nlohmann::json::object());
+    cli::ExportRequest qn;
+    qn.seq_dir = ndir.string();
+    qn.out = (dir / "nmp.safetensors").string();
+    qn.log = &log;
+    const runtime::ModelBundle bn = cli::run_export(qn);
+    CHECK(bn.sparse == nullptr);
+    qn.sparse_dir = sdir.string();
+    CHECK(error_of([&] { cli::run_export(qn); }).find("No Motion Prior") != std::string::npos);
+    fs::remove_all(dir.parent_path());
 }

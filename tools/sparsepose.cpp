@@ -10,6 +10,7 @@
 #include "cmd_prepare.hpp"
 #include "cmd_demo.hpp"
 #include "cmd_eval.hpp"
+#include "cmd_export.hpp"
 #include "cmd_train.hpp"
 #include "cmd_view.hpp"
 #include "cmd_track.hpp"
@@ -25,6 +26,7 @@ std::vector<sparsepose::cli::Command> commands() {
         fk_command(),
         fixtures_command(),
         eval_command(),
+        export_command(),
         demo_command(),
         train_command(),
         view_command(),

@@ -44,12 +44,16 @@ namespace sparsepose::runtime {
 
 namespace detail {
 
-// Row passes over n rows: split across threads above a size (each row by one thread, same code).
+// Below this much work (about a multiply-add or a cheap element op each) a pass stays on one thread: a
+// fork/join costs 1-2 us with warm threads, and on a busy machine a second thread may not run at once.
+inline constexpr double kParallelMinWork = double(1 << 17);
+
+// Row passes over n rows: split across threads above kParallelMinWork (each row by one thread, same code).
 template <class Fn>
 void for_rows(int64_t n, int64_t work_per_row, Fn&& fn) {
 #ifdef _OPENMP
     const int nt = num_threads();
-    if (nt > 1 && !in_parallel_region() && n > 1 && n * work_per_row >= 16384) {
+    if (nt > 1 && !in_parallel_region() && n > 1 && double(n) * double(work_per_row) >= kParallelMinWork) {
 #pragma omp parallel for schedule(static) num_threads(nt)
         for (int64_t r = 0; r < n; ++r) fn(r);
         return;
@@ -343,7 +347,7 @@ private:
             for (int64_t i = 0; i < L; ++i) detail::softmax_row(P + i * L, L);
             gemm<float>(false, false, L, dh_, L, 1.0f, P, L, qkv + 2 * D + hd * dh_, D3, 0.0f, out + hd * dh_, D);
         };
-        detail::for_rows(nh_, 1 << 20, head);
+        detail::for_rows(nh_, 2 * L * L * dh_, head);
     }
 
     // The LSTM stack over the S frames ending at t (zero state), then the head -> out_.

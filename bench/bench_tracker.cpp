@@ -1,0 +1,174 @@
+// bench_tracker: per-frame latency of the streaming pipeline (runtime/pipeline.hpp) at steady state,
+// random weights (timing does not depend on the values), float32, batch 1 (issue 6 "Targets").
+//
+// For each config and thread count: warm-up past a full window, then --frames steps of
+// StreamingPipeline::step() timed one by one (p50, p90, mean wall ms; CPU ms per frame), the heap
+// allocations counted over those steps (a counting operator new in this program), and the naive
+// reference (ReferencePipeline: the models' own infer() on each padded window) over --ref-frames steps
+// of the same stream, with the speed-up p50(reference) / p50(pipeline) and the largest output difference.
+//
+// Usage: bench_tracker [--config FILE]... [--frames 3000] [--threads N]... [--ref-frames 100]
+//                      [--no-reference]
+//   defaults: configs/paper.json and configs/small.json, 1 and 2 threads.
+// Under callgrind (instructions per frame, repeatable on a noisy machine): run with --no-reference at two
+// frame counts and divide the difference, e.g. --frames 100 and --frames 200 (bench/README.md).
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <new>
+#include <string>
+#include <vector>
+
+#include <sparsepose/core/parallel.hpp>
+#include <sparsepose/model/config.hpp>
+#include <sparsepose/runtime/pipeline.hpp>
+#include <sparsepose/runtime/reference_pipeline.hpp>
+
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_news{0};
+}  // namespace
+
+namespace {
+void* counted_alloc(std::size_t n) {
+    if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
+    void* p = std::malloc(n == 0 ? 1 : n);
+    if (!p) throw std::bad_alloc();
+    return p;
+}
+}  // namespace
+
+void* operator new(std::size_t n) { return counted_alloc(n); }
+void* operator new[](std::size_t n) { return counted_alloc(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace sparsepose;
+
+namespace {
+
+double cpu_ms() {
+    timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
+// A smooth synthetic stream of raw sparse signals [n, 54] (timing does not depend on the values).
+std::vector<float> stream(int64_t n) {
+    std::vector<float> x(static_cast<size_t>(n * 54));
+    for (int64_t t = 0; t < n; ++t)
+        for (int k = 0; k < 54; ++k)
+            x[static_cast<size_t>(t * 54 + k)] = static_cast<float>(std::sin(0.013 * double(t) * (k % 7 + 1)) + 0.1 * k);
+    return x;
+}
+
+struct Stats {
+    double p50 = 0, p90 = 0, mean = 0, cpu = 0;
+    long allocations = 0;
+};
+
+template <class P>
+Stats run(P& p, const std::vector<float>& x, int64_t warm, int64_t frames, std::vector<float>* outputs) {
+    for (int64_t t = 0; t < warm; ++t) p.step(x.data() + t * 54);
+    std::vector<double> ms(static_cast<size_t>(frames));
+    g_news = 0;
+    g_counting = true;
+    const double c0 = cpu_ms();
+    for (int64_t i = 0; i < frames; ++i) {
+        const auto t0 = std::chrono::steady_clock::now();
+        const float* y = p.step(x.data() + (warm + i) * 54);
+        ms[static_cast<size_t>(i)] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        if (outputs) outputs->insert(outputs->end(), y, y + 132);
+    }
+    const double c1 = cpu_ms();
+    g_counting = false;
+    Stats s;
+    s.allocations = g_news.load();
+    s.cpu = (c1 - c0) / double(frames);
+    for (double v : ms) s.mean += v / double(frames);
+    std::sort(ms.begin(), ms.end());
+    s.p50 = ms[ms.size() / 2];
+    s.p90 = ms[std::min(ms.size() - 1, ms.size() * 9 / 10)];
+    return s;
+}
+
+int usage(const char* msg) {
+    std::fprintf(stderr, "bench_tracker: %s\nusage: bench_tracker [--config FILE]... [--frames N] [--threads N]... "
+                         "[--ref-frames N] [--no-reference]\n", msg);
+    return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    std::vector<std::string> configs;
+    std::vector<int> threads;
+    int64_t frames = 3000, ref_frames = 100;
+    bool reference = true;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= argc) {
+                std::fprintf(stderr, "bench_tracker: %s needs a value\n", a.c_str());
+                std::exit(2);
+            }
+            return argv[++i];
+        };
+        if (a == "--config") configs.push_back(value());
+        else if (a == "--frames") frames = std::atoll(value().c_str());
+        else if (a == "--threads") threads.push_back(std::atoi(value().c_str()));
+        else if (a == "--ref-frames") ref_frames = std::atoll(value().c_str());
+        else if (a == "--no-reference") reference = false;
+        else return usage(("unknown option " + a).c_str());
+    }
+    if (frames < 1) return usage("--frames must be >= 1");
+    if (ref_frames < 1) return usage("--ref-frames must be >= 1");
+    for (int t : threads)
+        if (t < 1) return usage("--threads must be >= 1");
+    if (configs.empty()) configs = {SPARSEPOSE_SOURCE_DIR "/configs/paper.json", SPARSEPOSE_SOURCE_DIR "/configs/small.json"};
+    if (threads.empty()) threads = {1, 2};
+    try {
+        std::printf("%-8s %3s %7s %9s %9s %9s %9s %6s | %9s %8s %10s\n", "config", "thr", "frames", "p50 ms", "p90 ms", "mean ms",
+                    "cpu ms", "allocs", "ref p50", "speedup", "max|diff|");
+        for (const std::string& path : configs) {
+            const model::Config cfg = model::read_config(path);
+            model::SequenceModel<float> seq(cfg);
+            std::unique_ptr<model::SparseMotionEncoder<float>> sparse;
+            if (cfg.model.sequence.motion_embedding) sparse = std::make_unique<model::SparseMotionEncoder<float>>(cfg);
+            const runtime::ModelBundle bundle = runtime::borrow_model_bundle(seq, cfg, sparse.get(), sparse ? &cfg : nullptr);
+            const int64_t warm = std::max<int64_t>(cfg.window, 1) + 10;
+            const std::vector<float> x = stream(warm + std::max(frames, ref_frames));
+            for (int nt : threads) {
+                set_num_threads(nt);
+                runtime::StreamingPipeline p(bundle);
+                const Stats s = run(p, x, warm, frames, nullptr);
+                std::printf("%-8s %3d %7lld %9.3f %9.3f %9.3f %9.3f %6ld |", cfg.name.c_str(), nt, static_cast<long long>(frames),
+                            s.p50, s.p90, s.mean, s.cpu, s.allocations);
+                if (reference) {
+                    runtime::ReferencePipeline ref(bundle);
+                    runtime::StreamingPipeline p2(bundle);
+                    std::vector<float> yr, yf;
+                    const Stats r = run(ref, x, warm, ref_frames, &yr);
+                    run(p2, x, warm, ref_frames, &yf);
+                    double worst = 0;
+                    for (size_t i = 0; i < yr.size(); ++i) worst = std::max(worst, std::fabs(double(yr[i]) - double(yf[i])));
+                    std::printf(" %9.3f %7.1fx %10.2e\n", r.p50, r.p50 / s.p50, worst);
+                } else {
+                    std::printf(" %9s %8s %10s\n", "-", "-", "-");
+                }
+                std::fflush(stdout);
+            }
+        }
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "bench_tracker: %s\n", e.what());
+        return 2;
+    }
+    return 0;
+}
