@@ -52,6 +52,11 @@ if(SPARSEPOSE_BUILD_TESTS)
   set_tests_properties(tool_eval_no_run PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "missing required option --run")
   add_test(NAME tool_eval_bad_run COMMAND sparsepose_tool eval --run no_such_run_dir --data ${PROJECT_SOURCE_DIR}/tests/data)
   set_tests_properties(tool_eval_bad_run PROPERTIES LABELS unit WILL_FAIL TRUE)
+  # sparsepose export: usage and input errors (the bundle itself: tests/test_runtime_pipeline.cpp).
+  add_test(NAME tool_export_no_seq COMMAND sparsepose_tool export --out model.safetensors)
+  set_tests_properties(tool_export_no_seq PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "missing required option --seq")
+  add_test(NAME tool_export_bad_run COMMAND sparsepose_tool export --seq no_such_run_dir --out model.safetensors)
+  set_tests_properties(tool_export_bad_run PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "--seq no_such_run_dir: not a finished run directory")
   # sparsepose view: the page in headless chromium (docs/viewer.md; -DSPARSEPOSE_BROWSER_TESTS=OFF leaves it out,
   # SPARSEPOSE_SKIP_BROWSER_TESTS=1 skips it outside CI), and the input errors.
   if(SPARSEPOSE_BROWSER_TESTS)
