@@ -4,7 +4,8 @@
 // checks is_malloc_allowed; eigen_assert is redirected to a flag here so a violation fails the test instead
 // of aborting). After a warm-up (the first frames, OpenMP's thread team), 200 steps must make zero
 // allocations, at 1 and 2 threads, for a model small enough for the sanitizer build and for one whose
-// products are large enough for gemm to cut them into panels (M*N*K >= 2^19) and run them on 2 threads.
+// products are large enough for gemm to cut them into panels (M*N*K >= 2^19: 21 x 384 x 128) and run them on
+// 2 threads.
 // Expected value: 0 allocations (the contract); the counter itself is checked to work (a std::vector).
 #include <atomic>
 #include <cstdlib>
@@ -81,7 +82,7 @@ using namespace sparsepose;
 
 namespace {
 
-model::Config config(int64_t d, int64_t ff, int64_t hidden) {
+model::Config config(int64_t d, int64_t ff, int64_t hidden, int64_t window) {
     nlohmann::json j = nlohmann::json::parse(R"({
       "format": "sparsepose-config", "version": 1, "name": "na", "seed": 2, "window": 60,
       "model": {"prior": {"d_model": 32, "layers": 2, "heads": 4, "feedforward": 64},
@@ -92,6 +93,7 @@ model::Config config(int64_t d, int64_t ff, int64_t hidden) {
         j["model"][k]["feedforward"] = ff;
     }
     j["model"]["sequence"]["hidden"] = hidden;
+    j["window"] = window;
     return model::parse_config(j, "no-alloc-test");
 }
 
@@ -110,7 +112,8 @@ Counts steady_state_allocations(const model::Config& cfg, int threads) {
     auto frame = [&](int64_t t) {
         for (int k = 0; k < 54; ++k) x[static_cast<size_t>(k)] = static_cast<float>(std::sin(0.01 * double(t * (k + 1))));
     };
-    for (int64_t t = 0; t < 70; ++t) {  // warm-up: past a full window, threads started
+    const int64_t warm = cfg.window + 10;
+    for (int64_t t = 0; t < warm; ++t) {  // warm-up: past a full window, threads started
         frame(t);
         p.step(x.data());
     }
@@ -119,7 +122,7 @@ Counts steady_state_allocations(const model::Config& cfg, int threads) {
     g_eigen_violations = 0;
     Eigen::internal::set_is_malloc_allowed(false);
     g_counting = true;
-    for (int64_t t = 70; t < 270; ++t) {
+    for (int64_t t = warm; t < warm + 200; ++t) {
         frame(t);
         const float* y = p.step(x.data());
         c.checksum += static_cast<double>(y[0]);
@@ -153,7 +156,7 @@ TEST_CASE("no-alloc: the counters see allocations") {
 TEST_CASE("no-alloc: 200 steady-state steps allocate nothing (demo-size and gemm-panel-size models, 1 and 2 threads)") {
     const int saved = num_threads();
     for (int threads : {1, 2}) {
-        for (const model::Config& cfg : {config(32, 64, 32), config(128, 256, 64)}) {
+        for (const model::Config& cfg : {config(32, 64, 32, 60), config(128, 256, 64, 20)}) {
             CAPTURE(threads);
             CAPTURE(cfg.model.sparse.d_model);
             const Counts c = steady_state_allocations(cfg, threads);
