@@ -8,7 +8,9 @@
 // of the same stream, with the speed-up p50(reference) / p50(pipeline) and the largest output difference.
 //
 // Usage: bench_tracker [--config FILE]... [--frames 3000] [--threads N]... [--ref-frames 100]
-//                      [--no-reference]
+//                      [--no-reference] [--tracker]
+//   --tracker adds a row "<config>+trk": runtime::Tracker::push + reading the pose per 30 fps frame (the
+//   integrator's whole call; run_tracker below).
 //   defaults: configs/paper.json and configs/small.json, 1 and 2 threads.
 // Under callgrind (instructions per frame, repeatable on a noisy machine): run with --no-reference at two
 // frame counts and divide the difference, e.g. --frames 100 and --frames 200 (bench/README.md).
@@ -28,6 +30,7 @@
 #include <sparsepose/model/config.hpp>
 #include <sparsepose/runtime/pipeline.hpp>
 #include <sparsepose/runtime/reference_pipeline.hpp>
+#include <sparsepose/runtime/tracker.hpp>
 
 namespace {
 std::atomic<bool> g_counting{false};
@@ -99,9 +102,46 @@ Stats run(P& p, const std::vector<float>& x, int64_t warm, int64_t frames, std::
     return s;
 }
 
+// --tracker: the whole per-frame call of an integrator, runtime::Tracker::push + reading the pose (device
+// validation, resampling, X_t, the pipeline, Gram-Schmidt, FK, frame map), one push per 30 fps frame of a
+// smooth synthetic headset / controller stream (OpenXR frame, VR offset estimates).
+Stats run_tracker(runtime::Tracker& tr, int64_t warm, int64_t frames) {
+    auto pose = [](double t, int k) {
+        const double yaw = 0.5 * std::sin(0.4 * t) + 0.2 * k, q[4] = {0, std::sin(0.5 * yaw), 0, std::cos(0.5 * yaw)};
+        const double p[3] = {0.25 * (k == 2) - 0.25 * (k == 1) + 0.1 * std::sin(t), k == 0 ? 1.6 : 1.1 + 0.1 * std::sin(2 * t + k),
+                             k == 0 ? 0.0 : -0.3 + 0.1 * std::cos(3 * t)};
+        return runtime::DevicePose::from_quaternion(p, q);
+    };
+    double sink = 0;
+    for (int64_t i = 0; i < warm; ++i) tr.push(double(i) / 30, pose(double(i) / 30, 0), pose(double(i) / 30, 1), pose(double(i) / 30, 2));
+    std::vector<double> ms(static_cast<size_t>(frames));
+    g_news = 0;
+    g_counting = true;
+    const double c0 = cpu_ms();
+    for (int64_t i = warm; i < warm + frames; ++i) {
+        const double t = double(i) / 30;
+        const runtime::DevicePose h = pose(t, 0), l = pose(t, 1), r = pose(t, 2);
+        const auto t0 = std::chrono::steady_clock::now();
+        const runtime::BodyPose& b = tr.push(t, h, l, r);
+        sink += b.global_positions[10][1] + b.local_quaternions[3][0];  // read the pose
+        ms[static_cast<size_t>(i - warm)] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    }
+    const double c1 = cpu_ms();
+    g_counting = false;
+    Stats s;
+    s.allocations = g_news.load();
+    s.cpu = (c1 - c0) / double(frames);
+    for (double v : ms) s.mean += v / double(frames);
+    std::sort(ms.begin(), ms.end());
+    s.p50 = ms[ms.size() / 2];
+    s.p90 = ms[std::min(ms.size() - 1, ms.size() * 9 / 10)];
+    if (!std::isfinite(sink)) s.allocations = -1;
+    return s;
+}
+
 int usage(const char* msg) {
     std::fprintf(stderr, "bench_tracker: %s\nusage: bench_tracker [--config FILE]... [--frames N] [--threads N]... "
-                         "[--ref-frames N] [--no-reference]\n", msg);
+                         "[--ref-frames N] [--no-reference] [--tracker]\n", msg);
     return 2;
 }
 
@@ -111,7 +151,7 @@ int main(int argc, char** argv) {
     std::vector<std::string> configs;
     std::vector<int> threads;
     int64_t frames = 3000, ref_frames = 100;
-    bool reference = true;
+    bool reference = true, tracker = false;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         auto value = [&]() -> std::string {
@@ -126,6 +166,7 @@ int main(int argc, char** argv) {
         else if (a == "--threads") threads.push_back(std::atoi(value().c_str()));
         else if (a == "--ref-frames") ref_frames = std::atoll(value().c_str());
         else if (a == "--no-reference") reference = false;
+        else if (a == "--tracker") tracker = true;
         else return usage(("unknown option " + a).c_str());
     }
     if (frames < 1) return usage("--frames must be >= 1");
@@ -162,6 +203,16 @@ int main(int argc, char** argv) {
                     std::printf(" %9.3f %7.1fx %10.2e\n", r.p50, r.p50 / s.p50, worst);
                 } else {
                     std::printf(" %9s %8s %10s\n", "-", "-", "-");
+                }
+                if (tracker) {
+                    runtime::TrackerOptions o;
+                    o.frame = runtime::Frame::openxr;
+                    o.offsets = runtime::DeviceOffsets::vr_estimates();
+                    runtime::Tracker tr(bundle, o);
+                    const Stats t = run_tracker(tr, warm, frames);
+                    std::printf("%-8s %3d %7lld %9.3f %9.3f %9.3f %9.3f %6ld | %9s %8s %10s  (Tracker push + read)\n",
+                                (cfg.name + "+trk").c_str(), nt, static_cast<long long>(frames), t.p50, t.p90, t.mean, t.cpu,
+                                t.allocations, "-", "-", "-");
                 }
                 std::fflush(stdout);
             }
