@@ -5,7 +5,9 @@
 // StreamingPipeline::step() timed one by one (p50, p90, mean wall ms; CPU ms per frame), the heap
 // allocations counted over those steps (a counting operator new in this program), and the naive
 // reference (ReferencePipeline: the models' own infer() on each padded window) over --ref-frames steps
-// of the same stream, with the speed-up p50(reference) / p50(pipeline) and the largest output difference.
+// of the same stream, with the speed-ups p50(reference) / p50(pipeline) and cpu(reference) / cpu(pipeline)
+// (CPU ms per frame: process CPU time, all threads; on a busy shared machine the steadier figure) and the
+// largest output difference.
 //
 // Usage: bench_tracker [--config FILE]... [--frames 3000] [--threads N]... [--ref-frames 100]
 //                      [--no-reference] [--tracker]
@@ -176,8 +178,8 @@ int main(int argc, char** argv) {
     if (configs.empty()) configs = {SPARSEPOSE_SOURCE_DIR "/configs/paper.json", SPARSEPOSE_SOURCE_DIR "/configs/small.json"};
     if (threads.empty()) threads = {1, 2};
     try {
-        std::printf("%-8s %3s %7s %9s %9s %9s %9s %6s | %9s %8s %10s\n", "config", "thr", "frames", "p50 ms", "p90 ms", "mean ms",
-                    "cpu ms", "allocs", "ref p50", "speedup", "max|diff|");
+        std::printf("%-8s %3s %7s %9s %9s %9s %9s %6s | %9s %9s %8s %8s %10s\n", "config", "thr", "frames", "p50 ms", "p90 ms",
+                    "mean ms", "cpu ms", "allocs", "ref p50", "ref cpu", "x p50", "x cpu", "max|diff|");
         for (const std::string& path : configs) {
             const model::Config cfg = model::read_config(path);
             model::SequenceModel<float> seq(cfg);
@@ -200,9 +202,9 @@ int main(int argc, char** argv) {
                     run(p2, x, warm, ref_frames, &yf);
                     double worst = 0;
                     for (size_t i = 0; i < yr.size(); ++i) worst = std::max(worst, std::fabs(double(yr[i]) - double(yf[i])));
-                    std::printf(" %9.3f %7.1fx %10.2e\n", r.p50, r.p50 / s.p50, worst);
+                    std::printf(" %9.3f %9.3f %7.2fx %7.2fx %10.2e\n", r.p50, r.cpu, r.p50 / s.p50, r.cpu / s.cpu, worst);
                 } else {
-                    std::printf(" %9s %8s %10s\n", "-", "-", "-");
+                    std::printf(" %9s %9s %8s %8s %10s\n", "-", "-", "-", "-", "-");
                 }
                 if (tracker) {
                     runtime::TrackerOptions o;
