@@ -347,7 +347,7 @@ void make_run(const fs::path& dir, const M& model, const model::Config& cfg, con
 
 }  // namespace
 
-TEST_CASE("export: a sequence run + its sparse run -> one tracker model; CRC and ablation checks") {
+TEST_CASE("export: a sequence run + its sparse run -> one tracker model, CRC and ablation checks") {
     const fs::path dir = temp_dir() / "export";
     const Models m = make_models(6, 8, true);
     const fs::path sdir = dir / "sparse", qdir = dir / "seq", pdir = dir / "prior", odir = dir / "other_sparse";
