@@ -212,9 +212,9 @@ int main(int argc, char** argv) {
                     o.offsets = runtime::DeviceOffsets::vr_estimates();
                     runtime::Tracker tr(bundle, o);
                     const Stats t = run_tracker(tr, warm, frames);
-                    std::printf("%-8s %3d %7lld %9.3f %9.3f %9.3f %9.3f %6ld | %9s %8s %10s  (Tracker push + read)\n",
+                    std::printf("%-8s %3d %7lld %9.3f %9.3f %9.3f %9.3f %6ld | %9s %9s %8s %8s %10s  (Tracker push + read)\n",
                                 (cfg.name + "+trk").c_str(), nt, static_cast<long long>(frames), t.p50, t.p90, t.mean, t.cpu,
-                                t.allocations, "-", "-", "-");
+                                t.allocations, "-", "-", "-", "-", "-");
                 }
                 std::fflush(stdout);
             }
