@@ -1,74 +1,11 @@
-// runtime/pipeline.hpp allocates nothing in its steady state. This TU replaces the global operator new /
-// delete (every form) with counting versions, and builds Eigen with EIGEN_RUNTIME_NO_MALLOC (Eigen's own
-// heap allocations, e.g. GEMM packing buffers above its stack limit, go through aligned_malloc, which then
-// checks is_malloc_allowed; eigen_assert is redirected to a flag here so a violation fails the test instead
-// of aborting). After a warm-up (the first frames, OpenMP's thread team), 200 steps must make zero
-// allocations, at 1 and 2 threads, for a model small enough for the sanitizer build and for one whose
-// products are large enough for gemm to cut them into panels (M*N*K >= 2^19: 21 x 384 x 128) and run them on
-// 2 threads.
+// runtime/pipeline.hpp allocates nothing in its steady state. The counting harness is tests/alloc_counter.hpp
+// (a replacement global operator new / delete, and EIGEN_RUNTIME_NO_MALLOC: Eigen's own heap allocations,
+// e.g. GEMM packing buffers above its stack limit, then check is_malloc_allowed and fail the test).
+// After a warm-up (the first frames, OpenMP's thread team), 200 steps must make zero allocations, at 1 and
+// 2 threads, for a model small enough for the sanitizer build and for one whose products are large enough
+// for gemm to cut them into panels (M*N*K >= 2^19: 21 x 384 x 128) and run them on 2 threads.
 // Expected value: 0 allocations (the contract); the counter itself is checked to work (a std::vector).
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_news{0};
-std::atomic<long> g_eigen_violations{0};
-const char* g_eigen_first = "";  // the first failed Eigen assertion (file:line expression)
-void eigen_failed(const char* what) {
-    if (g_eigen_violations.fetch_add(1) == 0) g_eigen_first = what;
-}
-void* counted_alloc(std::size_t n) {
-    if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
-    void* p = std::malloc(n == 0 ? 1 : n);
-    if (!p) throw std::bad_alloc();
-    return p;
-}
-void* counted_aligned_alloc(std::size_t n, std::size_t align) {
-    if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
-    if (align < sizeof(void*)) align = sizeof(void*);
-    const std::size_t size = (n + align - 1) / align * align;
-    void* p = std::aligned_alloc(align, size == 0 ? align : size);
-    if (!p) throw std::bad_alloc();
-    return p;
-}
-}  // namespace
-
-void* operator new(std::size_t n) { return counted_alloc(n); }
-void* operator new[](std::size_t n) { return counted_alloc(n); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-    try {
-        return counted_alloc(n);
-    } catch (...) {
-        return nullptr;
-    }
-}
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-    try {
-        return counted_alloc(n);
-    } catch (...) {
-        return nullptr;
-    }
-}
-void* operator new(std::size_t n, std::align_val_t a) { return counted_aligned_alloc(n, static_cast<std::size_t>(a)); }
-void* operator new[](std::size_t n, std::align_val_t a) { return counted_aligned_alloc(n, static_cast<std::size_t>(a)); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-
-#define EIGEN_RUNTIME_NO_MALLOC
-#define SPARSEPOSE_STR2(x) #x
-#define SPARSEPOSE_STR(x) SPARSEPOSE_STR2(x)
-#define eigen_assert(x)                                              \
-    do {                                                             \
-        if (!(x)) eigen_failed(__FILE__ ":" SPARSEPOSE_STR(__LINE__) " " #x); \
-    } while (0)
+#include "alloc_counter.hpp"
 
 #include <doctest/doctest.h>
 
