@@ -79,6 +79,20 @@ struct Stats {
     long allocations = 0;
 };
 
+// Per-frame wall times (ms, any order) and the CPU time of the loop -> the statistics; reads the allocation
+// counter of the loop.
+Stats summarize(std::vector<double> ms, double cpu_total_ms) {
+    Stats s;
+    s.allocations = g_news.load();
+    const double frames = double(ms.size());
+    s.cpu = cpu_total_ms / frames;
+    for (double v : ms) s.mean += v / frames;
+    std::sort(ms.begin(), ms.end());
+    s.p50 = ms[ms.size() / 2];
+    s.p90 = ms[std::min(ms.size() - 1, ms.size() * 9 / 10)];
+    return s;
+}
+
 template <class P>
 Stats run(P& p, const std::vector<float>& x, int64_t warm, int64_t frames, std::vector<float>* outputs) {
     for (int64_t t = 0; t < warm; ++t) p.step(x.data() + t * 54);
@@ -94,13 +108,7 @@ Stats run(P& p, const std::vector<float>& x, int64_t warm, int64_t frames, std::
     }
     const double c1 = cpu_ms();
     g_counting = false;
-    Stats s;
-    s.allocations = g_news.load();
-    s.cpu = (c1 - c0) / double(frames);
-    for (double v : ms) s.mean += v / double(frames);
-    std::sort(ms.begin(), ms.end());
-    s.p50 = ms[ms.size() / 2];
-    s.p90 = ms[std::min(ms.size() - 1, ms.size() * 9 / 10)];
+    Stats s = summarize(ms, c1 - c0);
     return s;
 }
 
@@ -130,13 +138,7 @@ Stats run_tracker(runtime::Tracker& tr, int64_t warm, int64_t frames) {
     }
     const double c1 = cpu_ms();
     g_counting = false;
-    Stats s;
-    s.allocations = g_news.load();
-    s.cpu = (c1 - c0) / double(frames);
-    for (double v : ms) s.mean += v / double(frames);
-    std::sort(ms.begin(), ms.end());
-    s.p50 = ms[ms.size() / 2];
-    s.p90 = ms[std::min(ms.size() - 1, ms.size() * 9 / 10)];
+    Stats s = summarize(ms, c1 - c0);
     if (!std::isfinite(sink)) s.allocations = -1;
     return s;
 }
