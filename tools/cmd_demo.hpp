@@ -6,8 +6,9 @@
 //      encoder, the sequence model, and the No Motion Prior ablation   -> OUT/runs/<name>/
 //   3. evaluate sequence, no_motion_prior and the mean-pose baseline on the test split
 //      -> the Table-1-style comparison on stdout, OUT/metrics.json, OUT/predictions/<model>/
-// --quick: the same files from 1 epoch of every stage over every 30th window (a smoke test; measured 435 s
-// wall / 136 CPU-s on the 2-core machine while it was loaded ~5x, most of it the sequence stage's latent cache).
+// --quick: the same files from 1 epoch of every stage over every 30th window (a smoke test).
+// Measured on the 2-core VM at 1 thread (the default) beside a one-core build: the demo 320.6 s, --quick
+// 27.5 s (48 s beside a 2-thread build).
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -200,12 +201,14 @@ inline Command demo_command() {
         "Run from the repository root. Prepares the bundled AMASS data, trains the small configs of the motion\n"
         "prior, a second prior with another seed (Motion Distance / FID), the sparse encoder, the sequence\n"
         "model and the No Motion Prior ablation, evaluates them with the mean-pose baseline on the test split\n"
-        "and prints the comparison. Target: 10 minutes on 2 cores; --quick: the same files in a few minutes.\n"
+        "and prints the comparison. Target: 10 minutes on 2 cores (measured: 5.3 min); --quick: the same files\n"
+        "in under a minute.\n"
         "\n"
         "  --out DIR        output directory (default ./sparsepose-demo); refused if it exists, unless --force\n"
         "                   (which replaces a previous demo directory only)\n"
         "  --quick          one short epoch per stage (a smoke test; the numbers mean nothing)\n"
-        "  --threads N      threads (default: all)\n"
+        "  --threads N      threads (default 1: the small models gain little from a second thread, and at 2\n"
+        "                   threads OpenMP's spinning barriers are several times slower when anything else runs)\n"
         "  --quiet          no progress bars\n"
         "\n"
         "exit: 0 done (whatever the comparison shows), 2 bad usage or bad input\n";
@@ -220,9 +223,12 @@ inline Command demo_command() {
         q.quick = args.flag("quick");
         q.force = args.flag("force");
         q.progress = !args.flag("quiet");
-        const long long threads = args.integer("threads", 0);
-        if (threads < 0) throw UsageError("--threads must be >= 1");
-        if (threads > 0) set_num_threads(static_cast<int>(threads));
+        // Default 1 thread: the demo's small models (d 64) gain little from a second thread, and libgomp's
+        // spinning barriers make 2 threads several times slower whenever anything else runs on the cores
+        // (measured on the 2-core VM: the whole demo 320 s at 1 thread beside a one-core build, 1310 s at 2).
+        const long long threads = args.integer("threads", 1);
+        if (threads < 1) throw UsageError("--threads must be >= 1");
+        set_num_threads(static_cast<int>(threads));
         return run_demo(q);
     };
     return c;
