@@ -4,7 +4,7 @@
 //   prior     MotionPrior (d 512, 8 + 8 layers), batch 32, T = 60: prior_objective (rot + FK pos) + AdamW
 //   sparse    SparseMotionEncoder against the frozen prior, batch 32, T = 60: sparse_objective (latent) + AdamW
 //   sequence  SequenceModel (LSTM 3 x 128, E 64), batch 128 with 84-frame windows (the authors' training
-//             window, mpsspe_code.md 1.8): sequence_objective (rot + pos + vel + motion loss through the
+//             window, as the authors' code): sequence_objective (rot + pos + vel + motion loss through the
 //             frozen full encoder over the last 60 frames) + Adam
 //
 // One step = zero_grad + forward + backward + (clipping off) + optimizer step, on synthetic inputs (random
@@ -16,7 +16,7 @@
 // --config measures another config's sizes instead (e.g. configs/small.json, with its train batch sizes
 // and S = its window unless --seq-frames is given).
 // Each figure: --steps timed steps (default 3) after one warm-up step; the median step time is reported.
-// Malloc is tuned as in the tool (tools/malloc_tuning.hpp). Check `uptime` first: on a loaded machine the
+// Malloc is tuned as in the tool (core/malloc_tuning.hpp). Check `uptime` first: on a loaded machine the
 // wall-clock figures are meaningless; CPU seconds per step are printed as well.
 #include <algorithm>
 #include <chrono>
@@ -36,7 +36,7 @@
 #include <sparsepose/train/train_config.hpp>
 #include <sparsepose/version.hpp>
 
-#include "../tools/malloc_tuning.hpp"
+#include <sparsepose/core/malloc_tuning.hpp>
 
 namespace sp = sparsepose;
 
@@ -78,7 +78,7 @@ Figure time_steps(int steps, Step&& step) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    sp::cli::tune_malloc();
+    sp::tune_malloc_for_training();
     int steps = 3;
     std::string only;
     std::vector<int> thread_counts = {1, 2};

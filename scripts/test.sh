@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
 # The test command of README.md (and of CI, through .ci/run). On a fresh Debian machine it installs what
 # is missing, then builds and tests five ways:
-#   1. g++ Release: every test (unit and long), tools, examples, benchmarks built;
+#   1. g++ Release: every test (unit and long), the tool, the examples and the benchmarks;
 #   2. the installed package: `cmake --install` to a staging prefix, then examples/consumer (C++) and
 #      examples/c_tracker (plain C, the sparsepose_c shared library) build against find_package(sparsepose) and run;
-#   3. clang++ Release: the tool and the core, layer and gradient-check suites;
-#   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: unit tests;
-#   5. g++ without OpenMP (single-threaded): the same subset as clang++.
+#   3. clang++ Release: the umbrella header (every header, two translation units) and the core suites;
+#   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: every unit-test suite;
+#   5. g++ without OpenMP (single-threaded): the same as clang++.
 # Ends with one line "N passed, N failed" over all ctest runs. Exit status 0 only if everything passed.
+# CI allows 90 minutes on 2 cores and we keep it under 25: compiling is the cost, so each leg builds only
+# what it tests (docs/design.md, "Tests and CI"); the time of each leg is printed at its end.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/deps.sh || exit 1
@@ -15,6 +17,13 @@ jobs=$(nproc 2>/dev/null || echo 2)
 total_pass=0
 total_fail=0
 status=0
+
+# leg_done NAME: prints the wall time since the previous leg ended (or the start).
+leg_start=$SECONDS
+leg_done() {
+  echo "=== leg $1: $((SECONDS - leg_start)) s"
+  leg_start=$SECONDS
+}
 
 # run_ctest DIR [ctest args...]: runs ctest and adds its counts to the totals.
 run_ctest() {
@@ -69,24 +78,28 @@ if build gcc all -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release; then
     echo "c_tracker: FAILED"; status=1; total_fail=$((total_fail + 1))
   fi
 fi
-# The other builds compile less, because CI's time is bounded: the sanitizer build every unit test and
-# the tool; the clang++ and no-OpenMP builds the tool (which includes nearly every header) and the core,
-# layer and gradient-check suites.
-unit_targets="sparsepose_unit_tests sparsepose_tool"
-subset_targets="sparsepose_tool test_two_tu test_core test_gemm test_ops test_nn test_gradcheck_table"
-if build clang "$subset_targets" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_BUILD_BENCHMARKS=OFF; then
-  echo "=== test clang (unit)"
-  run_ctest build-test/clang -L unit -E _NOT_BUILT
+leg_done gcc+package
+# The other builds compile less, because CI's time is bounded: the sanitizer build every unit-test suite (not
+# the tool, whose commands the gcc build tests end to end); the clang++ and no-OpenMP builds the umbrella
+# header and the core suites (ctest label "core").
+if build clang sparsepose_core_tests -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
+     -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
+  echo "=== test clang (core)"
+  run_ctest build-test/clang -L core
 fi
-if build asan "$unit_targets" -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
-     -DSPARSEPOSE_SANITIZE=ON -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
+leg_done clang
+if build asan sparsepose_unit_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
+     -DSPARSEPOSE_SANITIZE=ON -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
   echo "=== test asan+ubsan (unit)"
-  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 run_ctest build-test/asan -L unit -E _NOT_BUILT
+  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 run_ctest build-test/asan -L unit
 fi
-if build noomp "$subset_targets" -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_USE_OPENMP=OFF \
-     -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
-  echo "=== test without OpenMP (unit)"
-  run_ctest build-test/noomp -L unit -E _NOT_BUILT
+leg_done asan
+if build noomp sparsepose_core_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_USE_OPENMP=OFF \
+     -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
+  echo "=== test without OpenMP (core)"
+  run_ctest build-test/noomp -L core
 fi
+leg_done noomp
+echo "=== total: ${SECONDS} s"
 echo "${total_pass} passed, ${total_fail} failed"
 exit $status

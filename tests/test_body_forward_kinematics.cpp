@@ -1,7 +1,7 @@
 // SMPL skeleton tables and forward kinematics against the ground truth of the public SMPL reference code
 // (vchoutas/smplx lbs.py batch_rodrigues + batch_rigid_transform, world joints = FK + trans), stored in
-// shared/data/fk_truth (see its fk_truth_summary.json). tests/data/fk_truth holds 16 frames of every
-// case (tests/data/make_fk_truth_subset.py); when ../shared is present every frame of every case is
+// the extra data (fk_truth/, see its fk_truth_summary.json). tests/data/fk_truth holds 16 frames of every
+// case (tests/data/make_fk_truth_subset.py); when the extra data are present every frame of every case is
 // checked as well. Tolerances from the issue: 1e-7 m / 1e-7 in double, 1e-5 in float (the reference adds
 // 1e-8 to the rotation vector and its rest joints differ from our tables by ~5e-9 m).
 #include <doctest/doctest.h>
@@ -14,27 +14,17 @@
 #include <sparsepose/core/ops.hpp>
 #include <sparsepose/core/rng.hpp>
 #include <sparsepose/io/npy.hpp>
+#include "test_util.hpp"
+
+namespace test_body_forward_kinematics {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::body;
 namespace fs = std::filesystem;
 
 namespace {
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "";
-}
-
-fs::path test_data() {
-    const char* d = std::getenv("SPARSEPOSE_TEST_DATA");
-    return d ? fs::path(d) : fs::path(SPARSEPOSE_SOURCE_DIR) / "tests" / "data";
-}
-fs::path shared_data() { return fs::path(SPARSEPOSE_SOURCE_DIR) / ".." / "shared" / "data"; }
+fs::path shared_data() { return extra_data_dir().value_or(fs::path("no-extra-data")); }
 
 std::vector<double> npy(const fs::path& p) { return io::read_npy(p.string()).to_double(); }
 
@@ -128,7 +118,7 @@ TEST_CASE("skeleton: tree, names, rest joints and J(beta)") {
     CHECK(n.tensor<float>().shape() == Shape{22, 3});
 
     // J(beta) against the reference rest joints of the file's own body (CMU 01_01, male, 16 betas).
-    const fs::path dir = test_data() / "fk_truth" / "CMU_01_01" / "gender_betas";
+    const fs::path dir = test_data_dir() / "fk_truth" / "CMU_01_01" / "gender_betas";
     std::vector<double> betas = npy(dir / "betas.npy"), truth = npy(dir / "rest_joints_22.npy");
     REQUIRE(betas.size() == 16);
     Skeleton m = Skeleton::make(BodyModel::male, betas.data(), 16);
@@ -168,7 +158,7 @@ TEST_CASE("FK: the fast path equals the 4x4 reference; float is close; the Tenso
         for (int i = 0; i < 66; ++i) worst = std::max(worst, std::fabs(pr[i] - p[static_cast<size_t>(66 * f + i)]));
     }
     CHECK(worst < 1e-14);
-    // Pelvis at J[0] + trans (DESIGN.md): whatever the root orientation.
+    // Pelvis at J[0] + trans (docs/design.md): whatever the root orientation.
     CHECK(p[0] == doctest::Approx(rest[0] + t[0]).epsilon(1e-15));
 
     FkTensors<double> ft = forward_kinematics(L, t, s);
@@ -256,14 +246,14 @@ TEST_CASE("FK: shape errors name the op and the shapes") {
 }
 
 TEST_CASE("FK matches the SMPL reference code: bundled subset (16 frames of all 9 cases)") {
-    check_all_cases<double>(test_data() / "fk_truth", 1e-7);
-    check_all_cases<float>(test_data() / "fk_truth", 1e-5);
+    check_all_cases<double>(test_data_dir() / "fk_truth", 1e-7);
+    check_all_cases<float>(test_data_dir() / "fk_truth", 1e-5);
 }
 
-TEST_CASE("FK matches the SMPL reference code: every frame of every case (needs ../shared)") {
+TEST_CASE("FK matches the SMPL reference code: every frame of every case (needs the extra data)") {
     const fs::path root = shared_data() / "fk_truth";
     if (!fs::exists(root / "fk_truth_summary.json")) {
-        MESSAGE("../shared/data/fk_truth not present: full check skipped");
+        MESSAGE("the extra FK ground truth is not present: full check skipped");
         return;
     }
     // The summary says which body each gender_betas case uses; our sequence_gender() must agree.
@@ -276,3 +266,4 @@ TEST_CASE("FK matches the SMPL reference code: every frame of every case (needs 
     check_all_cases<double>(root, 1e-7);
     check_all_cases<float>(root, 1e-5);
 }
+}  // namespace test_body_forward_kinematics

@@ -1,5 +1,5 @@
 // The three 6D layouts against PyTorch: tests/data/fixtures/torch/rot6d_{columns,rows,interleaved}.safetensors
-// (copies of shared/fixtures/torch; made by make_torch_fixtures.py with torch 1.13 in float64). Each file
+// (PyTorch reference cases made by make_torch_fixtures.py with torch 1.13 in float64). Each file
 // holds input.x [2, 5, 6], output.y [2, 5, 3, 3], upstream.y and grad.input.x = d sum(y * upstream) / dx;
 // its `call` metadata defines the layout. Checked in double and float, forward and gradient.
 #include <doctest/doctest.h>
@@ -9,6 +9,10 @@
 #include <sparsepose/body/rotation_ops.hpp>
 #include <sparsepose/core/ops.hpp>
 #include <sparsepose/io/safetensors.hpp>
+#include "test_util.hpp"
+
+namespace test_body_rot6d_fixtures {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::body;
@@ -16,9 +20,7 @@ namespace fs = std::filesystem;
 
 namespace {
 fs::path fixture(const std::string& name) {
-    const char* d = std::getenv("SPARSEPOSE_TEST_DATA");
-    fs::path root = d ? fs::path(d) : fs::path(SPARSEPOSE_SOURCE_DIR) / "tests" / "data";
-    return root / "fixtures" / "torch" / (name + ".safetensors");
+    return test_data_dir() / "fixtures" / "torch" / (name + ".safetensors");
 }
 
 double max_rel(const Tensor<double>& a, const Tensor<double>& b) {
@@ -63,3 +65,4 @@ TEST_CASE("rot6d_to_matrix matches PyTorch in all three layouts (forward and gra
         check_layout<float>(name, layout, 1e-5);
     }
 }
+}  // namespace test_body_rot6d_fixtures

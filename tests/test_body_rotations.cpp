@@ -8,21 +8,15 @@
 #include <sparsepose/body/rotation_ops.hpp>
 #include <sparsepose/body/rotations.hpp>
 #include <sparsepose/core/rng.hpp>
+#include "test_util.hpp"
+
+namespace test_body_rotations {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::body;
 
 namespace {
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "";
-}
-
 const double kPi = 3.14159265358979323846;
 
 Mat3<double> rot_z(double a) {
@@ -143,7 +137,7 @@ TEST_CASE("6D: the three layouts, Gram-Schmidt, conversions in one place") {
     for (int i = 0; i < 50; ++i) {
         Mat3<double> R = axis_angle_to_matrix<double>(random_axis_angle(rng, 3.0));
         double x[6];
-        // Canonical layout = first two columns [R00, R10, R20, R01, R11, R21] (DESIGN.md).
+        // Canonical layout = first two columns [R00, R10, R20, R01, R11, R21] (docs/design.md).
         matrix_to_rot6d<double>(R.data(), x, Rot6dLayout::columns);
         CHECK(x[1] == R(1, 0));
         CHECK(x[3] == R(0, 1));
@@ -255,3 +249,4 @@ TEST_CASE("rotation ops: forward equals the plain functions (double and float), 
     CHECK(error_of([&] { rotation_transpose(Var<double>::constant(Tensor<double>(Shape{3, 4}))); })
               .find("rotation_transpose") != std::string::npos);
 }
+}  // namespace test_body_rotations

@@ -1,8 +1,8 @@
 // `sparsepose fk` (tools/cmd_fk.hpp), run in-process through its Command. Expected joints: the SMPL
-// reference ground truth (shared/data/fk_truth, made from the same AMASS files at every second frame
+// reference ground truth (fk_truth, tests/data/README.md, made from the same AMASS files at every second frame
 // for 120 fps input): the bundled 16-frame subset (tests/data/fk_truth, frames 100..115 = source frames
 // 200..230 of CMU 01_01, 100..115 of sup walking) always, and the issue's full check
-// (skel__CMU_01_01.npz --first 0 --count 300 --stride 2, all three bodies) when ../shared exists.
+// (skel__CMU_01_01.npz --first 0 --count 300 --stride 2, all three bodies) when the extra data exist.
 #include <doctest/doctest.h>
 
 #include <chrono>
@@ -12,23 +12,19 @@
 #include <sparsepose/io/npz.hpp>
 
 #include "../tools/cmd_fk.hpp"
+#include "test_util.hpp"
+
+namespace test_cmd_fk {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 namespace fs = std::filesystem;
 
 namespace {
-fs::path repo() { return fs::path(SPARSEPOSE_SOURCE_DIR); }
-fs::path test_data() {
-    const char* d = std::getenv("SPARSEPOSE_TEST_DATA");
-    return d ? fs::path(d) : repo() / "tests" / "data";
-}
+fs::path repo() { return source_dir(); }
+fs::path test_data() { return test_data_dir(); }
 // Unique per call (test cases may run in parallel under ctest -j).
-fs::path tmp(const std::string& name) {
-    static int counter = 0;
-    const auto stamp = std::chrono::steady_clock::now().time_since_epoch().count();
-    return fs::temp_directory_path() /
-           ("sparsepose_test_cmd_fk_" + std::to_string(stamp) + "_" + std::to_string(counter++) + "_" + name);
-}
+fs::path tmp(const std::string& name) { return unique_temp_path("test_cmd_fk", name); }
 
 int run_fk(const std::vector<std::string>& args) { return cli::fk_command().run(args); }
 
@@ -137,10 +133,10 @@ TEST_CASE("sparsepose fk matches the reference on the bundled frames (all three 
     check_against(walk, t / "sup_walking" / "neutral_beta0", "neutral", walk_frames);
 }
 
-TEST_CASE("sparsepose fk on skel__CMU_01_01.npz --first 0 --count 300 --stride 2 (needs ../shared)") {
-    const fs::path shared = repo() / ".." / "shared" / "data";
+TEST_CASE("sparsepose fk on skel__CMU_01_01.npz --first 0 --count 300 --stride 2 (needs the extra data)") {
+    const fs::path shared = extra_data_dir().value_or(fs::path("no-extra-data"));
     if (!fs::exists(shared / "fk_truth" / "CMU_01_01")) {
-        MESSAGE("../shared/data not present: full check skipped");
+        MESSAGE("the extra data are not present: full check skipped");
         return;
     }
     const fs::path input = shared / "amass_smplh" / "skel__CMU_01_01.npz";
@@ -223,3 +219,4 @@ TEST_CASE("sparsepose fk: bad usage and bad input are errors with a message (exi
     CHECK(e.find("no_such.npz") != std::string::npos);
     CHECK_FALSE(fs::exists(out));
 }
+}  // namespace test_cmd_fk

@@ -18,17 +18,17 @@
 
 #include "../tools/cmd_track.hpp"
 #include "runtime_test_support.hpp"
+#include "test_util.hpp"
+
+namespace test_cmd_track {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::runtime;
 namespace fs = std::filesystem;
 
 namespace {
-fs::path tmp(const std::string& name) {
-    static int counter = 0;
-    const auto stamp = std::chrono::steady_clock::now().time_since_epoch().count();
-    return fs::temp_directory_path() / ("sparsepose_test_cmd_track_" + std::to_string(stamp) + "_" + std::to_string(counter++) + "_" + name);
-}
+fs::path tmp(const std::string& name) { return unique_temp_path("test_cmd_track", name); }
 std::string model_file() { return rt_test::source_dir() + "/data/models/tiny_tracker.safetensors"; }
 std::string csv_path() { return rt_test::source_dir() + "/tests/data/track/cmu_01_01_openxr.csv"; }
 
@@ -244,3 +244,4 @@ TEST_CASE("tests/data/track/cmu_01_01_openxr.csv is make_csv_samples()") {
         }
     CHECK(worst < 1e-9);
 }
+}  // namespace test_cmd_track

@@ -2,20 +2,13 @@
 #include <doctest/doctest.h>
 
 #include <sparsepose/sparsepose.hpp>
+#include "test_util.hpp"
+
+namespace test_core {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 
-namespace {
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "";
-}
-}  // namespace
 
 TEST_CASE("Tensor: shape, aligned storage, views, reshape") {
     Tensor<float> t(Shape{2, 3, 22, 3, 3});
@@ -125,3 +118,4 @@ TEST_CASE("thread count is settable") {
     set_num_threads(2);
     CHECK(num_threads() == (openmp_enabled() ? 2 : 1));
 }
+}  // namespace test_core

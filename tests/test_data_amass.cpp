@@ -1,6 +1,6 @@
 // data/amass.hpp, data/y_up.hpp, data/resample.hpp: loading every bundled AMASS file and every MoSh pack
 // sequence, the frame change, both resamplers, and the loader's errors.
-// Expected numbers: frame counts, rates and genders from ../shared/data/SOURCES.md (copied into
+// Expected numbers: frame counts, rates and genders from the data's provenance notes (copied into
 // data/README.md); the frame change is checked against forward kinematics (M applied to every world
 // joint); interpolation against hand-derived rotations; stride factors against Python's
 // int() / round() by hand (round(2.5) = 2, round(3.5) = 4).
@@ -15,6 +15,10 @@
 #include <sparsepose/data/resample.hpp>
 #include <sparsepose/data/y_up.hpp>
 #include <string>
+#include "test_util.hpp"
+
+namespace test_data_amass {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::data;
@@ -22,23 +26,10 @@ namespace fs = std::filesystem;
 
 namespace {
 const std::string kData = SPARSEPOSE_SOURCE_DIR "/data";
-const std::string kShared = SPARSEPOSE_SOURCE_DIR "/../shared/data";
+const std::string kShared = extra_data_dir().value_or(fs::path("no-extra-data")).string();
 const std::string kPack = "/mosh_smpl/sup_history_smpl_qpose_pack.npz";
 
-std::string tmp(const std::string& name) {
-    const char* t = std::getenv("TMPDIR");
-    return std::string(t ? t : "/tmp") + "/sparsepose_test_amass_" + name;
-}
-bool has(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "";
-}
+std::string tmp(const std::string& name) { return (fs::temp_directory_path() / ("sparsepose_test_amass_" + name)).string(); }
 io::NpyArray f8(const std::vector<int64_t>& shape, const std::vector<double>& v) { return io::make_npy(shape, v.data()); }
 io::NpyArray str(const std::string& s) {
     io::NpyArray a;
@@ -87,7 +78,7 @@ std::vector<std::string> npz_files(const std::string& dir) {
 }  // namespace
 
 TEST_CASE("amass: every bundled SMPL+H file loads") {
-    // (The copies in ../shared/data are checked by test_data_amass_shared, a "long" test.)
+    // (The full copies in the extra data are checked by test_data_amass_shared, a "long" test.)
     for (const std::string& root : {kData}) {
         if (!fs::exists(root + "/amass_smplh")) {
             MESSAGE("no " << root << "/amass_smplh, skipped");
@@ -108,7 +99,7 @@ TEST_CASE("amass: every bundled SMPL+H file loads") {
             CHECK(m.poses.size() == static_cast<size_t>(m.frames()) * 66);
             seconds += static_cast<double>(m.frames()) / m.fps;
         }
-        CHECK(seconds == doctest::Approx(137.7).epsilon(0.001));  // SOURCES.md: 137.7 s in 32 files
+        CHECK(seconds == doctest::Approx(137.7).epsilon(0.001));  // data/README.md: 137.7 s in 32 files
     }
     // Per-file facts from SOURCES.md.
     Motion cmu = load_amass(kData + "/amass_smplh/skel__CMU_01_01.npz", "amass_smplh/skel__CMU_01_01.npz");
@@ -377,3 +368,4 @@ TEST_CASE("resample: counts and the paper code's stride factors") {
     CHECK(normalize_fps(59.9999885559082) == 60.0);
     CHECK(normalize_fps(59.94) == 59.94);
 }
+}  // namespace test_data_amass

@@ -1,24 +1,28 @@
-// Every AMASS SMPL+H file of ../shared/data/amass_smplh and every sequence of its MoSh pack load, and
-// the SMPL-X file is rejected (runs when ../shared is present; a "long" test because it reads 65 MB).
-// Counts from ../shared/data/SOURCES.md (32 files, 137.7 s; pack 366 sequences, 107839 rows, 902.06 s).
+// Every AMASS SMPL+H file of the extra data (amass_smplh/) and every sequence of its MoSh pack load, and
+// the SMPL-X file is rejected (runs when the extra data are present; a "long" test because it reads 65 MB).
+// Counts from the extra data's provenance notes (32 files, 137.7 s; pack 366 sequences, 107839 rows, 902.06 s).
 #include <doctest/doctest.h>
 
 #include <algorithm>
 #include <filesystem>
 #include <sparsepose/data/amass.hpp>
 #include <string>
+#include "test_util.hpp"
+
+namespace test_data_amass_shared {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::data;
 namespace fs = std::filesystem;
 
 namespace {
-const std::string kShared = SPARSEPOSE_SOURCE_DIR "/../shared/data";
+const std::string kShared = extra_data_dir().value_or(fs::path("no-extra-data")).string();
 }
 
-TEST_CASE("shared data: every SMPL+H file loads") {
+TEST_CASE("extra data: every SMPL+H file loads") {
     if (!fs::exists(kShared + "/amass_smplh")) {
-        MESSAGE("../shared/data not present, skipped");
+        MESSAGE("the extra data are not present, skipped");
         return;
     }
     std::vector<std::string> files;
@@ -38,7 +42,7 @@ TEST_CASE("shared data: every SMPL+H file loads") {
     CHECK(seconds == doctest::Approx(137.7).epsilon(0.001));
 }
 
-TEST_CASE("shared data: every MoSh pack sequence loads") {
+TEST_CASE("extra data: every MoSh pack sequence loads") {
     const std::string pack_path = kShared + "/mosh_smpl/sup_history_smpl_qpose_pack.npz";
     if (!fs::exists(pack_path)) return;
     MoshPack pack(pack_path, "mosh_smpl/sup_history_smpl_qpose_pack.npz");
@@ -54,8 +58,9 @@ TEST_CASE("shared data: every MoSh pack sequence loads") {
     CHECK(seconds == doctest::Approx(902.06).epsilon(0.0001));
 }
 
-TEST_CASE("shared data: the SMPL-X file is rejected") {
+TEST_CASE("extra data: the SMPL-X file is rejected") {
     const std::string path = kShared + "/amass_smplx/human_body_prior_v0__amass_sample_smplx.npz";
     if (!fs::exists(path)) return;
     CHECK_THROWS_WITH_AS(load_amass(path), doctest::Contains("an SMPL-X file (poses [1000, 165]"), Error);
 }
+}  // namespace test_data_amass_shared

@@ -13,6 +13,10 @@
 #include <sparsepose/data/split.hpp>
 #include <sparsepose/data/windows.hpp>
 #include <string>
+#include "test_util.hpp"
+
+namespace test_data_dataset {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::data;
@@ -20,18 +24,9 @@ namespace fs = std::filesystem;
 
 namespace {
 bool has(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "";
-}
+// An empty path for a dataset directory (the writer creates it).
 std::string tmp_dir(const std::string& name) {
-    const char* t = std::getenv("TMPDIR");
-    const std::string d = std::string(t ? t : "/tmp") + "/sparsepose_test_dataset_" + name;
+    const std::string d = fresh_temp_dir("test_dataset", name);
     fs::remove_all(d);
     return d;
 }
@@ -245,3 +240,4 @@ TEST_CASE("windows: batches repeat the first frame and mark padding") {
     CHECK(has(error_of([&] { make_batch(seqs, bad, 0, 1, 4); }), "window end 6 is outside sequence 'seq1' (6 frames)"));
     fs::remove_all(dir);
 }
+}  // namespace test_data_dataset

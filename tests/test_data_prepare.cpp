@@ -11,6 +11,10 @@
 #include <sparsepose/data/dataset.hpp>
 #include <sparsepose/data/prepare.hpp>
 #include <string>
+#include "test_util.hpp"
+
+namespace test_data_prepare {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::data;
@@ -21,22 +25,7 @@ const std::string kData = SPARSEPOSE_SOURCE_DIR "/data";
 const std::string kClap = "amass_smplh/sup__clap_sync_poses__16594dd0.npz";     // 160 frames at 120 fps
 const std::string kPunch = "amass_smplh/sup__punching_poses__f0464c73.npz";     // 234 frames at 59.99999
 bool has(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "";
-}
-std::string tmp_dir(const std::string& name) {
-    const char* t = std::getenv("TMPDIR");
-    const std::string d = std::string(t ? t : "/tmp") + "/sparsepose_test_prepare_" + name;
-    fs::remove_all(d);
-    fs::create_directories(d);
-    return d;
-}
+std::string tmp_dir(const std::string& name) { return fresh_temp_dir("test_prepare", name); }
 std::string write_split(const std::string& dir, const nlohmann::json& train, const nlohmann::json& validation,
                         const nlohmann::json& test) {
     const std::string p = dir + "/split.json";
@@ -188,3 +177,4 @@ TEST_CASE("prepare: a file that fails mid-run leaves no dataset") {
     CHECK(fs::is_empty(dir + "/out"));
     fs::remove_all(dir);
 }
+}  // namespace test_data_prepare

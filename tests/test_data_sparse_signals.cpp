@@ -1,8 +1,8 @@
 // Sparse motion signals (paper Eq. 1-7) and AvatarPoser's 54-value input. The AvatarPoser reference is
-// avatarposer_input54.npy of shared/data/fk_truth/*/male_beta0, written by AvatarPoser's own
+// avatarposer_input54.npy of the FK ground truth (fk_truth/*/male_beta0, tests/data/README.md), written by AvatarPoser's own
 // prepare_data.py (AMASS Z-up frame, male SMPL+H at beta = 0, frames 1..N-1; its 6D carries ~5e-6 error
 // from torchgeometry's angle-axis conversion, so 1e-5 is the tolerance). tests/data/fk_truth holds
-// frames 100..115 (features of frames 101..115); the whole sequences are checked when ../shared exists.
+// frames 100..115 (features of frames 101..115); the whole sequences are checked when the extra data exist.
 // The paper-layout and normalization expectations are worked by hand.
 #include <doctest/doctest.h>
 
@@ -11,26 +11,16 @@
 #include <sparsepose/body/forward_kinematics.hpp>
 #include <sparsepose/data/sparse_signals.hpp>
 #include <sparsepose/io/npy.hpp>
+#include "test_util.hpp"
+
+namespace test_data_sparse_signals {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::data;
 namespace fs = std::filesystem;
 
 namespace {
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "";
-}
-
-fs::path test_data() {
-    const char* d = std::getenv("SPARSEPOSE_TEST_DATA");
-    return d ? fs::path(d) : fs::path(SPARSEPOSE_SOURCE_DIR) / "tests" / "data";
-}
 std::vector<double> npy(const fs::path& p) { return io::read_npy(p.string()).to_double(); }
 
 // FK of a ground-truth case directory with the male body at beta = 0, in T.
@@ -75,20 +65,20 @@ void check_avatarposer(const fs::path& root) {
 }  // namespace
 
 TEST_CASE("AvatarPoser 54-value input matches its authors' code (bundled frames)") {
-    check_avatarposer(test_data() / "fk_truth");
+    check_avatarposer(test_data_dir() / "fk_truth");
 }
 
-TEST_CASE("AvatarPoser 54-value input matches its authors' code (every frame, needs ../shared)") {
-    const fs::path root = fs::path(SPARSEPOSE_SOURCE_DIR) / ".." / "shared" / "data" / "fk_truth";
-    if (!fs::exists(root)) {
-        MESSAGE("../shared/data/fk_truth not present: full check skipped");
+TEST_CASE("AvatarPoser 54-value input matches its authors' code (every frame, needs the extra data)") {
+    const fs::path root = extra_data("fk_truth");
+    if (root.empty() || !fs::exists(root)) {
+        MESSAGE("the extra FK ground truth is not present: full check skipped");
         return;
     }
     check_avatarposer(root);
 }
 
 TEST_CASE("paper layout (Eq. 2): same quantities as AvatarPoser's, frame 0 zero / identity") {
-    body::FkTensors<double> fk = fk_of_case<double>(test_data() / "fk_truth" / "sup_walking" / "male_beta0");
+    body::FkTensors<double> fk = fk_of_case<double>(test_data_dir() / "fk_truth" / "sup_walking" / "male_beta0");
     Tensor<double> P = sparse_signals(fk.rotations, fk.positions, SignalLayout::paper);
     Tensor<double> A = sparse_signals(fk.rotations, fk.positions, SignalLayout::avatarposer);
     const int64_t n = fk.positions.dim(0);
@@ -154,3 +144,4 @@ TEST_CASE("sparse signals: bad input is an error naming the function") {
     Tensor<double> bad(Shape{3, 53});
     CHECK(error_of([&] { normalize_global_positions(bad, SignalLayout::paper); }).find("[3, 53]") != std::string::npos);
 }
+}  // namespace test_data_sparse_signals

@@ -16,6 +16,10 @@
 #include <sparsepose/eval/metrics.hpp>
 #include <string>
 #include <vector>
+#include "test_util.hpp"
+
+namespace test_eval {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::eval;
@@ -23,16 +27,6 @@ using namespace sparsepose::eval;
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "";
-}
 
 Eigen::Matrix3d random_rotation(Rng& rng) {
     Eigen::Quaterniond q(rng.normal(), rng.normal(), rng.normal(), rng.normal());
@@ -754,3 +748,4 @@ TEST_CASE("eval: bad input is an error that names the field, never a NaN") {
     MetricsAccumulator seqwise(Averaging::Sequences);
     CHECK(error_of([&] { acc.merge(seqwise); }).find("average differently") != std::string::npos);
 }
+}  // namespace test_eval

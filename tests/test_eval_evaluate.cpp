@@ -14,6 +14,10 @@
 #include <sparsepose/eval/evaluate.hpp>
 #include <sparsepose/model/baselines.hpp>
 #include <sparsepose/model/config.hpp>
+#include "test_util.hpp"
+
+namespace test_eval_evaluate {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 
@@ -237,3 +241,4 @@ TEST_CASE("MeanPoseBaseline: the mean of two poses by hand, and errors") {
     CHECK_THROWS_WITH_AS(model::MeanPoseBaseline::fit({}), doctest::Contains("no training frames"), Error);
     CHECK_THROWS_WITH_AS(b.predict(Tensor<float>(Shape{3, 50})), doctest::Contains("[N, 54]"), Error);
 }
+}  // namespace test_eval_evaluate

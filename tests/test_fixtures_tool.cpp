@@ -9,6 +9,10 @@
 #include <sstream>
 
 #include "../tools/cmd_fixtures.hpp"
+#include "test_util.hpp"
+
+namespace test_fixtures_tool {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::fixtures;
@@ -17,9 +21,7 @@ namespace fs = std::filesystem;
 namespace {
 
 std::string torch_dir() {
-    const char* d = std::getenv("SPARSEPOSE_TEST_DATA");
-    REQUIRE_MESSAGE(d != nullptr, "SPARSEPOSE_TEST_DATA is not set");
-    return std::string(d) + "/fixtures/torch";
+    return (test_data_dir() / "fixtures" / "torch").string();
 }
 
 struct Result {
@@ -249,3 +251,4 @@ TEST_CASE("fixtures: an unreadable case file is a FAIL row naming the problem") 
     CHECK(r.out.find("cannot read the case") != std::string::npos);
     CHECK(r.out.find("shorter than the 8-byte") != std::string::npos);
 }
+}  // namespace test_fixtures_tool

@@ -12,20 +12,14 @@
 
 #include <sparsepose/core/gemm.hpp>
 #include <sparsepose/core/rng.hpp>
+#include "test_util.hpp"
+
+namespace test_gemm {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 
 namespace {
-
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "";
-}
 
 // Restores the thread setting when a test ends.
 struct ThreadsGuard {
@@ -291,3 +285,4 @@ TEST_CASE("set_num_threads drives OpenMP and Eigen, and the environment is parse
     CHECK(error_of([&] { detail::parse_thread_count("SPARSEPOSE_NUM_THREADS", "4,2"); }).find("not a thread count") !=
           std::string::npos);
 }
+}  // namespace test_gemm

@@ -8,6 +8,10 @@
 #include <set>
 #include <sparsepose/gradcheck_table.hpp>
 #include <sparsepose/sparsepose.hpp>
+#include "test_util.hpp"
+
+namespace test_gradcheck_table {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 
@@ -88,3 +92,4 @@ TEST_CASE("the harness catches a wrong derivative and a NaN") {
     GradcheckReport r = gradcheck("nan_grad", nan_grad, {{"x", random_tensor(rng, Shape{4})}});
     CHECK_FALSE(r.ok);
 }
+}  // namespace test_gradcheck_table

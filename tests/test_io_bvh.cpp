@@ -24,17 +24,18 @@
 #include <sparsepose/io/viewer_motion.hpp>
 #include <sstream>
 #include <string>
+#include "test_util.hpp"
+
+namespace test_io_bvh {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using body::Mat3;
 
 namespace {
-std::string data_dir() {
-    const char* d = std::getenv("SPARSEPOSE_TEST_DATA");
-    return d ? d : SPARSEPOSE_SOURCE_DIR "/tests/data";
-}
+std::string data_dir() { return test_data_dir().string(); }
 const std::string kRepoData = SPARSEPOSE_SOURCE_DIR "/data";
-const std::string kSharedBvh = SPARSEPOSE_SOURCE_DIR "/../shared/data/bvh/fairmotion__CMU_01_01.bvh";
+const std::string kSharedBvh = extra_data("bvh/fairmotion__CMU_01_01.bvh").string();
 
 std::string tmp_path(const std::string& name) {
     return (std::filesystem::temp_directory_path() / ("sparsepose_test_io_bvh_" + name)).string();
@@ -281,7 +282,7 @@ TEST_CASE("bvh reader: one malformed file per error, each message names the file
     CHECK(error_of([] { io::read_bvh("no_such_file_zz.bvh"); }).find("no_such_file_zz.bvh: cannot open") != std::string::npos);
 }
 
-TEST_CASE("bvh reader: CMU 01_01 (fairmotion), first 120 frames; the whole file when ../shared is present") {
+TEST_CASE("bvh reader: CMU 01_01 (fairmotion), first 120 frames; the whole file when the extra data are present") {
     auto check = [](const io::BvhMotion& m, int64_t frames) {
         CHECK(m.num_joints() == 31);  // Hips + 30 JOINTs (End Sites apart)
         CHECK(m.end_sites.size() == 7);
@@ -331,7 +332,7 @@ TEST_CASE("bvh reader: CMU 01_01 (fairmotion), first 120 frames; the whole file 
         CHECK(floor_y < 1.5);
     };
     check(io::read_bvh(data_dir() + "/bvh/cmu_01_01_first120.bvh"), 120);
-    if (std::filesystem::exists(kSharedBvh)) check(io::read_bvh(kSharedBvh), 2752);
+    if (!kSharedBvh.empty() && std::filesystem::exists(kSharedBvh)) check(io::read_bvh(kSharedBvh), 2752);
 }
 
 // ---- pose stream ---------------------------------------------------------------------------------------
@@ -524,3 +525,4 @@ TEST_CASE("viewer: the committed browser-test inputs agree with their source mot
     for (int64_t i = 0; i < 60 * 66; ++i) worst = std::max(worst, std::fabs(b.positions[static_cast<size_t>(i)] - r.joints[i]));
     CHECK(worst < 1e-4);
 }
+}  // namespace test_io_bvh

@@ -1,6 +1,6 @@
 // io/npy.hpp: reading every .npy variant the project meets, writing float64/float32, and one test per
 // malformed-file error. Expected values: the handcrafted files are written by tests/data/make_io_files.py
-// (values stated there); numpy_cmu_01_01_betas.npy is a numpy-written file (../shared/data/fk_truth) whose
+// (values stated there); numpy_cmu_01_01_betas.npy is a numpy-written file (the FK ground truth, tests/data/README.md) whose
 // values were printed with Python's struct module.
 #include <doctest/doctest.h>
 
@@ -9,15 +9,16 @@
 #include <cstdlib>
 #include <sparsepose/io/npy.hpp>
 #include <string>
+#include "test_util.hpp"
+
+namespace test_io_npy {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::io;
 
 namespace {
-std::string data_dir() {
-    const char* d = std::getenv("SPARSEPOSE_TEST_DATA");
-    return d ? d : SPARSEPOSE_SOURCE_DIR "/tests/data";
-}
+std::string data_dir() { return test_data_dir().string(); }
 std::string good(const std::string& name) { return data_dir() + "/npy/" + name; }
 std::string bad(const std::string& name) { return data_dir() + "/bad_npz/" + name; }
 std::string error_of_read(const std::string& path) {
@@ -29,8 +30,7 @@ std::string error_of_read(const std::string& path) {
     return "";
 }
 std::string tmp_path(const std::string& name) {
-    const char* t = std::getenv("TMPDIR");
-    return std::string(t ? t : "/tmp") + "/sparsepose_test_io_npy_" + name;
+    return (std::filesystem::temp_directory_path() / ("sparsepose_test_io_npy_" + name)).string();
 }
 }  // namespace
 
@@ -197,3 +197,4 @@ TEST_CASE("npy errors: in-memory images name the entry, short buffers") {
     CHECK_THROWS_WITH_AS(inconsistent.to_double(), doctest::Contains("needs 32 bytes"), Error);
     CHECK_THROWS_WITH_AS(encode_npy(inconsistent), doctest::Contains("needs 32 bytes"), Error);
 }
+}  // namespace test_io_npy

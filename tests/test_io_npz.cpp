@@ -8,15 +8,16 @@
 #include <fstream>
 #include <sparsepose/io/npz.hpp>
 #include <string>
+#include "test_util.hpp"
+
+namespace test_io_npz {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::io;
 
 namespace {
-std::string data_dir() {
-    const char* d = std::getenv("SPARSEPOSE_TEST_DATA");
-    return d ? d : SPARSEPOSE_SOURCE_DIR "/tests/data";
-}
+std::string data_dir() { return test_data_dir().string(); }
 std::string good(const std::string& name) { return data_dir() + "/npy/" + name; }
 std::string bad(const std::string& name) { return data_dir() + "/bad_npz/" + name; }
 // The message of the Error thrown by opening `path` and reading every array.
@@ -54,8 +55,7 @@ TEST_CASE("npz: writer round trip") {
     s.dtype = "|S6";
     s.shape = {};
     s.bytes = {'f', 'e', 'm', 'a', 'l', 'e'};
-    const char* t = std::getenv("TMPDIR");
-    const std::string path = std::string(t ? t : "/tmp") + "/sparsepose_test_npz_roundtrip.npz";
+    const std::string path = (std::filesystem::temp_directory_path() / "sparsepose_test_npz_roundtrip.npz").string();
     write_npz(path, {{"poses", make_npy({2, 2}, d)}, {"trans", make_npy({2}, f)}, {"gender", s}});
     auto all = read_npz(path);
     REQUIRE(all.size() == 3);
@@ -68,7 +68,7 @@ TEST_CASE("npz: writer round trip") {
 
 TEST_CASE("npz: a real AMASS archive (bundled data)") {
     // skel__CMU_01_01.npz: trans (2751, 3), gender <U4 'male', mocap_framerate 120, betas (16,),
-    // dmpls (2751, 8), poses (2751, 156) (shapes listed in ../shared/data/SOURCES.md).
+    // dmpls (2751, 8), poses (2751, 156) (shapes of the AMASS download).
     const std::string path = SPARSEPOSE_SOURCE_DIR "/data/amass_smplh/skel__CMU_01_01.npz";
     std::ifstream probe(path);
     if (!probe) {
@@ -137,3 +137,4 @@ TEST_CASE("npz errors: asking for an absent array lists what is there") {
     NpzFile f(good("stored.npz"));
     CHECK_THROWS_WITH_AS(f.read("poses"), doctest::Contains("no array 'poses' (the archive has: a, gender)"), Error);
 }
+}  // namespace test_io_npz

@@ -1,13 +1,17 @@
 // Safetensors reader/writer and ParameterStore save/load.
 // Expected values: the handcrafted files of tests/data/bad_weights/ (make_bad_weights.py, one defect each),
 // F16/BF16 bit patterns worked by hand from the IEEE formats, and the PyTorch-written fixture files of
-// tests/data/fixtures/torch/ (plus ../shared/fixtures/torch/ when present).
+// tests/data/fixtures/torch/ (plus the extra copies beside the repository when present).
 #include <doctest/doctest.h>
 
 #include <cstdlib>
 #include <filesystem>
 #include <sparsepose/io/safetensors.hpp>
 #include <sparsepose/io/weights.hpp>
+#include "test_util.hpp"
+
+namespace test_io_weights {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::io;
@@ -15,22 +19,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string data_dir() {
-    const char* d = std::getenv("SPARSEPOSE_TEST_DATA");
-    REQUIRE_MESSAGE(d != nullptr, "SPARSEPOSE_TEST_DATA is not set");
-    return d;
-}
+std::string data_dir() { return test_data_dir().string(); }
 std::string bad(const std::string& name) { return data_dir() + "/bad_weights/" + name + ".safetensors"; }
-
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "";
-}
 
 std::string temp_path(const std::string& name) {
     const fs::path dir = fs::temp_directory_path() / ("sparsepose_test_io_" + std::to_string(std::rand()));
@@ -295,3 +285,4 @@ TEST_CASE("every PyTorch fixture file opens, and its params load into a store wi
     load_parameters(lin, s, "param.");
     CHECK(s.get("weight").value[0] == lin.tensor<float>("param.weight")[0]);
 }
+}  // namespace test_io_weights

@@ -1,7 +1,7 @@
 // Models, losses, configs and CLIP targets of include/sparsepose/model/.
 // Where expected numbers come from:
 //  - parameter counts: derived by hand from the architecture (per-layer formulas below) and, at paper size,
-//    from shared/reference/mpsspe_code.md 3.1-3.4 (the authors' MotionCLIP encoder 16,900,608 with a
+//    from the authors' released code (the authors' MotionCLIP encoder 16,900,608 with a
 //    150-wide input and two query tokens; sequence model 441,028, No Motion Prior 375,428);
 //  - loss values: hand derivations on constructed inputs (stated next to each check);
 //  - gradients: the gradient-check table (model/gradcheck_cases.hpp, run by test_gradcheck_table).
@@ -17,6 +17,10 @@
 #include <sparsepose/model/model_io.hpp>
 #include <sparsepose/optim/adam.hpp>
 #include <string>
+#include "test_util.hpp"
+
+namespace test_model {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::model;
@@ -719,3 +723,4 @@ TEST_CASE("clip targets: 10 training steps of the prior with the example file's 
     }
     CHECK(last_text < first_text - 0.05);
 }
+}  // namespace test_model

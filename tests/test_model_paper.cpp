@@ -1,11 +1,15 @@
 // Paper-size parameter counts of the models (a "long" test: building them allocates and initialises 59 M
 // parameters, too slow for the sanitizer builds). Expected numbers: derived by hand from the architecture
-// and from shared/reference/mpsspe_code.md 3.1-3.4 (stated next to each check).
+// and from the authors' released code (stated next to each check).
 #include <doctest/doctest.h>
 
 #include <sparsepose/model/motion_prior.hpp>
 #include <sparsepose/model/sequence_model.hpp>
 #include <sparsepose/model/sparse_encoder.hpp>
+#include "test_util.hpp"
+
+namespace test_model_paper {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::model;
@@ -26,7 +30,7 @@ int64_t decoder_params(int64_t d, int64_t f, int64_t L) { return L * dec_layer(d
 
 TEST_CASE("models: paper-size parameter counts") {
     const Config paper;  // the built-in defaults = configs/paper.json
-    // The authors' MotionCLIP encoder has 16,900,608 parameters (mpsspe_code.md 3.1) with a 150-wide input
+    // The authors' MotionCLIP encoder has 16,900,608 parameters (the authors' code) with a 150-wide input
     // (25 joints) and two query tokens (mu, sigma); ours reads 132 (22 joints) and has one token:
     // 16,900,608 - 18 * 512 (input columns) - 512 (sigma token) = 16,890,880.
     CHECK(encoder_params(132, 512, 1024, 8) == 16900608 - 18 * 512 - 512);
@@ -34,10 +38,10 @@ TEST_CASE("models: paper-size parameter counts") {
     CHECK(count(prior.store(), "encoder.") == 16890880);
     CHECK(count(prior.store(), "decoder.") == decoder_params(512, 1024, 8));
     CHECK(count(prior.store(), "decoder.") == 25303172);
-    // The sparse encoder: mpsspe_code.md 3.2 gives 16,851,456 with both tokens; minus sigma: 16,850,944.
+    // The sparse encoder: the authors' code gives 16,851,456 with both tokens; minus sigma: 16,850,944.
     SparseMotionEncoder<float> sparse(paper);
     CHECK(sparse.num_parameters() == 16851456 - 512);
-    // The sequence model: LSTM 391,168 + head 17,028 + embedding 32,832 = 441,028 (mpsspe_code.md 3.4).
+    // The sequence model: LSTM 391,168 + head 17,028 + embedding 32,832 = 441,028 (the authors' code).
     SequenceModel<float> seq(paper);
     CHECK(seq.num_parameters() == 441028);
     CHECK(count(seq.store(), "lstm.") == 391168);
@@ -45,4 +49,4 @@ TEST_CASE("models: paper-size parameter counts") {
     nmp.model.sequence.motion_embedding = false;
     CHECK(SequenceModel<float>(nmp).num_parameters() == 375428);
 }
-
+}  // namespace test_model_paper

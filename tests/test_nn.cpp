@@ -18,6 +18,10 @@
 #include <tuple>
 
 #include "../tools/fixtures/layer_cases.hpp"
+#include "test_util.hpp"
+
+namespace test_nn {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::nn;
@@ -25,8 +29,7 @@ using namespace sparsepose::nn;
 namespace {
 
 std::string fixture_dir() {
-    const char* d = std::getenv("SPARSEPOSE_TEST_DATA");
-    return std::string(d ? d : SPARSEPOSE_SOURCE_DIR "/tests/data") + "/fixtures/torch";
+    return (test_data_dir() / "fixtures" / "torch").string();
 }
 
 const char* kLayerCases[] = {"linear", "linear_f32", "layer_norm", "mha_self", "mha_self_key_padding", "mha_self_causal",
@@ -553,3 +556,4 @@ TEST_CASE("transformer encoder forward_first equals the first rows of forward, v
     causal.causal = true;
     CHECK_THROWS_WITH_AS(layer.forward_first(x, 1, causal), doctest::Contains("key padding mask only"), Error);
 }
+}  // namespace test_nn

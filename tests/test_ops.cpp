@@ -15,19 +15,14 @@
 #include <vector>
 
 #include "../tools/fixtures/functional.hpp"
+#include "test_util.hpp"
+
+namespace test_ops {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 
 namespace {
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "";
-}
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
 Var<double> leaf(Shape s, std::vector<double> v) { return Var<double>::leaf(Tensor<double>::from(s, std::move(v))); }
@@ -524,12 +519,11 @@ TEST_CASE("threaded kernels give the same bits at 1 and 2 threads") {
 }
 
 TEST_CASE("PyTorch fixtures: functional ops, losses and layer_norm match torch 1.13 in double and float") {
-    // tests/data/fixtures/torch/*.safetensors: copies of shared/fixtures/torch (make_torch_fixtures.py,
+    // tests/data/fixtures/torch/*.safetensors: PyTorch reference cases (make_torch_fixtures.py,
     // torch 1.13, float64): input, output and d sum(output * upstream) / d input. Run through the same
     // runners as `sparsepose fixtures` (tools/fixtures/functional.hpp).
     namespace fs = std::filesystem;
-    const char* d = std::getenv("SPARSEPOSE_TEST_DATA");
-    const fs::path dir = (d ? fs::path(d) : fs::path(SPARSEPOSE_SOURCE_DIR) / "tests" / "data") / "fixtures" / "torch";
+    const fs::path dir = test_data_dir() / "fixtures" / "torch";
     fixtures::Registry reg;
     fixtures::add_functional_fixture_runners(reg);
     int rows = 0;
@@ -549,3 +543,4 @@ TEST_CASE("PyTorch fixtures: functional ops, losses and layer_norm match torch 1
     // 7 functional cases x 2 tensors + 3 losses x 3 + layer_norm x 4, in 2 precisions.
     CHECK(rows == 2 * (7 * 2 + 3 * 3 + 4));
 }
+}  // namespace test_ops

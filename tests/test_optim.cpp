@@ -13,22 +13,16 @@
 #include <sparsepose/optim/adam.hpp>
 #include <sparsepose/optim/clip_grad.hpp>
 #include <sparsepose/optim/lr_schedule.hpp>
+#include "test_util.hpp"
+
+namespace test_optim {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::optim;
 namespace fs = std::filesystem;
 
 namespace {
-
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "";
-}
 
 struct TempDir {
     fs::path path;
@@ -353,3 +347,4 @@ TEST_CASE("clip_grad_norm by hand: returns the norm before clipping, clips only 
     std::vector<Tensor<double>> gb = {big};
     CHECK(clip_grad_norm(gb, 1e12) == doctest::Approx(std::sqrt(1001.0 * 1002.0 * 2003.0 / 6.0)).epsilon(1e-15));
 }
+}  // namespace test_optim

@@ -10,6 +10,10 @@
 #include <sparsepose/version.hpp>
 
 #include "runtime_test_support.hpp"
+#include "test_util.hpp"
+
+namespace test_runtime_c_api {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 
@@ -121,3 +125,4 @@ TEST_CASE("C API: errors are statuses and messages") {
     sp_tracker_destroy(t);
     sp_tracker_destroy(nullptr);
 }
+}  // namespace test_runtime_c_api

@@ -26,6 +26,10 @@
 #include <sstream>
 
 #include "../tools/cmd_export.hpp"
+#include "test_util.hpp"
+
+namespace test_runtime_pipeline {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 namespace fs = std::filesystem;
@@ -59,9 +63,7 @@ std::vector<double> npy_doubles(const fs::path& p) {
 
 // Raw sparse signals [N, 54] of a real motion: AMASS CMU 01_01 (tests/data/fk_truth, 16 frames).
 Tensor<float> real_sparse() {
-    const char* env = std::getenv("SPARSEPOSE_TEST_DATA");
-    REQUIRE(env != nullptr);
-    const fs::path dir = fs::path(env) / "fk_truth" / "CMU_01_01" / "neutral_beta0";
+    const fs::path dir = test_data_dir() / "fk_truth" / "CMU_01_01" / "neutral_beta0";
     const std::vector<double> R = npy_doubles(dir / "global_rotmats_22.npy"), P = npy_doubles(dir / "joints_22.npy");
     const int64_t n = static_cast<int64_t>(P.size() / 66);
     REQUIRE(n >= 10);
@@ -401,3 +403,4 @@ TEST_CASE("export: a sequence run + its sparse run -> one tracker model, CRC and
     CHECK(error_of([&] { cli::run_export(qn); }).find("No Motion Prior") != std::string::npos);
     fs::remove_all(dir.parent_path());
 }
+}  // namespace test_runtime_pipeline

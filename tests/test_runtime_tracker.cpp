@@ -15,6 +15,10 @@
 #include <sparsepose/eval/evaluate.hpp>
 
 #include "runtime_test_support.hpp"
+#include "test_util.hpp"
+
+namespace test_runtime_tracker {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::runtime;
@@ -488,3 +492,4 @@ TEST_CASE("data/models/tiny_tracker.safetensors is the tiny random-init model of
     }
     CHECK(worst < 1e-6);  // the same random init (up to libm rounding on another machine)
 }
+}  // namespace test_runtime_tracker

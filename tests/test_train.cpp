@@ -1,5 +1,5 @@
 // Training (include/sparsepose/train/): the train config (defaults = the paper's settings from
-// mpsspe_code.md section 5, strict errors), augmentation (hand-derived 90-degree case; consistency with
+// the authors' released code, strict errors), augmentation (hand-derived 90-degree case; consistency with
 // an independent FK of the augmented rotations on real data), seeds, checkpoint manifests, the log, the
 // SVG curves, run-directory rules, and tiny end-to-end prior runs: resume after a simulated kill gives
 // byte-identical weights, CLIP targets train 10 steps, the loss goes down. The three-stage chain and a
@@ -21,6 +21,10 @@
 #include <sparsepose/train/train_config.hpp>
 
 #include "train_test_util.hpp"
+#include "test_util.hpp"
+
+namespace test_train {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::train;
@@ -37,7 +41,7 @@ model::Config config_with_train(const nlohmann::json& t) {
 
 TEST_CASE("train config: paper defaults, the shipped configs, schedules by hand") {
     const TrainConfig d = parse_train_config(config_with_train(nlohmann::json::object()));
-    // mpsspe_code.md section 5: Adam lr 0.002, StepLR(15, 0.5), batch 128, 150 epochs, no clipping.
+    // The authors' released code: Adam lr 0.002, StepLR(15, 0.5), batch 128, 150 epochs, no clipping.
     CHECK(d.sequence.epochs == 150);
     CHECK(d.sequence.batch == 128);
     CHECK(d.sequence.lr == doctest::Approx(0.002));
@@ -480,3 +484,4 @@ TEST_CASE("train: the prior with CLIP targets (10 steps) and a falling loss") {
     w.clip_path = dir + "/wide.safetensors";
     CHECK(has(error_of([&] { run(w); }), "the embeddings are 8-d but the motion prior's latent is 16-d"));
 }
+}  // namespace test_train

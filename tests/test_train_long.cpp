@@ -17,6 +17,10 @@
 #endif
 
 #include "train_test_util.hpp"
+#include "test_util.hpp"
+
+namespace test_train_long {
+using namespace sparsepose_test;
 
 using namespace sparsepose;
 using namespace sparsepose::train;
@@ -224,3 +228,4 @@ TEST_CASE("train: SIGKILL of the tool after its first checkpoint, then --resume:
     CHECK(train_records(dir + "/killed") == train_records(dir + "/full"));
 }
 #endif
+}  // namespace test_train_long

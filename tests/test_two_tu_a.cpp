@@ -1,7 +1,15 @@
-// The umbrella header in two translation units of one program: a missing `inline` is a link error.
+// The umbrella header (the whole library) in two translation units of one program: a missing `inline`
+// is a link error. The clang++ and no-OpenMP builds compile this program too, so every header is
+// compiled by both compilers, with and without OpenMP.
 #include <doctest/doctest.h>
 
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <set>
 #include <sparsepose/sparsepose.hpp>
+#include <sstream>
+#include <string>
 
 int two_tu_b_value();
 
@@ -10,4 +18,27 @@ TEST_CASE("umbrella header links from two translation units") {
     t.fill(1.5f);
     CHECK(t.array().sum() == doctest::Approx(6.0));
     CHECK(two_tu_b_value() == 7);
+}
+
+TEST_CASE("the umbrella header includes every header of the library") {
+    namespace fs = std::filesystem;
+    const fs::path root = fs::path(SPARSEPOSE_SOURCE_DIR) / "include" / "sparsepose";
+    std::ifstream in(root / "sparsepose.hpp");
+    REQUIRE(in);
+    std::stringstream text;
+    text << in.rdbuf();
+    const std::string umbrella = text.str();
+    std::set<std::string> listed;
+    const std::regex include(R"re(#include "([^"]+)")re");
+    for (std::sregex_iterator it(umbrella.begin(), umbrella.end(), include), end; it != end; ++it) listed.insert((*it)[1]);
+    int headers = 0;
+    for (const auto& e : fs::recursive_directory_iterator(root)) {
+        const std::string ext = e.path().extension().string();
+        if (!e.is_regular_file() || (ext != ".hpp" && ext != ".h")) continue;
+        const std::string rel = fs::relative(e.path(), root).generic_string();
+        if (rel == "sparsepose.hpp") continue;
+        ++headers;
+        CHECK_MESSAGE(listed.count(rel) == 1, rel, " is not included by include/sparsepose/sparsepose.hpp");
+    }
+    CHECK(headers > 100);
 }

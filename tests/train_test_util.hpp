@@ -12,6 +12,8 @@
 #include <sstream>
 #include <string>
 
+#include "test_util.hpp"
+
 namespace train_test {
 
 namespace fs = std::filesystem;
@@ -20,25 +22,11 @@ using namespace sparsepose;
 inline const std::string kRepo = SPARSEPOSE_SOURCE_DIR;
 inline const std::string kData = kRepo + "/data";
 
-inline bool has(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+using sparsepose_test::has;
 
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const std::exception& e) {
-        return e.what();
-    }
-    return "";
-}
+using sparsepose_test::error_of;
 
-inline std::string tmp_dir(const std::string& name) {
-    const char* t = std::getenv("TMPDIR");
-    const std::string d = std::string(t ? t : "/tmp") + "/sparsepose_test_train_" + name;
-    fs::remove_all(d);
-    fs::create_directories(d);
-    return d;
-}
+inline std::string tmp_dir(const std::string& name) { return sparsepose_test::fresh_temp_dir("test_train", name); }
 
 inline std::string read_bytes(const std::string& path) {
     std::ifstream in(path, std::ios::binary);

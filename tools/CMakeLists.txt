@@ -1,11 +1,14 @@
-add_executable(sparsepose_tool sparsepose.cpp)
+# One translation unit per subcommand (tools/commands.hpp), so the tool builds on every core.
+add_executable(sparsepose_tool sparsepose.cpp cmd_demo.cpp cmd_eval.cpp cmd_export.cpp cmd_fixtures.cpp cmd_fk.cpp
+               cmd_gradcheck.cpp cmd_prepare.cpp cmd_track.cpp cmd_train.cpp cmd_view.cpp)
 set_target_properties(sparsepose_tool PROPERTIES OUTPUT_NAME sparsepose)
 target_link_libraries(sparsepose_tool PRIVATE sparsepose_dev)
 install(TARGETS sparsepose_tool RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 if(SPARSEPOSE_BUILD_TESTS)
-  add_test(NAME tool_gradcheck COMMAND sparsepose_tool gradcheck)
-  set_tests_properties(tool_gradcheck PROPERTIES LABELS unit)
+  # The whole table runs once per build in tests/test_gradcheck_table.cpp; here the command itself, on a few rows.
+  add_test(NAME tool_gradcheck COMMAND sparsepose_tool gradcheck --filter layer_norm --json ${CMAKE_CURRENT_BINARY_DIR}/gradcheck.json)
+  set_tests_properties(tool_gradcheck PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "layer_norm")
   add_test(NAME tool_gradcheck_filter_nothing COMMAND sparsepose_tool gradcheck --filter no_such_op_zz)
   set_tests_properties(tool_gradcheck_filter_nothing PROPERTIES LABELS unit WILL_FAIL TRUE)
   add_test(NAME tool_version COMMAND sparsepose_tool --version)
@@ -19,14 +22,9 @@ if(SPARSEPOSE_BUILD_TESTS)
   add_test(NAME tool_fk_past_end COMMAND sparsepose_tool fk ${PROJECT_SOURCE_DIR}/data/amass_smplh/skel__CMU_01_01.npz
            --first 2751 --out fk_unused.npy)
   set_tests_properties(tool_fk_past_end PROPERTIES LABELS unit WILL_FAIL TRUE)
-  # Fixture parity (sparsepose fixtures): tool_fixtures_all runs every case (layers, functional ops, rot6d,
-  # optimizers) in double and float; the subsets below point at an area quickly when it fails.
-  add_test(NAME tool_fixtures_optim COMMAND sparsepose_tool fixtures ${PROJECT_SOURCE_DIR}/tests/data/fixtures/torch
-           --dtype both --filter adam --filter steplr --filter cosine_lr --filter clip_grad_norm)
-  set_tests_properties(tool_fixtures_optim PROPERTIES LABELS unit)
-  add_test(NAME tool_fixtures_rot6d COMMAND sparsepose_tool fixtures ${PROJECT_SOURCE_DIR}/tests/data/fixtures/torch
-           --dtype both --filter rot6d)
-  set_tests_properties(tool_fixtures_rot6d PROPERTIES LABELS unit)
+  # Fixture parity (sparsepose fixtures): every case (layers, functional ops, rot6d, optimizers) in double and
+  # float through the command. (The doctest suites run the same cases in-process in every build: tests_nn,
+  # tests_core, tests_body, tests_tools.)
   add_test(NAME tool_fixtures_all COMMAND sparsepose_tool fixtures ${PROJECT_SOURCE_DIR}/tests/data/fixtures/torch --dtype both)
   set_tests_properties(tool_fixtures_all PROPERTIES LABELS unit)
   add_test(NAME tool_fixtures_empty_dir COMMAND sparsepose_tool fixtures ${PROJECT_SOURCE_DIR}/tests/data/fixtures/empty)

@@ -16,10 +16,10 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sparsepose/data/prepare.hpp>
+#include <sparsepose/eval/comparison.hpp>
 #include <sparsepose/train/train.hpp>
 
 #include "cli.hpp"
-#include "cmd_eval.hpp"
 
 namespace sparsepose::cli {
 
@@ -164,8 +164,8 @@ inline int run_demo(const DemoRequest& q) {
 
     // 3. evaluate
     out << "\n[3/3] evaluate on the test split\n" << std::flush;
-    EvalRequest e;
-    e.runs = {R + "sequence", R + "no_motion_prior", kMeanPoseRun};
+    eval::EvalRequest e;
+    e.runs = {R + "sequence", R + "no_motion_prior", eval::kMeanPoseRun};
     e.data_dir = O + "/dataset";
     e.md_encoder = R + "prior_md";
     e.motion_stride = q.quick ? 10 : 2;
@@ -174,7 +174,7 @@ inline int run_demo(const DemoRequest& q) {
     e.progress = q.progress;
     e.out = &out;
     const auto te = std::chrono::steady_clock::now();
-    run_eval(e);
+    eval::run_eval(e);
     timings["eval"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - te).count();
     timings["total"] = elapsed();
     marker["seconds"] = timings;

@@ -15,7 +15,7 @@ inline const char* fixtures_help() {
            "\n"
            "Runs every *.safetensors case in DIR (or the one file DIR) through sparsepose and compares each\n"
            "reference tensor (outputs, input and parameter gradients, optimizer trajectories, schedules) with\n"
-           "ours. The file format is that of shared/fixtures/README.md (tests/data/fixtures/README.md): each\n"
+           "ours. The file format is that of tests/data/fixtures/README.md: each\n"
            "file holds its own shapes, config and masks. Prints one row per case, tensor and dtype, then\n"
            "'N passed, N failed'.\n"
            "\n"

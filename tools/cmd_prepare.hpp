@@ -1,49 +1,13 @@
 #pragma once
 // sparsepose prepare: AMASS-format files -> the compact binary dataset of docs/dataset_format.md.
-#include <cstdio>
 #include <iomanip>
 #include <iostream>
 #include <sparsepose/data/prepare.hpp>
-#include <sstream>
-#if defined(_WIN32)
-#include <io.h>
-#define SPARSEPOSE_ISATTY(fd) _isatty(fd)
-#else
-#include <unistd.h>
-#define SPARSEPOSE_ISATTY(fd) isatty(fd)
-#endif
+#include <sparsepose/io/progress.hpp>
 
 #include "cli.hpp"
 
 namespace sparsepose::cli {
-
-// A one-line progress bar on stderr: redrawn in place on a terminal, a line per 10 % otherwise.
-class ProgressBar {
-public:
-    explicit ProgressBar(bool enabled) : enabled_(enabled), tty_(SPARSEPOSE_ISATTY(2) != 0) {}
-    void update(int64_t done, int64_t total, const std::string& name) {
-        if (!enabled_ || total <= 0) return;
-        const int width = 30;
-        const int filled = static_cast<int>(width * done / total);
-        const int percent = static_cast<int>(100 * done / total);
-        if (!tty_ && percent / 10 == last_decile_ && done != total) return;
-        last_decile_ = percent / 10;
-        std::ostringstream os;
-        os << "[" << std::string(static_cast<size_t>(filled), '#') << std::string(static_cast<size_t>(width - filled), '.')
-           << "] " << std::setw(3) << percent << "% " << done << "/" << total << " ";
-        std::string label = name.size() > 50 ? "..." + name.substr(name.size() - 47) : name;
-        if (tty_) {
-            std::cerr << "\r" << os.str() << std::left << std::setw(50) << label << std::flush;
-            if (done == total) std::cerr << "\n";
-        } else {
-            std::cerr << os.str() << label << "\n";
-        }
-    }
-
-private:
-    bool enabled_, tty_;
-    int last_decile_ = -1;
-};
 
 inline Command prepare_command() {
     Command c;
@@ -102,9 +66,10 @@ inline Command prepare_command() {
         if (b != "neutral" && b != "male" && b != "female")
             throw UsageError("--body must be neutral, male or female, got '" + b + "'");
         opt.body = body::parse_body_model(b);
-        ProgressBar bar(!args.flag("quiet"));
+        io::ItemProgress bar(!args.flag("quiet"), "prepare", "files");
         opt.progress = [&bar](int64_t done, int64_t total, const std::string& name) { bar.update(done, total, name); };
         data::PrepareReport r = data::prepare_dataset(inputs, split, out, opt);
+        bar.finish();
         std::cout << "prepared " << r.sequences << " sequences (" << r.per_split["train"] << " train, "
                   << r.per_split["validation"] << " validation, " << r.per_split["test"] << " test), " << r.frames
                   << " frames = " << std::fixed << std::setprecision(1) << r.seconds << " s at " << opt.fps

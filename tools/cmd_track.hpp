@@ -1,15 +1,11 @@
 #pragma once
 // sparsepose track: runs the streaming tracker (runtime/tracker.hpp) over a recorded device stream (a CSV,
 // docs/track_input.md, or the head / wrists of an AMASS file) and writes the body of every 30 fps tick as a
-// BVH (io/bvh_writer.hpp, internal Y-up frame) or a JSON pose stream (io/pose_stream.hpp, the input's frame).
-#include <algorithm>
-#include <chrono>
-#include <fstream>
+// BVH (internal Y-up frame) or a JSON pose stream (the input's frame): runtime/pose_recorder.hpp does the work.
 #include <iostream>
 #include <sparsepose/core/parallel.hpp>
-#include <sparsepose/io/bvh_writer.hpp>
-#include <sparsepose/io/pose_stream.hpp>
 #include <sparsepose/runtime/device_recording.hpp>
+#include <sparsepose/runtime/pose_recorder.hpp>
 #include <sparsepose/runtime/tracker.hpp>
 #include <string>
 #include <vector>
@@ -88,65 +84,16 @@ inline Command track_command() {
         runtime::Tracker tracker(model_path, o);
         const std::vector<runtime::DeviceSample> samples =
             npz ? runtime::amass_device_samples(input, tracker.bundle().skeleton) : runtime::read_device_csv(input);
-
-        // Every tick's pose: local rotations and root in the internal frame (BVH), or the caller-frame pose (JSONL).
-        const runtime::FrameMap map(o.frame);
-        std::vector<double> local, root;
-        std::vector<io::PoseFrame> frames;
-        tracker.set_tick_callback([&](const runtime::BodyPose& p) {
-            if (bvh) {
-                for (int j = 0; j < runtime::kPoseJoints; ++j) {
-                    const body::Mat3<double> L = map.rotation_to_internal(Eigen::Map<const body::Mat3<double>>(p.local_rotations[j]));
-                    local.insert(local.end(), L.data(), L.data() + 9);
-                }
-                const body::Vec3<double> r = map.position_to_internal(Eigen::Map<const body::Vec3<double>>(p.root_translation));
-                root.insert(root.end(), r.data(), r.data() + 3);
-            } else {
-                io::PoseFrame f;
-                f.time = p.time;
-                for (int k = 0; k < 3; ++k) f.root_translation[static_cast<size_t>(k)] = p.root_translation[k];
-                for (int j = 0; j < runtime::kPoseJoints; ++j)
-                    for (int k = 0; k < 4; ++k) {
-                        f.local_quaternions[static_cast<size_t>(j)][static_cast<size_t>(k)] = p.local_quaternions[j][k];
-                        if (k < 3) f.global_positions[static_cast<size_t>(j)][static_cast<size_t>(k)] = p.global_positions[j][k];
-                    }
-                frames.push_back(f);
-            }
-        });
-        int64_t rejected_times = 0, held[3] = {0, 0, 0};
-        std::vector<double> ms;
-        ms.reserve(samples.size());
-        for (const runtime::DeviceSample& s : samples) {
-            const auto t0 = std::chrono::steady_clock::now();
-            const runtime::BodyPose& p = tracker.push(s.t, s.device[0], s.device[1], s.device[2]);
-            ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-            if (p.time_rejected) ++rejected_times;
-            else
-                for (int k = 0; k < 3; ++k) held[k] += p.inputs[k].status != runtime::InputStatus::used;
-        }
-        const int64_t n = tracker.pose().frames_seen;
-        if (n == 0) fail("track ", input, ": no pose was produced (the head was never tracked, or every timestamp was rejected)");
-        if (bvh) {
-            Tensor<double> L(Shape{n, runtime::kPoseJoints, 3, 3}), R(Shape{n, 3});
-            std::copy(local.begin(), local.end(), L.data());
-            // The scaled skeleton: offsets s * J (BvhWriteOptions::scale), root channels unchanged (divided here).
-            io::BvhWriteOptions bo;
-            bo.scale = tracker.scale();
-            for (int64_t i = 0; i < n * 3; ++i) R[i] = root[static_cast<size_t>(i)] / bo.scale;
-            io::write_bvh(out, tracker.bundle().skeleton, L, R, runtime::kModelFps, bo);
-        } else {
-            std::ofstream f(out, std::ios::binary | std::ios::trunc);
-            if (!f) fail("track: cannot open ", out, " for writing");
-            io::PoseStreamWriter w(f, runtime::frame_name(o.frame));
-            for (const io::PoseFrame& pf : frames) w.write(pf);
-        }
-        if (!args.flag("quiet")) {
-            std::sort(ms.begin(), ms.end());
-            std::cout << "track: " << samples.size() << " samples (" << rejected_times << " timestamps rejected; held head "
-                      << held[0] << ", left " << held[1] << ", right " << held[2] << ") -> " << n << " frames at 30 fps -> "
-                      << out << " (frame " << runtime::frame_name(o.frame) << ", offsets " << offsets << ", scale "
-                      << tracker.scale() << "); push p50 " << ms[ms.size() / 2] << " ms\n";
-        }
+        runtime::PoseRecorder recorder(o.frame);
+        recorder.attach(tracker);
+        const runtime::ReplayReport r = runtime::replay_recording(tracker, samples, input);
+        if (bvh) recorder.write_bvh(out, tracker.bundle().skeleton, tracker.scale());
+        else recorder.write_pose_stream(out);
+        if (!args.flag("quiet"))
+            std::cout << "track: " << r.samples << " samples (" << r.rejected_times << " timestamps rejected; held head "
+                      << r.held[0] << ", left " << r.held[1] << ", right " << r.held[2] << ") -> " << r.frames
+                      << " frames at 30 fps -> " << out << " (frame " << runtime::frame_name(o.frame) << ", offsets "
+                      << offsets << ", scale " << tracker.scale() << "); push p50 " << r.push_ms_quantile(0.5) << " ms\n";
         return kExitOk;
     };
     return c;

@@ -1,38 +1,17 @@
-// The `sparsepose` command. Each subcommand lives in tools/cmd_<name>.hpp and is listed once below.
+// The `sparsepose` command: dispatches to the subcommands listed in tools/commands.hpp.
+#include <algorithm>
 #include <iostream>
-#include <sparsepose/sparsepose.hpp>
+#include <sparsepose/core/malloc_tuning.hpp>
+#include <sparsepose/version.hpp>
+#include <string>
 #include <vector>
 
 #include "cli.hpp"
-#include "cmd_fixtures.hpp"
-#include "cmd_fk.hpp"
-#include "cmd_gradcheck.hpp"
-#include "cmd_prepare.hpp"
-#include "cmd_demo.hpp"
-#include "cmd_eval.hpp"
-#include "cmd_export.hpp"
-#include "cmd_train.hpp"
-#include "cmd_view.hpp"
-#include "cmd_track.hpp"
-#include "malloc_tuning.hpp"
+#include "commands.hpp"
 
 namespace {
 
-std::vector<sparsepose::cli::Command> commands() {
-    using namespace sparsepose::cli;
-    return {
-        gradcheck_command(),
-        prepare_command(),
-        fk_command(),
-        fixtures_command(),
-        eval_command(),
-        export_command(),
-        demo_command(),
-        train_command(),
-        view_command(),
-        track_command(),
-    };
-}
+std::vector<sparsepose::cli::Command> commands() { return sparsepose::cli::all_commands(); }
 
 void print_usage(std::ostream& os) {
     os << "usage: sparsepose <command> [options]     (sparsepose <command> --help for details)\n\n"
@@ -45,7 +24,7 @@ void print_usage(std::ostream& os) {
 
 int main(int argc, char** argv) {
     using namespace sparsepose::cli;
-    tune_malloc();
+    sparsepose::tune_malloc_for_training();
     std::vector<std::string> args(argv + 1, argv + argc);
     if (args.empty()) {
         print_usage(std::cerr);

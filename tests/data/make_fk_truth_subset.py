@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """Copies a small, fixed subset of the forward-kinematics ground truth into tests/data (stdlib only).
 
-    python3 tests/data/make_fk_truth_subset.py [SHARED_DATA_DIR]     # from the repository root
+    python3 tests/data/make_fk_truth_subset.py DATA_DIR     # from the repository root
 
-SHARED_DATA_DIR defaults to ../shared/data. Writes, for FRAMES = 16 consecutive ground-truth frames
+DATA_DIR holds the full ground truth (DATA_DIR/fk_truth/<seq>/<case>/, not part of the repository). Writes, for FRAMES = 16 consecutive ground-truth frames
 starting at FIRST = 100 of each sequence (CMU_01_01, amass_sample, sup_walking) and each case
 (neutral_beta0, male_beta0, gender_betas):
   tests/data/fk_truth/<seq>/<case>/{root_orient,pose_body,trans,joints_22,global_rotmats_22}.npy
@@ -67,7 +67,9 @@ def rows(b, first, count, stride=1):
 
 
 def main():
-    shared = sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, "..", "..", "..", "shared", "data")
+    if len(sys.argv) < 2:
+        sys.exit("usage: python3 tests/data/make_fk_truth_subset.py DATA_DIR")
+    shared = sys.argv[1]
     for seq, (src, stride) in SEQUENCES.items():
         for case in CASES:
             sdir = os.path.join(shared, "fk_truth", seq, case)

@@ -2,7 +2,7 @@
 // Rotation representations and conversions (plain functions, no autograd; the differentiable ops are in
 // body/rotation_ops.hpp). Everything is templated on the scalar (float or double).
 //
-// Conventions (DESIGN.md, Conventions):
+// Conventions (docs/design.md, Conventions):
 //  - A rotation matrix R is stored row-major, 9 values: R[3 * r + c] = R_rc. It maps vectors from the
 //    child (local) frame to the parent / world frame: v_world = R v_local.
 //  - Axis-angle r (3 values): axis r / |r|, angle |r| radians, right-handed (AMASS `poses`, SMPL).
@@ -14,7 +14,7 @@
 //      interleaved [R00, R01, R10, R11, R20, R21]   the paper code (MP-SSPE): the two columns, row-major
 //    Decoding is Gram-Schmidt (b1 = a1/|a1|, b2 = normalize(a2 - (b1.a2) b1), b3 = b1 x b2); for `rows`
 //    b1, b2, b3 are the rows of the result, otherwise its columns. Fixtures:
-//    shared/fixtures/torch/rot6d_{columns,rows,interleaved}.safetensors.
+//    tests/data/fixtures/torch/rot6d_{columns,rows,interleaved}.safetensors.
 //
 // Numerical contract: axis-angle <-> matrix is exact Rodrigues (no epsilon added to the angle, unlike
 // the SMPL reference code's `|r + 1e-8|`), with a Taylor branch below 1e-3 rad and a quaternion-based

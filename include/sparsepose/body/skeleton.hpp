@@ -10,7 +10,7 @@
 //   s.joint(15)  -> rest position of the head;  s.tensor<float>() -> [22, 3]
 //
 // Betas: up to 16 (AMASS SMPL+H); fewer (MoSh SMPL fits carry 10) use the first columns of the
-// regressor, which are those of SMPL (see shared/data/smpl/crosscheck_smpl_unity_vs_smplh.json). The
+// regressor, which are those of SMPL (cross-checked against the Unity SMPL package's tables). The
 // neutral body has no shape regressor in the sources, so it accepts only all-zero betas.
 #include <array>
 #include <cctype>

@@ -10,7 +10,7 @@
 // Bad sizes (negative dims, a leading dimension smaller than the row it strides over, null pointers with
 // non-zero sizes) raise sparsepose::Error naming "gemm" and the values.
 //
-// Threading (engines.md 4.1, 4.4). Eigen alone gains nothing from a second thread on the models' 61-row
+// Threading (docs/design.md, Threads). Eigen alone gains nothing from a second thread on the models' 61-row
 // products, so gemm splits the work itself. The product is cut into PANELS, column panels of C (widths a
 // multiple of 16 elements: whole 64-byte lines of float) or row panels when A is the larger operand, and
 // each panel is one SERIAL Eigen product. The panels depend only on the shape (M, N, K), never on the

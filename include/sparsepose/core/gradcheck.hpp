@@ -1,5 +1,5 @@
 #pragma once
-// Numerical gradient checks (engines.md section 3), in double.
+// Numerical gradient checks (docs/design.md, "The engine"), in double.
 //
 // gradcheck(name, fn, inputs, options):
 //  1. every differentiable input becomes a leaf whose gradient STARTS at a random non-zero g0, so a

@@ -7,7 +7,7 @@
 //    gemm makes one); the default is the number of cores. A value that is not a positive integer raises
 //    sparsepose::Error naming the variable.
 //  - Without OpenMP (SPARSEPOSE_USE_OPENMP=OFF) everything runs on one thread with the same results.
-//  - Rule: one parallel region per layer or per batch, never one per tiny op (see engines.md 4.4); open it
+//  - Rule: one parallel region per layer or per batch, never one per tiny op (docs/design.md, Threads); open it
 //    with `num_threads(sparsepose::num_threads())` so the setting holds on any calling thread.
 //  - sparsepose::gemm splits its work itself (gemm.hpp) and never lets Eigen thread; Eigen::nbThreads() still
 //    follows the setting for Eigen products written directly.

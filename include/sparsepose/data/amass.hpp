@@ -2,7 +2,7 @@
 // Loading AMASS-format motion files into Motion (data/motion.hpp), 22 body joints, in AMASS's Z-up
 // frame exactly as stored (to_y_up in data/y_up.hpp and resample in data/resample.hpp come after).
 //
-// Supported files (.npz, stored zips; keys as in ../shared/data/SOURCES.md):
+// Supported files (.npz, stored zips; keys as in data/README.md):
 //   SMPL+H G  `*_poses.npz`: poses [N, 156] (52 joints x 3), trans [N, 3], betas [16], gender (0-d <U
 //             or |S), mocap_framerate (0-d, e.g. 120.00004577636719). Hand joints are dropped.
 //   SMPL      the same keys with poses [N, 72] (24 joints; the two hand joints 22, 23 are dropped).

@@ -10,7 +10,7 @@
 //    (data/resample.hpp), compute the arrays (sequence_arrays), append them to the writer.
 //
 // The dataset body (rest joints for the frame change, FK positions and the sparse signals) is the
-// neutral SMPL+H body at beta = 0 by default (DESIGN.md), or male / female at beta = 0.
+// neutral SMPL+H body at beta = 0 by default (docs/design.md), or male / female at beta = 0.
 #include <algorithm>
 #include <chrono>
 #include <cstdint>

@@ -1,5 +1,5 @@
 #pragma once
-// Frame-rate resampling of a Motion (default target 30 fps, DESIGN.md Conventions).
+// Frame-rate resampling of a Motion (default target 30 fps, docs/design.md, Conventions).
 //
 //   poses [N, 22, 3] axis-angle, trans [N, 3] at fps  ->  [K, 22, 3], [K, 3] at the new rate
 //
@@ -9,7 +9,7 @@
 //   slerp(R_i, R_{i+1}, a) (through unit quaternions, shorter arc), the translation
 //   (1 - a) trans_i + a trans_{i+1}. When s is an integer the source frame is copied bit for bit,
 //   so 120 -> 30 and 60 -> 30 pick every 4th / 2nd frame exactly.
-// stride: the paper code's subsampling (mpsspe_code.md 1.2): fr = int(source_fps) (truncation, on
+// stride: the paper code's subsampling (the authors' released code): fr = int(source_fps) (truncation, on
 //   the rate as stored), and if fr > target, factor = round(fr / target) (Python's round: ties to
 //   even) and frames [::factor]; the new rate is fr / factor (59.99999 -> 59 / 2 = 29.5 fps).
 //   Rates at or below the target are left unchanged.

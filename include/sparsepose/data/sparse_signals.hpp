@@ -14,12 +14,12 @@
 //   [36, 54)  r'_t     angular velocities  6D of r_{t-1}^T r_t (AvatarPoser's G_{t-1}^-1 G_t, the change
 //                                          in the previous frame's joint frame); identity at the first frame
 //
-// AvatarPoser's 54 values (eth-siplab/AvatarPoser prepare_data.py; shared/reference/data.md), layout
+// AvatarPoser's 54 values (eth-siplab/AvatarPoser prepare_data.py), layout
 // kAvatarPoserLayout: [ r (18) | r' (18) | g (9) | g' (9) ], the same quantities reordered, and its
 // sequences start at frame 1 (frame 0 has no previous frame and is dropped), in the AMASS Z-up frame
 // with the male body at beta = 0.
 //
-// Global position normalization (Eq. 4-7), applied only in front of the sequence model (DESIGN.md):
+// Global position normalization (Eq. 4-7), applied only in front of the sequence model (docs/design.md):
 //   gbar_t.xz = mean over the three joints of g_t.xz          (Eq. 5)
 //   n_t^j.xz  = (g_t^j - gbar_t).xz,   n_t^j.y = g_t^j.y       (Eq. 6)
 // replacing g_t by n_t (Eq. 7) in the position slot; velocities stay the differences of the raw g_t

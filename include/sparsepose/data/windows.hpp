@@ -2,7 +2,7 @@
 // Training / evaluation windows over loaded sequences, and batches of them.
 //
 // A window of length L ending at frame e covers frames e - L + 1 .. e; frames before 0 repeat the
-// sequence's first frame (DESIGN.md: pad the start of a sequence by repeating its first frame, so
+// sequence's first frame (docs/design.md: pad the start of a sequence by repeating its first frame, so
 // that a window can end at any real frame). `max_padding` caps how many padded frames a window may
 // have (default L - 1: windows end at every frame; 0: only windows of real frames). Window ends run
 // from L - 1 - max_padding to T - 1 in steps of `stride`.

@@ -1,5 +1,5 @@
 #pragma once
-// AMASS Z-up world -> the internal Y-up world (DESIGN.md, Conventions).
+// AMASS Z-up world -> the internal Y-up world (docs/design.md, Conventions).
 //
 // M maps (x, y, z) -> (y, z, x):  M = [[0, 1, 0], [0, 0, 1], [1, 0, 0]]  (a rotation, det +1).
 // Rotating the whole body (every joint, not only the translation): since the pelvis sits at

@@ -1,6 +1,6 @@
 #pragma once
 // Evaluation of a model on the sequences of a prepared dataset, the way the tracker will run it
-// (DESIGN.md "Evaluation runs the way the tracker will"; docs/metrics.md for every metric).
+// (docs/design.md, "Evaluation protocol"; docs/metrics.md for every metric).
 //
 //   load_eval_sequences(dataset, "test")  -> the test sequences with their truth:
 //       sparse [N, 54] raw signals (float), truth.rotations [N, 22, 3, 3] local (Gram-Schmidt of the stored

@@ -128,7 +128,7 @@ inline std::vector<uint8_t> full_history_mask(int64_t frames, int window = kMoti
 }
 
 enum class Averaging {
-    Frames,     // every counted frame of every sequence weighs the same (the default; DESIGN.md)
+    Frames,     // every counted frame of every sequence weighs the same (the default; docs/design.md)
     Sequences,  // mean per sequence, then mean over sequences (AvatarPoser / AGRoL / the paper's code)
 };
 

@@ -35,7 +35,7 @@ inline constexpr int kConfigVersion = 1;
 inline constexpr int64_t kMaxWindow = 100000;  // a sanity bound: a window is a few seconds of motion
 
 // One transformer stack: the full motion encoder and decoder ("prior") or the sparse encoder ("sparse").
-// Paper: 8 post-norm layers, d 512, 4 heads, feed-forward 1024, GELU, dropout 0.1 (DESIGN.md).
+// Paper: 8 post-norm layers, d 512, 4 heads, feed-forward 1024, GELU, dropout 0.1 (docs/design.md).
 struct TransformerConfig {
     int64_t d_model = 512;
     int64_t layers = 8;

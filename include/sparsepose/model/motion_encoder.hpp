@@ -14,7 +14,7 @@
 //   self_attn.out_proj.bias, linear1.*, linear2.*, norm1.*, norm2.*}.
 // Init: input as nn.Linear (PyTorch default); latent_token ~ N(0, 1) (MotionCLIP's torch.randn query);
 //   the layers as nn.TransformerEncoderLayer (nn/). Draw order: input, latent_token, layers.
-// Differences from MotionCLIP (shared/reference/mpsspe_code.md 3.1): one latent token (MotionCLIP also
+// Differences from MotionCLIP (the authors' released code): one latent token (MotionCLIP also
 // prepends a sigma token it never uses for M), a 132-wide input (22 joints; MotionCLIP pads to 25 joints
 // in 150), no action-class index.
 // Dropout (training mode of the store only): after the positional encoding (as MotionCLIP's

@@ -5,7 +5,7 @@
 //
 // Shapes: sparse [B, T, 54] (T <= window)  ->  M* [B, D]
 //   sequence_latents(sparse [N, 54]) -> [N, D]: M*_t for every frame t of one sequence, each over the
-//   window of frames t - window + 1 .. t with the start padded by repeating frame 0 (DESIGN.md), in eval
+//   window of frames t - window + 1 .. t with the start padded by repeating frame 0 (docs/design.md), in eval
 //   mode and without recording (the sequence stage precomputes these; evaluation runs the same).
 // Parameters: input.weight [D, 54], input.bias, latent_token, encoder.layers.<i>.* (MotionEncoder).
 #include <algorithm>

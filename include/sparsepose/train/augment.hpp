@@ -1,5 +1,5 @@
 #pragma once
-// Training augmentation (DESIGN.md "Windows"): a rotation about the vertical axis (+Y, through the world
+// Training augmentation (docs/design.md, "Tensors and windows"): a rotation about the vertical axis (+Y, through the world
 // origin) by a yaw angle and a horizontal offset (dx, 0, dz), applied consistently to one window of a
 // batch (data/windows.hpp), because the sparse encoder sees un-normalized global positions.
 //

@@ -7,29 +7,16 @@
 #include <chrono>
 #include <cstdio>
 #include <iostream>
-#include <map>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
-#if defined(_WIN32)
-#include <io.h>
-#define SPARSEPOSE_TRAIN_ISATTY(fd) _isatty(fd)
-#else
-#include <unistd.h>
-#define SPARSEPOSE_TRAIN_ISATTY(fd) isatty(fd)
-#endif
+
+#include "../io/progress.hpp"
 
 namespace sparsepose::train {
 
-inline std::string format_duration(double seconds) {
-    if (!(seconds >= 0) || seconds > 1e7) return "?";
-    const auto s = static_cast<long long>(seconds + 0.5);
-    char buf[32];
-    if (s >= 3600) std::snprintf(buf, sizeof buf, "%lldh%02lldm", s / 3600, (s / 60) % 60);
-    else if (s >= 60) std::snprintf(buf, sizeof buf, "%lldm%02llds", s / 60, s % 60);
-    else std::snprintf(buf, sizeof buf, "%llds", s);
-    return buf;
-}
+using io::format_duration;
 
 class TrainProgress {
 public:
@@ -37,28 +24,23 @@ public:
 
     // enabled = false: silent. start_step: steps already done (resume); total_steps: of the whole run.
     TrainProgress(bool enabled, std::string stage, int64_t start_step, int64_t total_steps, std::ostream& os = std::cerr)
-        : enabled_(enabled), tty_(SPARSEPOSE_TRAIN_ISATTY(2) != 0 && &os == &std::cerr), stage_(std::move(stage)),
-          start_step_(start_step), total_(total_steps), os_(&os), start_(Clock::now()), last_(start_) {}
+        : line_(enabled, os), enabled_(enabled), stage_(std::move(stage)), start_step_(start_step), total_(total_steps),
+          start_(Clock::now()), last_line_(start_) {}
 
     // After each optimizer step.
     void update(int64_t epoch, int64_t epochs, int64_t step, const std::vector<std::pair<std::string, double>>& terms,
                 bool end_of_epoch = false) {
         if (!enabled_) return;
         const auto now = Clock::now();
-        const double since = std::chrono::duration<double>(now - last_).count();
-        const bool due = tty_ ? since >= 0.2 : since >= 10.0;
-        if (!due && !end_of_epoch && step != total_) return;
-        last_ = now;
+        // Off a terminal: a line every 10 s, at each epoch's end and at the last step.
+        const bool milestone = end_of_epoch || step == total_ || std::chrono::duration<double>(now - last_line_).count() >= 10.0;
+        if (!line_.terminal() && !milestone) return;
+        if (milestone) last_line_ = now;
         const double elapsed = std::chrono::duration<double>(now - start_).count();
         const double rate = elapsed > 0 ? static_cast<double>(step - start_step_) / elapsed : 0.0;
         std::ostringstream o;
         o << "[" << stage_ << "] epoch " << epoch + 1 << "/" << epochs << "  step " << step << "/" << total_ << " ";
-        if (tty_) {
-            const int width = 18;
-            const int filled = total_ > 0 ? static_cast<int>(width * step / total_) : 0;
-            o << "[" << std::string(static_cast<size_t>(filled), '#') << std::string(static_cast<size_t>(width - filled), '.')
-              << "] ";
-        }
+        if (line_.terminal()) o << io::progress_bar(step, total_, 18) << " ";
         char buf[64];
         for (const auto& [name, v] : terms) {
             std::snprintf(buf, sizeof buf, " %s %.4g", name.c_str(), v);
@@ -67,35 +49,19 @@ public:
         std::snprintf(buf, sizeof buf, "  %.2f steps/s", rate);
         o << buf;
         if (rate > 0) o << "  ETA " << format_duration(static_cast<double>(total_ - step) / rate);
-        if (tty_) {
-            std::string line = o.str();
-            if (line.size() > 160) line = line.substr(0, 160);
-            *os_ << "\r" << line << "\033[K" << std::flush;
-            dirty_ = true;
-        } else {
-            *os_ << o.str() << "\n" << std::flush;
-        }
+        line_.show(o.str(), milestone);
     }
 
     // A message on its own line (validation results, notes).
-    void message(const std::string& text) {
-        if (!enabled_) return;
-        if (dirty_) *os_ << "\n";
-        dirty_ = false;
-        *os_ << text << "\n" << std::flush;
-    }
-    void finish() {
-        if (enabled_ && dirty_) *os_ << "\n" << std::flush;
-        dirty_ = false;
-    }
+    void message(const std::string& text) { line_.message(text); }
+    void finish() { line_.finish(); }
 
 private:
-    bool enabled_, tty_;
+    io::Progress line_;
+    bool enabled_;
     std::string stage_;
     int64_t start_step_, total_;
-    std::ostream* os_;
-    Clock::time_point start_, last_;
-    bool dirty_ = false;
+    Clock::time_point start_, last_line_;
 };
 
 }  // namespace sparsepose::train

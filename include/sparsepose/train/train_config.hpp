@@ -9,7 +9,7 @@
 //     "sequence": {the same keys except augment.offset_m, plus "latent_yaw_copies"} }
 //
 // Every key is optional and defaults to the paper's setting of that stage (the *_defaults() below;
-// shared/reference/mpsspe_code.md section 5 for the sequence model, MotionCLIP's paper_model for the
+// the authors' released code for the sequence model, MotionCLIP's paper_model for the
 // prior). Unknown keys, wrong JSON types and impossible values are errors naming the file and the key
 // path ("small.json: train.sequence.schedule.step_size: must be a positive integer, got 0").
 //
@@ -104,7 +104,7 @@ inline StageConfig sparse_defaults() {
     return c;
 }
 inline StageConfig sequence_defaults() {
-    StageConfig c;  // mpsspe_code.md 5: Adam lr 0.002, StepLR(15, 0.5), batch 128, 150 epochs, no clipping
+    StageConfig c;  // the authors' code: Adam lr 0.002, StepLR(15, 0.5), batch 128, 150 epochs, no clipping
     c.epochs = 150;
     c.batch = 128;
     c.lr = 0.002;

@@ -5,7 +5,7 @@
 //  - for_ranges(n, f): calls f(begin, end) over [0, n). At or above kParallelElements elements, outside
 //    any parallel region and with more than one thread, it opens ONE OpenMP region and gives each thread
 //    one contiguous static chunk; below that it is a plain loop (one region per tiny op would cost more
-//    than the op, engines.md 4.4).
+//    than the op, docs/design.md, Threads).
 //  - for_rows(rows, cols, f): the same over rows of a [rows, cols] view, f(row_begin, row_end); a row is
 //    never split, so a per-row reduction (softmax, layer norm, norms) is done by one thread in a fixed
 //    order and the result does not depend on the thread count.

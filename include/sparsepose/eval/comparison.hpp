@@ -1,0 +1,204 @@
+#pragma once
+// Evaluating trained runs side by side: the comparison `sparsepose eval` and `sparsepose demo` print.
+//
+// A run is a finished sequence-stage run directory (RUN_DIR/model.safetensors of kind sequence_model).
+// Its sparse encoder run (unless it is the No Motion Prior ablation) is the one it was trained with: the
+// "inputs.sparse" path of RUN_DIR/run.json (as given to `sparsepose train seq --sparse`; tried as given,
+// then relative to RUN_DIR's parent), checked against the "sparse_model_crc32" of the run's weights; or
+// EvalRequest::sparse_dir for every run. kMeanPoseRun is the mean-pose baseline (model/baselines.hpp).
+// Every run is evaluated causally by eval::evaluate (evaluate.hpp); the results are printed as tables
+// (rows = models, columns = the metrics of docs/metrics.md), and optionally written as the metrics JSON
+// and as prediction files (predictions_writer.hpp).
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "../core/parallel.hpp"
+#include "../io/progress.hpp"
+#include "../model/baselines.hpp"
+#include "../model/model_io.hpp"
+#include "../train/run_dir.hpp"
+#include "../train/sequence_run.hpp"
+#include "evaluate.hpp"
+#include "predictions_writer.hpp"
+
+namespace sparsepose::eval {
+
+inline constexpr const char* kMeanPoseRun = "baseline:mean-pose";
+
+struct EvalRequest {
+    std::vector<std::string> runs;  // run directories or kMeanPoseRun
+    std::vector<std::string> names; // display names (empty: directory names; the baseline: "mean-pose")
+    std::string data_dir, split = "test";
+    std::string sparse_dir;         // overrides every run's sparse encoder run ("" = from run.json)
+    std::string md_encoder;         // a prior run for Motion Distance / FID ("" = n/a)
+    int motion_stride = 1;          // Motion Distance / FID windows end at every motion_stride-th frame
+    std::string json_out, predictions_dir;
+    bool progress = true;
+    std::ostream* out = &std::cout;
+};
+
+namespace detail {
+
+inline std::string run_display_name(const std::string& run) {
+    if (run == kMeanPoseRun) return "mean-pose";
+    std::filesystem::path p(run);
+    std::string n = p.filename().string();
+    if (n.empty() || n == ".") n = p.parent_path().filename().string();
+    return n.empty() ? run : n;
+}
+
+// A loaded sequence-stage run: its models and predictor.
+struct LoadedRun {
+    std::unique_ptr<model::SequenceModel<float>> seq;
+    std::unique_ptr<model::SparseMotionEncoder<float>> sparse;
+    std::unique_ptr<SequenceModelPredictor<float>> predictor;
+};
+
+// The run and its sparse encoder run are resolved and CRC-checked by train/sequence_run.hpp (shared with
+// `sparsepose export`).
+inline LoadedRun load_sequence_run(const std::string& run_dir, const std::string& sparse_override) {
+    LoadedRun r;
+    const train::SequenceRunFiles files = train::open_sequence_run(run_dir, sparse_override, "eval", "--run");
+    r.seq = std::make_unique<model::SequenceModel<float>>(files.seq.config);
+    model::load_model(files.seq.path, *r.seq);
+    if (files.sparse) {
+        r.sparse = std::make_unique<model::SparseMotionEncoder<float>>(files.sparse->config);
+        model::load_model(files.sparse->path, *r.sparse);
+    }
+    r.predictor = std::make_unique<SequenceModelPredictor<float>>(*r.seq, r.sparse.get(), files.seq.config.window);
+    return r;
+}
+
+}  // namespace detail
+
+// The metrics JSON of the eval command: {"models": [{"name", "frames", "metrics", "full_history"}]}.
+inline std::string eval_json(const std::vector<ModelResult>& results, const std::string& split) {
+    std::ostringstream os;
+    os << "{\"format\": \"sparsepose-eval\", \"version\": 1, \"split\": " << nlohmann::json(split).dump() << ", \"models\": [";
+    for (size_t i = 0; i < results.size(); ++i) {
+        const auto& r = results[i];
+        os << (i ? ",\n  " : "\n  ") << "{\"name\": " << nlohmann::json(r.name).dump() << ", \"frames\": " << r.all.frames
+           << ", \"full_history_frames\": " << r.full_history.frames << ",\n   \"metrics\": " << r.all.to_json()
+           << ",\n   \"full_history\": " << r.full_history.to_json() << "}";
+    }
+    os << "\n]}\n";
+    return os.str();
+}
+
+// The Table-1-style comparison: rows = models, columns = metrics.
+inline void print_eval_table(std::ostream& os, const std::vector<ModelResult>& results, bool full_history) {
+    struct Col {
+        Metric m;
+        const char* head;
+    };
+    const Col cols[] = {{Metric::Mpjpe, "MPJPE"},         {Metric::LegsMpjpe, "Legs"},
+                        {Metric::GlobalMpjpe, "Global"},  {Metric::Mpjve, "MPJVE"},
+                        {Metric::Mpjre, "MPJRE"},         {Metric::Jitter, "Jitter"},
+                        {Metric::HandPe, "HandPE"},       {Metric::UpperPe, "UpperPE"},
+                        {Metric::LowerPe, "LowerPE"},     {Metric::RootPe, "RootPE"},
+                        {Metric::MotionDistance, "MotionDist"}, {Metric::Fid, "FID"},
+                        {Metric::FootSliding, "FootSlide"}};
+    size_t wname = 5;
+    for (const auto& r : results) wname = std::max(wname, r.name.size());
+    os << (full_history ? "frames with a full 60-frame history" : "every frame")
+       << " (cm, cm/s, deg, jitter 10^2 m/s^3, foot sliding cm/frame):\n";
+    os << std::left << std::setw(static_cast<int>(wname)) << "model" << std::right << std::setw(8) << "frames";
+    for (const auto& c : cols) os << std::setw(11) << c.head;
+    os << "\n";
+    for (const auto& r : results) {
+        const MetricsReport& m = full_history ? r.full_history : r.all;
+        os << std::left << std::setw(static_cast<int>(wname)) << r.name << std::right << std::setw(8) << m.frames;
+        for (const auto& c : cols) os << std::setw(11) << format_metric(m[c.m]);
+        os << "\n";
+    }
+}
+
+// Evaluates every requested run; prints the tables; writes the JSON / predictions when asked.
+inline std::vector<ModelResult> run_eval(const EvalRequest& q) {
+    std::ostream& out = *q.out;
+    if (q.runs.empty()) fail("eval: no run given (--run RUN_DIR or --run ", kMeanPoseRun, ")");
+    if (q.data_dir.empty()) fail("eval: no dataset given (--data DIR)");
+    if (q.motion_stride < 1) fail("eval: --md-stride must be >= 1, got ", q.motion_stride);
+    std::vector<std::string> names = q.names;
+    if (names.empty())
+        for (const auto& r : q.runs) names.push_back(detail::run_display_name(r));
+    if (names.size() != q.runs.size()) fail("eval: ", names.size(), " names for ", q.runs.size(), " runs");
+    for (size_t i = 0; i < names.size(); ++i)
+        for (size_t k = 0; k < i; ++k)
+            if (names[i] == names[k]) fail("eval: two runs have the name '", names[i], "' (", q.runs[k], ", ", q.runs[i], ")");
+
+    const data::Dataset ds = data::Dataset::open(q.data_dir);
+    const std::vector<EvalSequence> seqs = load_eval_sequences(ds, q.split);
+    const body::Skeleton skeleton = dataset_skeleton(ds);
+    int64_t frames = 0;
+    for (const auto& s : seqs) frames += s.frames();
+    out << "eval: " << seqs.size() << " " << q.split << " sequences, " << frames << " frames, " << num_threads()
+        << " thread(s)\n";
+
+    EvalOptions opt;
+    opt.keep_predictions = !q.predictions_dir.empty();
+    opt.metrics.motion_stride = q.motion_stride;
+    std::unique_ptr<model::MotionPrior<float>> md;
+    if (!q.md_encoder.empty()) {
+        const train::RunModel pm = train::open_run(q.md_encoder, train::Stage::prior, "--md-encoder");
+        md = std::make_unique<model::MotionPrior<float>>(pm.config);
+        model::load_model(pm.path, *md);
+        opt.metrics.batch_encoder = prior_batch_encoder(*md, 256);
+        opt.metrics.motion_window = static_cast<int>(md->window());
+        out << "Motion Distance / FID: the full motion encoder of " << q.md_encoder << " (window " << md->window()
+            << ", every " << q.motion_stride << " frame(s))\n";
+    } else {
+        out << "Motion Distance / FID: n/a (no --md-encoder)\n";
+    }
+
+    std::vector<ModelResult> results;
+    for (size_t i = 0; i < q.runs.size(); ++i) {
+        const auto t0 = std::chrono::steady_clock::now();
+        ModelResult r;
+        io::ItemProgress line(q.progress, "eval " + names[i], "sequences");
+        opt.progress = [&line](size_t d, size_t n, const std::string& s) { line.update(static_cast<int64_t>(d), static_cast<int64_t>(n), s); };
+        if (q.runs[i] == kMeanPoseRun) {
+            const model::MeanPoseBaseline b = model::MeanPoseBaseline::fit(ds.load_split("train"));
+            Predictor p = [&b](const EvalSequence& s) { return b.predict(s.sparse); };
+            r = evaluate(names[i], p, seqs, skeleton, opt);
+        } else {
+            const detail::LoadedRun lr = detail::load_sequence_run(q.runs[i], q.sparse_dir);
+            const SequenceModelPredictor<float>* pp = lr.predictor.get();
+            Predictor p = [pp](const EvalSequence& s) { return (*pp)(s); };
+            r = evaluate(names[i], p, seqs, skeleton, opt);
+        }
+        line.finish();
+        const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        out << "  " << names[i] << ": " << std::fixed << std::setprecision(1) << secs << " s\n" << std::defaultfloat;
+        if (!q.predictions_dir.empty()) {
+            write_predictions(q.predictions_dir, r, seqs);
+            r.predictions.clear();
+        }
+        results.push_back(std::move(r));
+    }
+    out << "\n";
+    print_eval_table(out, results, false);
+    out << "\n";
+    print_eval_table(out, results, true);
+    if (!q.json_out.empty()) {
+        const std::filesystem::path jp(q.json_out);
+        if (jp.has_parent_path()) std::filesystem::create_directories(jp.parent_path());
+        std::ofstream f(q.json_out);
+        if (!f) fail("eval: cannot write ", q.json_out);
+        f << eval_json(results, q.split);
+        if (!f) fail("eval: writing ", q.json_out, " failed");
+        out << "\nwrote " << q.json_out << "\n";
+    }
+    if (!q.predictions_dir.empty()) out << "wrote the predicted and true motion to " << q.predictions_dir << "/<model>/\n";
+    return results;
+}
+
+}  // namespace sparsepose::eval
