@@ -23,6 +23,9 @@ option(SPARSEPOSE_BUILD_EXAMPLES "Build the examples" ${SPARSEPOSE_MAIN_PROJECT}
 option(SPARSEPOSE_BUILD_BENCHMARKS "Build the benchmarks in bench/" ${SPARSEPOSE_MAIN_PROJECT})
 option(SPARSEPOSE_USE_OPENMP "Use OpenMP threads (OFF: single-threaded, same results)" ON)
 option(SPARSEPOSE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+# Compile the test suites and the tool as a few large translation units (CMake unity builds): most of the
+# build time is instantiating and compiling the same templates in every unit (docs/design.md, "Tests and CI").
+option(SPARSEPOSE_UNITY_BUILD "Build the tests and the tool as a few large translation units" ON)
 option(SPARSEPOSE_BROWSER_TESTS "Register the viewer test that runs headless chromium (tests/viewer_browser_test.sh)" ON)
 # -march=native for our own tools/tests/benchmarks only: without it Eigen's GEMM uses SSE2 and runs at a
 # fraction of the machine's peak. ON by default for the top-level project; never set on the INTERFACE target.

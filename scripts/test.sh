@@ -4,102 +4,154 @@
 #   1. g++ Release: every test (unit and long), the tool, the examples and the benchmarks;
 #   2. the installed package: `cmake --install` to a staging prefix, then examples/consumer (C++) and
 #      examples/c_tracker (plain C, the sparsepose_c shared library) build against find_package(sparsepose) and run;
-#   3. clang++ Release: the umbrella header (every header, two translation units) and the core suites;
-#   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: every unit-test suite;
+#   3. clang++ Release: the core suites (tests_core: the engine, the gradient-check table, and every header
+#      compiled in two translation units of one program);
+#   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: every unit test;
 #   5. g++ without OpenMP (single-threaded): the same as clang++.
 # Ends with one line "N passed, N failed" over all ctest runs. Exit status 0 only if everything passed.
-# CI allows 90 minutes on 2 cores and we keep it under 25: compiling is the cost, so each leg builds only
-# what it tests (docs/design.md, "Tests and CI"); the time of each leg is printed at its end.
+#
+# CI allows 90 minutes on 2 cores and we keep it under 25. Compiling is nearly all of the cost, so each leg
+# builds only what it tests, the tests are compiled as a few large translation units (docs/design.md,
+# "Tests and CI"), and the legs run two at a time (g++ with the sanitizers, then clang++ with no-OpenMP),
+# so that one leg's serial stretches (its last big unit, linking, running tests) overlap the other's
+# compiling. Each leg's output is printed when it ends, with its wall time.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/deps.sh || exit 1
 jobs=$(nproc 2>/dev/null || echo 2)
-total_pass=0
-total_fail=0
-status=0
+out=build-test
+mkdir -p "$out"
 
-# leg_done NAME: prints the wall time since the previous leg ended (or the start).
-leg_start=$SECONDS
-leg_done() {
-  echo "=== leg $1: $((SECONDS - leg_start)) s"
-  leg_start=$SECONDS
-}
+# Within a leg (a subshell writing $out/NAME.log): passed / failed counts go to $out/NAME.counts.
+leg_pass=0
+leg_fail=0
 
-# run_ctest DIR [ctest args...]: runs ctest and adds its counts to the totals.
+# run_ctest DIR [ctest args...]: runs ctest and adds its counts to the leg's.
 run_ctest() {
   local dir=$1; shift
   local log; log=$(mktemp)
-  (cd "$dir" && ctest --output-on-failure -j"$jobs" "$@") 2>&1 | tee "$log"
+  (cd "$dir" && ctest --output-on-failure -j"$jobs" "$@") > "$log" 2>&1
+  cat "$log"
   local line; line=$(grep -E "tests passed, [0-9]+ tests? failed out of [0-9]+" "$log" | tail -1)
   if [ -z "$line" ]; then
-    echo "ctest in $dir printed no summary"; status=1; total_fail=$((total_fail + 1))
+    echo "ctest in $dir printed no summary"; leg_fail=$((leg_fail + 1))
   else
     local failed total
     failed=$(echo "$line" | sed -E 's/.* ([0-9]+) tests? failed out of ([0-9]+).*/\1/')
     total=$(echo "$line" | sed -E 's/.* ([0-9]+) tests? failed out of ([0-9]+).*/\2/')
-    total_pass=$((total_pass + total - failed)); total_fail=$((total_fail + failed))
-    [ "$failed" -eq 0 ] || status=1
+    leg_pass=$((leg_pass + total - failed)); leg_fail=$((leg_fail + failed))
   fi
   rm -f "$log"
 }
 
 # build NAME TARGETS CMAKE_ARGS...: configures and builds TARGETS ("all", or a space-separated list) in
-# build-test/NAME; counts a build failure as a failure.
+# $out/NAME; a build failure counts as a failure.
 build() {
   local name=$1 targets=$2; shift 2
   echo "=== build $name ($targets)"
   local target_args=()
   [ "$targets" = all ] || for t in $targets; do target_args+=(--target "$t"); done
-  if ! { cmake -S . -B "build-test/$name" -G Ninja "$@" >/dev/null &&
-         cmake --build "build-test/$name" -j"$jobs" "${target_args[@]}"; }; then
-    echo "build $name FAILED"; status=1; total_fail=$((total_fail + 1)); return 1
+  if ! { cmake -S . -B "$out/$name" -G Ninja "$@" >/dev/null &&
+         cmake --build "$out/$name" -j"$jobs" "${target_args[@]}"; }; then
+    echo "build $name FAILED"; leg_fail=$((leg_fail + 1)); return 1
   fi
 }
 
-if build gcc all -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release; then
-  echo "=== test gcc (all)"
-  run_ctest build-test/gcc
-  echo "=== installed package + consumer"
-  rm -rf build-test/stage build-test/consumer
-  if cmake --install build-test/gcc --prefix "$PWD/build-test/stage" >/dev/null &&
-     cmake -S examples/consumer -B build-test/consumer -G Ninja -DCMAKE_PREFIX_PATH="$PWD/build-test/stage" >/dev/null &&
-     cmake --build build-test/consumer -j"$jobs" && build-test/consumer/consumer; then
-    echo "consumer: OK"; total_pass=$((total_pass + 1))
-  else
-    echo "consumer: FAILED"; status=1; total_fail=$((total_fail + 1))
+# check NAME COMMAND...: one pass or fail.
+check() {
+  local name=$1; shift
+  if "$@"; then echo "$name: OK"; leg_pass=$((leg_pass + 1)); else echo "$name: FAILED"; leg_fail=$((leg_fail + 1)); fi
+}
+
+consumer() {
+  rm -rf "$out/consumer"
+  cmake -S examples/consumer -B "$out/consumer" -G Ninja -DCMAKE_PREFIX_PATH="$PWD/$out/stage" >/dev/null &&
+    cmake --build "$out/consumer" -j"$jobs" && "$out/consumer/consumer"
+}
+
+# The C API from plain C against the installed package (sparsepose::sparsepose_c), on the bundled tiny model.
+c_tracker() {
+  rm -rf "$out/c_tracker"
+  cmake -S examples/c_tracker -B "$out/c_tracker" -G Ninja -DCMAKE_PREFIX_PATH="$PWD/$out/stage" >/dev/null &&
+    cmake --build "$out/c_tracker" -j"$jobs" &&
+    "$out/c_tracker/c_tracker" data/models/tiny_tracker.safetensors 2 | tail -1
+}
+
+leg_gcc() {
+  if build gcc all -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release; then
+    echo "=== test gcc (all)"
+    run_ctest "$out/gcc"
+    echo "=== installed package + consumer"
+    rm -rf "$out/stage"
+    if cmake --install "$out/gcc" --prefix "$PWD/$out/stage" >/dev/null; then
+      check consumer consumer
+      check c_tracker c_tracker
+    else
+      echo "install FAILED"; leg_fail=$((leg_fail + 1))
+    fi
   fi
-  # The C API from plain C against the installed package (sparsepose::sparsepose_c), on the bundled tiny model.
-  rm -rf build-test/c_tracker
-  if cmake -S examples/c_tracker -B build-test/c_tracker -G Ninja -DCMAKE_PREFIX_PATH="$PWD/build-test/stage" >/dev/null &&
-     cmake --build build-test/c_tracker -j"$jobs" &&
-     build-test/c_tracker/c_tracker data/models/tiny_tracker.safetensors 2 | tail -1; then
-    echo "c_tracker: OK"; total_pass=$((total_pass + 1))
-  else
-    echo "c_tracker: FAILED"; status=1; total_fail=$((total_fail + 1))
+}
+
+# The sanitizer build compiles every unit suite into one executable of two translation units
+# (SPARSEPOSE_TEST_BATCHES=2) with line tables only (-g1: enough for the sanitizers' stack traces; full
+# -g costs 40 % more compile time). The tool is not built: the g++ leg tests its commands end to end.
+leg_asan() {
+  if build asan sparsepose_unit_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" \
+       -DSPARSEPOSE_SANITIZE=ON -DSPARSEPOSE_TEST_BATCHES=2 -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF \
+       -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
+    echo "=== test asan+ubsan (unit)"
+    ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 run_ctest "$out/asan" -L unit
   fi
-fi
-leg_done gcc+package
-# The other builds compile less, because CI's time is bounded: the sanitizer build every unit-test suite (not
-# the tool, whose commands the gcc build tests end to end); the clang++ and no-OpenMP builds the umbrella
-# header and the core suites (ctest label "core").
-if build clang sparsepose_core_tests -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
-     -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
-  echo "=== test clang (core)"
-  run_ctest build-test/clang -L core
-fi
-leg_done clang
-if build asan sparsepose_unit_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
-     -DSPARSEPOSE_SANITIZE=ON -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
-  echo "=== test asan+ubsan (unit)"
-  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 run_ctest build-test/asan -L unit
-fi
-leg_done asan
-if build noomp sparsepose_core_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_USE_OPENMP=OFF \
-     -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
-  echo "=== test without OpenMP (core)"
-  run_ctest build-test/noomp -L core
-fi
-leg_done noomp
+}
+
+# The clang++ and no-OpenMP builds: tests_core (ctest label "core"), which also compiles every header.
+leg_clang() {
+  if build clang sparsepose_core_tests -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
+       -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
+    echo "=== test clang (core)"
+    run_ctest "$out/clang" -L core
+  fi
+}
+
+leg_noomp() {
+  if build noomp sparsepose_core_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_USE_OPENMP=OFF \
+       -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
+    echo "=== test without OpenMP (core)"
+    run_ctest "$out/noomp" -L core
+  fi
+}
+
+# run_leg NAME: runs leg_NAME in the background, its output to $out/NAME.log, its counts to $out/NAME.counts.
+run_leg() {
+  local name=$1
+  (
+    start=$SECONDS
+    "leg_$name"
+    echo "=== leg $name: $((SECONDS - start)) s, ${leg_pass} passed, ${leg_fail} failed"
+    echo "$leg_pass $leg_fail" > "$out/$name.counts"
+  ) > "$out/$name.log" 2>&1 &
+}
+
+total_pass=0
+total_fail=0
+# finish_leg NAME: prints the leg's log and adds its counts (a leg that wrote none failed).
+finish_leg() {
+  local name=$1
+  cat "$out/$name.log"
+  if [ -f "$out/$name.counts" ]; then
+    read -r p f < "$out/$name.counts"
+    total_pass=$((total_pass + p)); total_fail=$((total_fail + f))
+  else
+    echo "leg $name ended without counts"; total_fail=$((total_fail + 1))
+  fi
+}
+
+rm -f "$out"/*.counts "$out"/*.log
+for pair in "gcc asan" "clang noomp"; do
+  for name in $pair; do run_leg "$name"; done
+  wait
+  for name in $pair; do finish_leg "$name"; done
+done
 echo "=== total: ${SECONDS} s"
 echo "${total_pass} passed, ${total_fail} failed"
-exit $status
+[ "$total_fail" -eq 0 ]

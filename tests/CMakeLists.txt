@@ -12,21 +12,45 @@ add_custom_target(sparsepose_unit_tests)
 add_custom_target(sparsepose_core_tests)
 
 # Build time is what CI pays for (scripts/test.sh builds the tests four ways on 2 cores): every
-# translation unit re-parses Eigen, nlohmann-json and most of our headers, and instantiates their
-# templates, about 30-50 CPU-seconds before a line of the test itself. So the tests are grouped into a
+# translation unit parses Eigen, nlohmann-json and our headers and instantiates the templates it uses, and
+# a sanitizer build instruments all of that; the tests themselves are small. So the tests are grouped into a
 # few executables by area, each compiled as one translation unit (CMake's unity build); every test file
 # keeps its helpers in a namespace named after the file (test_util.hpp holds the shared ones).
 #
-# sparsepose_add_test(NAME SOURCES... [LABELS label...] [CORE])
+# SPARSEPOSE_TEST_BATCHES=2 instead builds every area's tests into ONE executable, tests_unit, compiled
+# as two translation units (halves a and b, one per core): the least compiling there is for a build that
+# only runs the unit tests (the sanitizer build of scripts/test.sh).
+set(SPARSEPOSE_TEST_BATCHES 0 CACHE STRING "0: one test executable per area; 2: all area suites in one executable of two units")
+set_property(GLOBAL PROPERTY sparsepose_combined_sources "")
+#
+# sparsepose_add_test(NAME SOURCES... [LABELS label...] [CORE] [AREA] [HALF a|b])
 # Labels: "unit" (fast; the sanitizer build runs these), "long" (training runs; Release builds only).
-# CORE: also built and run by the clang++ and no-OpenMP builds.
+# CORE: also built and run by the clang++ and no-OpenMP builds. AREA: an area suite; it joins tests_unit
+# when SPARSEPOSE_TEST_BATCHES > 0, in the translation unit HALF names (the halves are balanced by
+# measured compile time). Sources may carry a UNITY_GROUP of their own (tests_core).
 function(sparsepose_add_test name)
-  cmake_parse_arguments(ARG "CORE" "" "SOURCES;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "CORE;AREA" "HALF" "SOURCES;LABELS" ${ARGN})
+  if(ARG_AREA AND SPARSEPOSE_TEST_BATCHES GREATER 0)
+    foreach(src ${ARG_SOURCES})
+      get_source_file_property(group ${src} UNITY_GROUP)
+      if(NOT group)
+        set_source_files_properties(${src} PROPERTIES UNITY_GROUP ${ARG_HALF})
+      endif()
+    endforeach()
+    set_property(GLOBAL APPEND PROPERTY sparsepose_combined_sources ${ARG_SOURCES})
+    return()
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE sparsepose_test_main sparsepose_dev doctest::doctest)
   list(LENGTH ARG_SOURCES n_sources)
-  if(n_sources GREATER 1 AND NOT name STREQUAL "test_two_tu")
-    set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
+  if(SPARSEPOSE_UNITY_BUILD AND n_sources GREATER 1)
+    list(GET ARG_SOURCES 0 first_source)
+    get_source_file_property(group ${first_source} UNITY_GROUP)
+    if(group)
+      set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)
+    else()
+      set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
+    endif()
   endif()
   if(NOT ARG_LABELS)
     set(ARG_LABELS unit)
@@ -43,17 +67,28 @@ function(sparsepose_add_test name)
 endfunction()
 
 # By area. A new test file joins the group of its area.
-sparsepose_add_test(tests_core CORE SOURCES test_core.cpp test_gemm.cpp test_ops.cpp)
-sparsepose_add_test(tests_nn CORE SOURCES test_nn.cpp test_optim.cpp)
-sparsepose_add_test(test_gradcheck_table CORE SOURCES test_gradcheck_table.cpp)
-sparsepose_add_test(tests_body SOURCES test_body_rotations.cpp test_body_forward_kinematics.cpp test_body_rot6d_fixtures.cpp)
-sparsepose_add_test(tests_io SOURCES test_io_npy.cpp test_io_npz.cpp test_io_weights.cpp test_io_bvh.cpp)
-sparsepose_add_test(tests_data SOURCES test_data_amass.cpp test_data_dataset.cpp test_data_prepare.cpp
+#
+# tests_core: the engine (tensor, tape, gemm, ops, layers, optimizers, the gradient-check table) in two
+# translation units, a and b, that both include the umbrella header: so this program is also the check
+# that every header compiles (every build compiles it) and that two units that include all of them link
+# (a non-inline function in a header is a link error; test_two_tu_a.cpp / _b.cpp).
+set_source_files_properties(test_two_tu_a.cpp test_core.cpp test_gemm.cpp test_ops.cpp PROPERTIES UNITY_GROUP a)
+set_source_files_properties(test_two_tu_b.cpp test_gradcheck_table.cpp test_nn.cpp test_optim.cpp PROPERTIES UNITY_GROUP b)
+sparsepose_add_test(tests_core AREA CORE SOURCES test_two_tu_a.cpp test_core.cpp test_gemm.cpp test_ops.cpp
+                    test_two_tu_b.cpp test_gradcheck_table.cpp test_nn.cpp test_optim.cpp)
+sparsepose_add_test(tests_body AREA HALF a SOURCES test_body_rotations.cpp test_body_forward_kinematics.cpp
+                    test_body_rot6d_fixtures.cpp)
+sparsepose_add_test(tests_io AREA HALF a SOURCES test_io_npy.cpp test_io_npz.cpp test_io_weights.cpp test_io_bvh.cpp)
+sparsepose_add_test(tests_data AREA HALF a SOURCES test_data_amass.cpp test_data_dataset.cpp test_data_prepare.cpp
                     test_data_sparse_signals.cpp)
-sparsepose_add_test(tests_model SOURCES test_model.cpp test_eval.cpp test_eval_evaluate.cpp test_train.cpp)
-sparsepose_add_test(tests_runtime SOURCES test_runtime_pipeline.cpp test_runtime_tracker.cpp test_runtime_c_api.cpp)
-target_link_libraries(tests_runtime PRIVATE sparsepose_c)
-sparsepose_add_test(tests_tools SOURCES test_cmd_fk.cpp test_cmd_track.cpp test_fixtures_tool.cpp test_repo_citations.cpp)
+sparsepose_add_test(tests_model AREA HALF b SOURCES test_model.cpp test_eval.cpp test_eval_evaluate.cpp test_train.cpp)
+sparsepose_add_test(tests_runtime AREA HALF a SOURCES test_runtime_pipeline.cpp test_runtime_tracker.cpp
+                    test_runtime_c_api.cpp)
+if(TARGET tests_runtime)
+  target_link_libraries(tests_runtime PRIVATE sparsepose_c)  # the C API test
+endif()
+sparsepose_add_test(tests_tools AREA HALF b SOURCES test_cmd_fk.cpp test_cmd_track.cpp test_fixtures_tool.cpp
+                    test_repo_citations.cpp)
 # Training runs and the full copies beside the repository: Release builds only.
 sparsepose_add_test(tests_long SOURCES test_train_long.cpp test_model_paper.cpp test_data_amass_shared.cpp LABELS long)
 if(SPARSEPOSE_BUILD_TOOLS)
@@ -61,9 +96,17 @@ if(SPARSEPOSE_BUILD_TOOLS)
   target_compile_definitions(tests_long PRIVATE SPARSEPOSE_TOOL_PATH="$<TARGET_FILE:sparsepose_tool>")
   add_dependencies(tests_long sparsepose_tool)
 endif()
-# Separate programs because they must be: the umbrella header in two translation units of one program
-# (a missing `inline` is a link error), and the two allocation-counting programs (they replace the
-# global operator new).
-sparsepose_add_test(test_two_tu CORE SOURCES test_two_tu_a.cpp test_two_tu_b.cpp)
+# Separate programs because they must be: the two allocation-counting programs (they replace the global
+# operator new).
 sparsepose_add_test(test_runtime_no_alloc SOURCES test_runtime_no_alloc.cpp)
 sparsepose_add_test(test_runtime_tracker_no_alloc SOURCES test_runtime_tracker_no_alloc.cpp)
+
+if(SPARSEPOSE_TEST_BATCHES GREATER 0)
+  get_property(_sp_sources GLOBAL PROPERTY sparsepose_combined_sources)
+  add_executable(tests_unit ${_sp_sources})
+  target_link_libraries(tests_unit PRIVATE sparsepose_test_main sparsepose_dev doctest::doctest sparsepose_c)
+  set_target_properties(tests_unit PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)
+  add_dependencies(sparsepose_unit_tests tests_unit)
+  doctest_discover_tests(tests_unit PROPERTIES LABELS unit
+    ENVIRONMENT "SPARSEPOSE_TEST_DATA=${CMAKE_CURRENT_SOURCE_DIR}/data")
+endif()

@@ -1,7 +1,12 @@
 // Tensor, tape and GEMM basics. Expected numbers are worked by hand or come from gemm_ref.
 #include <doctest/doctest.h>
 
-#include <sparsepose/sparsepose.hpp>
+#include <sparsepose/core/gemm.hpp>
+#include <sparsepose/core/ops.hpp>
+#include <sparsepose/core/parallel.hpp>
+#include <sparsepose/core/rng.hpp>
+#include <sparsepose/core/tape.hpp>
+#include <sparsepose/core/tensor.hpp>
 #include "test_util.hpp"
 
 namespace test_core {

@@ -7,7 +7,6 @@
 #include <regex>
 #include <set>
 #include <sparsepose/gradcheck_table.hpp>
-#include <sparsepose/sparsepose.hpp>
 #include "test_util.hpp"
 
 namespace test_gradcheck_table {

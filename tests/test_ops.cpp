@@ -9,7 +9,11 @@
 #include <cstdlib>
 #include <filesystem>
 #include <limits>
-#include <sparsepose/sparsepose.hpp>
+#include <sparsepose/core/gradcheck.hpp>
+#include <sparsepose/core/init.hpp>
+#include <sparsepose/core/ops.hpp>
+#include <sparsepose/core/rng.hpp>
+#include <sparsepose/core/tape.hpp>
 #include <string>
 #include <utility>
 #include <vector>

@@ -1,3 +1,4 @@
+// The second translation unit of the two-unit check (test_two_tu_a.cpp): the umbrella header again.
 #include <sparsepose/sparsepose.hpp>
 
 int two_tu_b_value() {

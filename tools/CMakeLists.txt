@@ -1,6 +1,25 @@
-# One translation unit per subcommand (tools/commands.hpp), so the tool builds on every core.
-add_executable(sparsepose_tool sparsepose.cpp cmd_demo.cpp cmd_eval.cpp cmd_export.cpp cmd_fixtures.cpp cmd_fk.cpp
-               cmd_gradcheck.cpp cmd_prepare.cpp cmd_track.cpp cmd_train.cpp cmd_view.cpp)
+# One source file per subcommand (tools/commands.hpp). With SPARSEPOSE_UNITY_BUILD (the default) they are
+# compiled as three translation units of related commands: the commands share most of the library's
+# templates, and every unit instantiates and compiles what it uses again, so three units build the tool in
+# about half the CPU time of ten while still using both cores. OFF: one unit per subcommand (quicker
+# rebuilds while working on one command).
+set(_sp_tool_groups
+  training  cmd_demo.cpp cmd_train.cpp cmd_eval.cpp
+  checks    cmd_gradcheck.cpp cmd_fixtures.cpp
+  data      sparsepose.cpp cmd_prepare.cpp cmd_fk.cpp cmd_export.cpp cmd_track.cpp cmd_view.cpp)
+set(_sp_tool_sources)
+foreach(_item ${_sp_tool_groups})
+  if(_item MATCHES "\\.cpp$")
+    list(APPEND _sp_tool_sources ${_item})
+    set_source_files_properties(${_item} PROPERTIES UNITY_GROUP ${_sp_group})
+  else()
+    set(_sp_group ${_item})
+  endif()
+endforeach()
+add_executable(sparsepose_tool ${_sp_tool_sources})
+if(SPARSEPOSE_UNITY_BUILD)
+  set_target_properties(sparsepose_tool PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)
+endif()
 set_target_properties(sparsepose_tool PROPERTIES OUTPUT_NAME sparsepose)
 target_link_libraries(sparsepose_tool PRIVATE sparsepose_dev)
 install(TARGETS sparsepose_tool RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
