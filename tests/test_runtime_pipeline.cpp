@@ -25,7 +25,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "../tools/cmd_export.hpp"
+#include <sparsepose/runtime/model_export.hpp>
 #include "test_util.hpp"
 
 namespace test_runtime_pipeline {
@@ -332,7 +332,7 @@ TEST_CASE("model bundle: every validation error names the file, the field and th
     fs::remove_all(dir);
 }
 
-// ---- sparsepose export (tools/cmd_export.hpp) over handmade run directories ------------------------------
+// ---- runtime::export_model (sparsepose export) over handmade run directories ------------------------------
 
 namespace {
 
@@ -359,12 +359,12 @@ TEST_CASE("export: a sequence run + its sparse run -> one tracker model, CRC and
     model::MotionPrior<float> prior(m.seq_cfg);
     make_run(pdir, prior, m.seq_cfg, "prior", {}, nlohmann::json::object());
     std::ostringstream log;
-    cli::ExportRequest q;
+    runtime::ExportRequest q;
     q.seq_dir = qdir.string();
     q.prior_dir = pdir.string();
     q.out = (dir / "out" / "model.safetensors").string();
     q.log = &log;
-    const runtime::ModelBundle b = cli::run_export(q);
+    const runtime::ModelBundle b = runtime::export_model(q);
     CHECK(log.str().find("wrote") != std::string::npos);
     CHECK(b.metadata.at("sparse_model_crc32") == std::to_string(crc));
     CHECK(b.metadata.count("prior_model_crc32") == 1);
@@ -378,29 +378,29 @@ TEST_CASE("export: a sequence run + its sparse run -> one tracker model, CRC and
     make_run(odir, other, m.sparse_cfg, "sparse", {}, nlohmann::json::object());
     fs::remove_all(sdir);
     fs::rename(odir, sdir);
-    CHECK(error_of([&] { cli::run_export(q); }).find("is not the one run") != std::string::npos);
+    CHECK(error_of([&] { runtime::export_model(q); }).find("is not the one run") != std::string::npos);
     // An explicit --sparse is taken as given.
     q.sparse_dir = sdir.string();
-    CHECK_NOTHROW(cli::run_export(q));
+    CHECK_NOTHROW(runtime::export_model(q));
     // The wrong stage for --prior / --seq.
     q.prior_dir = sdir.string();
-    CHECK(error_of([&] { cli::run_export(q); }).find("--prior") != std::string::npos);
+    CHECK(error_of([&] { runtime::export_model(q); }).find("--prior") != std::string::npos);
     q.prior_dir.clear();
     q.seq_dir = sdir.string();
-    CHECK(error_of([&] { cli::run_export(q); }).find("--seq") != std::string::npos);
+    CHECK(error_of([&] { runtime::export_model(q); }).find("--seq") != std::string::npos);
 
     // The No Motion Prior ablation exports without a sparse encoder, and refuses one.
     const Models nmp = make_models(6, 8, false);
     const fs::path ndir = dir / "nmp";
     make_run(ndir, *nmp.seq, nmp.seq_cfg, "seq", {}, nlohmann::json::object());
-    cli::ExportRequest qn;
+    runtime::ExportRequest qn;
     qn.seq_dir = ndir.string();
     qn.out = (dir / "nmp.safetensors").string();
     qn.log = &log;
-    const runtime::ModelBundle bn = cli::run_export(qn);
+    const runtime::ModelBundle bn = runtime::export_model(qn);
     CHECK(bn.sparse == nullptr);
     qn.sparse_dir = sdir.string();
-    CHECK(error_of([&] { cli::run_export(qn); }).find("No Motion Prior") != std::string::npos);
+    CHECK(error_of([&] { runtime::export_model(qn); }).find("No Motion Prior") != std::string::npos);
     fs::remove_all(dir.parent_path());
 }
 }  // namespace test_runtime_pipeline

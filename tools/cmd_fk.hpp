@@ -2,8 +2,9 @@
 // sparsepose fk: forward kinematics of an AMASS file's own frames (native rate, AMASS Z-up frame, no
 // resampling, frame change or grounding) to .npy joint positions and, optionally, global rotations.
 #include <iostream>
-#include <sparsepose/body/forward_kinematics.hpp>
+#include <optional>
 #include <sparsepose/data/amass.hpp>
+#include <sparsepose/data/motion_fk.hpp>
 #include <sparsepose/io/npy.hpp>
 #include <string>
 #include <vector>
@@ -11,39 +12,6 @@
 #include "cli.hpp"
 
 namespace sparsepose::cli {
-
-namespace detail {
-// The skeleton for --body: a fixed body at beta = 0, or `file`: the motion's gender and betas.
-inline body::Skeleton fk_skeleton(const std::string& choice, const data::Motion& m) {
-    if (choice == "file") {
-        if (m.betas.size() > static_cast<size_t>(body::kNumShapeBetas))
-            fail("fk: ", m.name, " has ", m.betas.size(), " betas; the SMPL+H shape model takes at most ",
-                 body::kNumShapeBetas);
-        return body::Skeleton::make(m.gender, m.betas.data(), static_cast<int>(m.betas.size()));
-    }
-    if (choice == "neutral" || choice == "male" || choice == "female")
-        return body::Skeleton::make(body::parse_body_model(choice));
-    throw UsageError("--body must be neutral, male, female or file, got '" + choice + "'");
-}
-
-// Loads the motion: a single-sequence file, or one sequence of a MoSh pack (--sequence).
-inline data::Motion fk_motion(const std::string& path, const std::optional<std::string>& sequence) {
-    const data::AmassFileInfo info = data::inspect_amass(path);
-    if (info.kind == data::AmassFileKind::no_poses) fail("fk: ", path, " has no 'poses' array (a shape-only file?)");
-    if (info.kind == data::AmassFileKind::mosh_pack) {
-        if (!sequence)
-            throw UsageError(path + " is a MoSh pack of " + std::to_string(info.sequences.size()) +
-                             " sequences; choose one with --sequence NAME (e.g. '" +
-                             (info.sequences.empty() ? std::string("?") : info.sequences.front()) + "')");
-        data::MoshPack pack(path);
-        const int64_t i = pack.find(*sequence);
-        if (i < 0) fail("fk: ", path, " has no sequence named '", *sequence, "'");
-        return pack.sequence(i);
-    }
-    if (sequence) throw UsageError("--sequence is for MoSh packs; " + path + " holds a single sequence");
-    return data::load_amass(path);
-}
-}  // namespace detail
 
 inline Command fk_command() {
     Command c;
@@ -83,31 +51,23 @@ inline Command fk_command() {
         if (body_choice != "neutral" && body_choice != "male" && body_choice != "female" && body_choice != "file")
             throw UsageError("--body must be neutral, male, female or file, got '" + body_choice + "'");
 
-        const data::Motion m = detail::fk_motion(input, args.value("sequence"));
-        const int64_t frames = m.frames();
-        if (first >= frames)
-            fail("fk: --first ", first, " is past the end of ", input, " (", frames, " frames: 0 .. ", frames - 1, ")");
-        const int64_t available = (frames - 1 - first) / stride + 1;
-        const int64_t count = args.value("count") ? args.integer("count", 0) : available;
-        if (count > available)
-            fail("fk: --first ", first, " --count ", count, " --stride ", stride, " needs source frame ",
-                 first + (count - 1) * stride, ", past the end of ", input, " (", frames, " frames)");
-        const body::Skeleton skeleton = detail::fk_skeleton(body_choice, m);
-
-        std::vector<double> poses(static_cast<size_t>(count * data::kPoseWidth)), trans(static_cast<size_t>(count * 3));
-        for (int64_t k = 0; k < count; ++k) {
-            const int64_t f = first + k * stride;
-            std::copy(m.pose(f), m.pose(f) + data::kPoseWidth, poses.begin() + k * data::kPoseWidth);
-            std::copy(m.trans.begin() + 3 * f, m.trans.begin() + 3 * f + 3, trans.begin() + 3 * k);
-        }
-        std::vector<double> G(static_cast<size_t>(count * 9 * body::kNumJoints)),
-            p(static_cast<size_t>(count * 3 * body::kNumJoints));
-        body::forward_kinematics_axis_angle<double>(poses.data(), data::kPoseWidth, trans.data(), count,
-                                                    skeleton.data(), G.data(), p.data());
-        io::write_npy(out, {count, body::kNumJoints, 3}, p.data());
-        if (auto rot = args.value("rotations")) io::write_npy(*rot, {count, body::kNumJoints, 3, 3}, G.data());
+        const std::optional<std::string> sequence = args.value("sequence");
+        const data::AmassFileInfo info = data::inspect_amass(input);
+        if (info.kind == data::AmassFileKind::mosh_pack && !sequence)
+            throw UsageError(input + " is a MoSh pack of " + std::to_string(info.sequences.size()) +
+                             " sequences; choose one with --sequence NAME (e.g. '" +
+                             (info.sequences.empty() ? std::string("?") : info.sequences.front()) + "')");
+        if ((info.kind == data::AmassFileKind::smplh || info.kind == data::AmassFileKind::smpl) && sequence)
+            throw UsageError("--sequence is for MoSh packs; " + input + " holds a single sequence");
+        const data::Motion m = data::load_motion_file(input, sequence, "fk");
+        const body::Skeleton skeleton = data::motion_skeleton(body_choice, m, "fk");
+        const data::SourceFramesFk fk =
+            data::source_frames_fk(m, skeleton, first, args.value("count") ? args.integer("count", 0) : -1, stride, input);
+        const int64_t count = fk.count;
+        io::write_npy(out, {count, body::kNumJoints, 3}, fk.joints.data());
+        if (auto rot = args.value("rotations")) io::write_npy(*rot, {count, body::kNumJoints, 3, 3}, fk.rotations.data());
         std::cout << "fk: " << count << " frames of " << m.name << " (" << body::body_model_name(m.gender) << ", "
-                  << m.source_fps << " fps, " << frames << " frames; first " << first << ", stride " << stride
+                  << m.source_fps << " fps, " << m.frames() << " frames; first " << first << ", stride " << stride
                   << "), body " << skeleton.describe() << " -> " << out << "\n";
         return kExitOk;
     };

@@ -54,6 +54,8 @@
 #include "io/progress.hpp"
 #include "eval/comparison.hpp"
 #include "runtime/pose_recorder.hpp"
+#include "runtime/model_export.hpp"
+#include "data/motion_fk.hpp"
 #include "eval/predictions_writer.hpp"
 #include "core/malloc_tuning.hpp"
 #include "core/gradcheck_cases.hpp"
