@@ -4,8 +4,7 @@
 #   1. g++ Release: every test (unit and long), the tool, the examples and the benchmarks;
 #   2. the installed package: `cmake --install` to a staging prefix, then examples/consumer (C++) and
 #      examples/c_tracker (plain C, the sparsepose_c shared library) build against find_package(sparsepose) and run;
-#   3. clang++ Release: the core suites (tests_core: the engine, the gradient-check table, and every header
-#      compiled in two translation units of one program);
+#   3. clang++ Release: the umbrella header (every header in one translation unit) and the core suites;
 #   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: every unit test;
 #   5. g++ without OpenMP (single-threaded): the same as clang++.
 # Ends with one line "N passed, N failed" over all ctest runs. Exit status 0 only if everything passed.
@@ -80,7 +79,8 @@ c_tracker() {
 leg_gcc() {
   if build gcc all -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release; then
     echo "=== test gcc (all)"
-    run_ctest "$out/gcc"
+    # _NOT_BUILT: test_umbrella, which only the clang++ and no-OpenMP builds compile (test_two_tu covers it here).
+    run_ctest "$out/gcc" -E _NOT_BUILT
     echo "=== installed package + consumer"
     rm -rf "$out/stage"
     if cmake --install "$out/gcc" --prefix "$PWD/$out/stage" >/dev/null; then
@@ -104,7 +104,7 @@ leg_asan() {
   fi
 }
 
-# The clang++ and no-OpenMP builds: tests_core (ctest label "core"), which also compiles every header.
+# The clang++ and no-OpenMP builds: the umbrella header and tests_core (ctest label "core").
 leg_clang() {
   if build clang sparsepose_core_tests -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
        -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then

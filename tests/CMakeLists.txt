@@ -24,7 +24,8 @@ set(SPARSEPOSE_TEST_BATCHES 0 CACHE STRING "0: one test executable per area; 2: 
 set_property(GLOBAL PROPERTY sparsepose_combined_sources "")
 #
 # sparsepose_add_test(NAME SOURCES... [LABELS label...] [CORE] [AREA] [HALF a|b])
-# Labels: "unit" (fast; the sanitizer build runs these), "long" (training runs; Release builds only).
+# Labels: "unit" (fast; the sanitizer build runs these), "long" (training runs; Release builds only),
+# "link" (the umbrella header compiles and links).
 # CORE: also built and run by the clang++ and no-OpenMP builds. AREA: an area suite; it joins tests_unit
 # when SPARSEPOSE_TEST_BATCHES > 0, in the translation unit HALF names (the halves are balanced by
 # measured compile time). Sources may carry a UNITY_GROUP of their own (tests_core).
@@ -43,7 +44,7 @@ function(sparsepose_add_test name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE sparsepose_test_main sparsepose_dev doctest::doctest)
   list(LENGTH ARG_SOURCES n_sources)
-  if(SPARSEPOSE_UNITY_BUILD AND n_sources GREATER 1)
+  if(SPARSEPOSE_UNITY_BUILD AND n_sources GREATER 1 AND NOT name MATCHES "^test_(two_tu|umbrella)$")
     list(GET ARG_SOURCES 0 first_source)
     get_source_file_property(group ${first_source} UNITY_GROUP)
     if(group)
@@ -69,13 +70,11 @@ endfunction()
 # By area. A new test file joins the group of its area.
 #
 # tests_core: the engine (tensor, tape, gemm, ops, layers, optimizers, the gradient-check table) in two
-# translation units, a and b, that both include the umbrella header: so this program is also the check
-# that every header compiles (every build compiles it) and that two units that include all of them link
-# (a non-inline function in a header is a link error; test_two_tu_a.cpp / _b.cpp).
-set_source_files_properties(test_two_tu_a.cpp test_core.cpp test_gemm.cpp test_ops.cpp PROPERTIES UNITY_GROUP a)
-set_source_files_properties(test_two_tu_b.cpp test_gradcheck_table.cpp test_nn.cpp test_optim.cpp PROPERTIES UNITY_GROUP b)
-sparsepose_add_test(tests_core AREA CORE SOURCES test_two_tu_a.cpp test_core.cpp test_gemm.cpp test_ops.cpp
-                    test_two_tu_b.cpp test_gradcheck_table.cpp test_nn.cpp test_optim.cpp)
+# translation units, a and b, so that it builds on both cores.
+set_source_files_properties(test_core.cpp test_gemm.cpp test_ops.cpp PROPERTIES UNITY_GROUP a)
+set_source_files_properties(test_gradcheck_table.cpp test_nn.cpp test_optim.cpp PROPERTIES UNITY_GROUP b)
+sparsepose_add_test(tests_core AREA CORE SOURCES test_core.cpp test_gemm.cpp test_ops.cpp
+                    test_gradcheck_table.cpp test_nn.cpp test_optim.cpp)
 sparsepose_add_test(tests_body AREA HALF a SOURCES test_body_rotations.cpp test_body_forward_kinematics.cpp
                     test_body_rot6d_fixtures.cpp)
 sparsepose_add_test(tests_io AREA HALF a SOURCES test_io_npy.cpp test_io_npz.cpp test_io_weights.cpp test_io_bvh.cpp)
@@ -96,8 +95,13 @@ if(SPARSEPOSE_BUILD_TOOLS)
   target_compile_definitions(tests_long PRIVATE SPARSEPOSE_TOOL_PATH="$<TARGET_FILE:sparsepose_tool>")
   add_dependencies(tests_long sparsepose_tool)
 endif()
-# Separate programs because they must be: the two allocation-counting programs (they replace the global
-# operator new).
+# Separate programs because they must be: the umbrella header (every header) in two translation units of
+# one program (a non-inline function in a header is a link error; the g++ build), the umbrella header in
+# one unit (every header compiles; built only by the clang++ and no-OpenMP builds, through
+# sparsepose_core_tests), and the two allocation-counting programs (they replace the global operator new).
+sparsepose_add_test(test_two_tu SOURCES test_two_tu_a.cpp test_two_tu_b.cpp LABELS link)
+sparsepose_add_test(test_umbrella CORE SOURCES test_two_tu_a.cpp test_umbrella_stub.cpp LABELS link)
+set_target_properties(test_umbrella PROPERTIES EXCLUDE_FROM_ALL ON)
 sparsepose_add_test(test_runtime_no_alloc SOURCES test_runtime_no_alloc.cpp)
 sparsepose_add_test(test_runtime_tracker_no_alloc SOURCES test_runtime_tracker_no_alloc.cpp)
 

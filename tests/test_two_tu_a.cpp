@@ -1,7 +1,6 @@
 // The umbrella header (the whole library) in two translation units of one program: a missing `inline`
-// is a link error. This file and test_two_tu_b.cpp are in the two different units of tests_core
-// (tests/CMakeLists.txt), which every build compiles: every header is compiled by both compilers, with
-// and without OpenMP and with the sanitizers.
+// is a link error (test_two_tu, the g++ build). The clang++ and no-OpenMP builds compile this file alone
+// (test_umbrella), so every header is compiled by both compilers, with and without OpenMP.
 #include <doctest/doctest.h>
 
 #include <filesystem>
