@@ -23,6 +23,9 @@ option(SPARSEPOSE_BUILD_EXAMPLES "Build the examples" ${SPARSEPOSE_MAIN_PROJECT}
 option(SPARSEPOSE_BUILD_BENCHMARKS "Build the benchmarks in bench/" ${SPARSEPOSE_MAIN_PROJECT})
 option(SPARSEPOSE_USE_OPENMP "Use OpenMP threads (OFF: single-threaded, same results)" ON)
 option(SPARSEPOSE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+# libFuzzer targets fuzz_<reader> for every reader of outside data (tests/fuzz/README.md): clang++ only;
+# each gets a ctest (label "fuzz") that replays its committed corpus.
+option(SPARSEPOSE_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (needs clang++)" OFF)
 option(SPARSEPOSE_BROWSER_TESTS "Register the viewer test that runs headless chromium (tests/viewer_browser_test.sh)" ON)
 # -march=native for our own tools/tests/benchmarks only: without it Eigen's GEMM uses SSE2 and runs at a
 # fraction of the machine's peak. ON by default for the top-level project; never set on the INTERFACE target.
@@ -95,6 +98,10 @@ set_target_properties(sparsepose_c PROPERTIES CXX_VISIBILITY_PRESET hidden VISIB
 if(SPARSEPOSE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(SPARSEPOSE_BUILD_FUZZERS)
+  enable_testing()
+  add_subdirectory(tests/fuzz)
 endif()
 if(SPARSEPOSE_BUILD_TOOLS)
   add_subdirectory(tools)

@@ -11,7 +11,10 @@
 //             rows seq_start[i] .. seq_start[i] + seq_len[i]. Its split name is "PACK_PATH:seq_name".
 // Rejected with a message naming the file and field: SMPL-X files (poses [N, 165], or
 // surface_model_type 'smplx', or a 'mocap_frame_rate' key), other pose widths, missing or
-// mis-shaped fields, non-finite values, an unknown gender, a bad pack index. Archives without a
+// mis-shaped fields, non-finite values, an unknown gender, a bad pack index, and values beyond the
+// documented limits (docs/input_limits.md): a frame rate outside [kAmassMinFps, kAmassMaxFps] (resampling
+// 1e-9 fps to 30 would allocate without end), more than kMaxSequenceFrames frames in a sequence, a pose
+// value beyond +-kAmassMaxAbsPose radians, a translation beyond +-kAmassMaxAbsTrans meters. Archives without a
 // `poses` array (AMASS's per-subject shape.npz) are reported as AmassFileKind::no_poses so a
 // directory walk can skip them.
 //
@@ -20,6 +23,7 @@
 //   MoshPack pack(path, "mosh_smpl/pack.npz");     // loads the whole pack once
 //   Motion s = pack.sequence(pack.find("female_1912_DropJump_qpose"));
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -27,6 +31,7 @@
 
 #include "../body/skeleton.hpp"
 #include "../core/error.hpp"
+#include "../io/input_file.hpp"
 #include "../io/npz.hpp"
 #include "motion.hpp"
 
@@ -49,7 +54,42 @@ struct AmassFileInfo {
     std::vector<std::string> sequences;  // MoSh pack: the seq_name list; single files: {""}; no_poses: {}
 };
 
+inline constexpr double kAmassMinFps = 1.0;
+inline constexpr double kAmassMaxFps = 1000.0;
+inline constexpr int64_t kMaxSequenceFrames = 1000000;  // frames of one sequence, as stored or after resampling
+inline constexpr double kAmassMaxAbsPose = 1000.0;      // radians per axis-angle component (real data: < 10)
+inline constexpr double kAmassMaxAbsTrans = 10000.0;    // meters
+
 namespace detail {
+
+// The range checks of the header comment; `where` names the file (and sequence).
+inline void check_amass_rate(const std::string& where, const char* field, double fps) {
+    if (!(fps >= kAmassMinFps && fps <= kAmassMaxFps))
+        fail("amass ", where, ": field '", field, "' is ", fps, "; expected a frame rate in [", kAmassMinFps, ", ",
+             kAmassMaxFps, "] fps");
+}
+inline void check_amass_frames(const std::string& where, int64_t n) {
+    if (n > kMaxSequenceFrames)
+        fail("amass ", where, ": ", n, " frames, more than the limit of ", kMaxSequenceFrames, " frames per sequence");
+}
+// poses [n, width] (first n rows from `first`), trans [n, 3]: finite and within the limits.
+inline void check_amass_values(const std::string& where, const std::vector<double>& poses, int64_t first, int64_t n,
+                               int64_t width, const std::vector<double>& trans) {
+    for (int64_t t = 0; t < n; ++t)
+        for (int64_t k = 0; k < width; ++k) {
+            const double v = poses[static_cast<size_t>((first + t) * width + k)];
+            if (!(std::fabs(v) <= kAmassMaxAbsPose))
+                fail("amass ", where, ": field 'poses' frame ", t, " column ", k, " is ", v, " (expected a finite angle within +-",
+                     kAmassMaxAbsPose, " radians)");
+        }
+    for (int64_t t = 0; t < n; ++t)
+        for (int64_t k = 0; k < 3; ++k) {
+            const double v = trans[static_cast<size_t>((first + t) * 3 + k)];
+            if (!(std::fabs(v) <= kAmassMaxAbsTrans))
+                fail("amass ", where, ": field 'trans' frame ", t, " axis ", k, " is ", v, " (expected a finite position within +-",
+                     kAmassMaxAbsTrans, " m)");
+        }
+}
 
 inline std::string shape_of(const io::NpyArray& a) { return a.shape_str(); }
 
@@ -113,7 +153,7 @@ inline body::BodyModel parse_gender(const std::string& where, const std::string&
     try {
         return body::parse_body_model(text);
     } catch (const Error&) {
-        fail("amass ", where, ": unknown gender '", text, "' (expected male, female or neutral)");
+        fail("amass ", where, ": unknown gender '", io::printable(text), "' (expected male, female or neutral)");
     }
 }
 
@@ -133,6 +173,9 @@ inline AmassFileInfo inspect_amass(const std::string& path) {
             fail("amass ", path, ": pack field 'seq_name' should be a 1-d string array, got dtype '", names.dtype,
                  "' shape ", names.shape_str());
         info.sequences = names.to_strings();
+        for (const std::string& n : info.sequences)
+            if (!io::is_valid_utf8(n))
+                fail("amass ", path, ": pack field 'seq_name' holds '", io::printable(n), "', which is not valid UTF-8");
         return info;
     }
     if (!f.contains("poses")) {
@@ -177,11 +220,13 @@ inline Motion load_amass(const std::string& path, const std::string& name = "") 
     m.betas = betas.to_double();
     m.gender = detail::parse_gender(path, detail::scalar_string(f, "gender"));
     m.source_fps = detail::scalar_number(f, "mocap_framerate");
-    if (!(m.source_fps > 0) || !std::isfinite(m.source_fps))
-        fail("amass ", path, ": field 'mocap_framerate' is ", m.source_fps, "; expected a positive rate");
+    detail::check_amass_rate(path, "mocap_framerate", m.source_fps);
+    detail::check_amass_frames(path, n);
     m.fps = normalize_fps(m.source_fps);
-    m.poses = detail::body_poses(poses.to_double(), 0, n, width);
+    const std::vector<double> all_poses = poses.to_double();
     m.trans = trans.to_double();
+    detail::check_amass_values(path, all_poses, 0, n, width, m.trans);
+    m.poses = detail::body_poses(all_poses, 0, n, width);
     m.source_frames = n;
     for (double b : m.betas)
         if (!std::isfinite(b)) fail("amass ", path, ": field 'betas' has a non-finite value");
@@ -245,13 +290,16 @@ public:
         names_ = names.to_strings();
         for (int64_t i = 0; i < S; ++i) {
             const auto u = static_cast<size_t>(i);
-            const std::string where = path + " sequence " + std::to_string(i) + " ('" + names_[u] + "')";
+            const std::string where = path + " sequence " + std::to_string(i) + " ('" + io::printable(names_[u]) + "')";
             if (names_[u].empty()) fail("amass ", path, ": pack sequence ", i, " has an empty name");
+            if (!io::is_valid_utf8(names_[u]))
+                fail("amass ", path, ": pack sequence ", i, " name '", io::printable(names_[u]), "' is not valid UTF-8");
             if (start_[u] < 0 || len_[u] < 1 || start_[u] > total_ || len_[u] > total_ - start_[u])
                 fail("amass ", where, ": rows [", start_[u], ", ", start_[u] + len_[u], ") lie outside the ", total_,
                      " pose rows");
-            if (!(fps_[u] > 0) || !std::isfinite(fps_[u]))
-                fail("amass ", where, ": seq_fps is ", fps_[u], "; expected a positive rate");
+            detail::check_amass_rate(where, "seq_fps", fps_[u]);
+            detail::check_amass_frames(where, len_[u]);
+            detail::check_amass_values(where, poses_, start_[u], len_[u], width_, trans_);
             genders_.push_back(detail::parse_gender(where, g[u]));
             betas_.emplace_back(b.begin() + static_cast<std::ptrdiff_t>(u * nb),
                                 b.begin() + static_cast<std::ptrdiff_t>((u + 1) * nb));

@@ -11,7 +11,9 @@
 // open() checks the format name and version, that every array lies inside sequences.bin at a
 // 64-byte-aligned offset, that its first dimension is the sequence's frame count, and that the
 // required arrays (sparse, rot6d, trans, joints) have their documented shapes; load() checks the
-// CRC-32 of the sequence's bytes. Errors name the directory and the sequence.
+// CRC-32 of the sequence's bytes and that every value is finite. The index is read as strict JSON (no
+// duplicate keys) and its top-level "split" must list exactly the sequences. Errors name the directory
+// and the sequence.
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -22,6 +24,8 @@
 #include <vector>
 
 #include "../core/error.hpp"
+#include "../core/finite.hpp"
+#include "../io/input_file.hpp"
 #include "../io/npz.hpp"  // crc32, load_le
 #include "dataset_format.hpp"
 
@@ -53,25 +57,31 @@ public:
         Dataset d;
         d.dir_ = dir;
         const std::string index_path = dir + "/" + kDatasetIndexFile;
-        std::ifstream in(index_path);
-        if (!in) fail("dataset ", dir, ": cannot open '", index_path, "' (not a prepared dataset?)");
-        try {
-            in >> d.index_;
-        } catch (const std::exception& e) {
-            fail("dataset ", index_path, ": not valid JSON (", e.what(), ")");
-        }
-        if (!d.index_.is_object() || d.index_.value("format", std::string()) != kDatasetFormat)
+        if (std::filesystem::is_regular_file(dir)) fail("dataset ", dir, ": is a file, expected a prepared dataset directory");
+        if (!std::ifstream(index_path)) fail("dataset ", dir, ": cannot open '", index_path, "' (not a prepared dataset?)");
+        d.index_ = io::parse_json_strict(io::read_input_file(index_path, "dataset", io::kMaxTextInputBytes),
+                                         "dataset " + index_path);
+        if (!d.index_.is_object() || !d.index_.contains("format") || d.index_.at("format") != kDatasetFormat)
             fail("dataset ", index_path, ": not a ", kDatasetFormat, " index");
-        const int version = d.index_.value("version", -1);
-        if (version != kDatasetVersion)
-            fail("dataset ", index_path, ": format version ", version, " is not supported (this build reads ",
+        const nlohmann::json version = d.index_.contains("version") ? d.index_.at("version") : nlohmann::json();
+        if (!version.is_number_integer() || version != kDatasetVersion)
+            fail("dataset ", index_path, ": format version ", version.dump(), " is not supported (this build reads ",
                  kDatasetVersion, ")");
-        if (d.index_.value("dtype", std::string()) != "<f4") fail("dataset ", index_path, ": dtype must be '<f4'");
-        d.bin_path_ = dir + "/" + d.index_.value("data_file", std::string(kDatasetDataFile));
+        if (!d.index_.contains("dtype") || d.index_.at("dtype") != "<f4") fail("dataset ", index_path, ": dtype must be '<f4'");
+        if (d.index_.contains("fps") && !(d.index_.at("fps").is_number() && d.index_.at("fps").get<double>() > 0))
+            fail("dataset ", index_path, ": 'fps' must be a positive frame rate, got ", d.index_.at("fps").dump());
+        const nlohmann::json data_file = d.index_.value("data_file", nlohmann::json(kDatasetDataFile));
+        if (!data_file.is_string() || data_file.get<std::string>().empty() ||
+            data_file.get<std::string>().find_first_of("/\\") != std::string::npos)
+            fail("dataset ", index_path, ": 'data_file' must be a file name in the dataset directory, got ", data_file.dump());
+        d.bin_path_ = dir + "/" + data_file.get<std::string>();
+        if (std::filesystem::is_directory(d.bin_path_)) fail("dataset ", dir, ": '", d.bin_path_, "' is a directory, expected a file");
         std::error_code ec;
         const auto size = std::filesystem::file_size(d.bin_path_, ec);
         if (ec) fail("dataset ", dir, ": cannot read '", d.bin_path_, "'");
-        const uint64_t declared = d.index_.value("data_bytes", uint64_t(0));
+        const nlohmann::json& data_bytes = d.index_.contains("data_bytes") ? d.index_.at("data_bytes") : nlohmann::json(0);
+        if (!data_bytes.is_number_unsigned()) fail("dataset ", index_path, ": 'data_bytes' must be a byte count, got ", data_bytes.dump());
+        const uint64_t declared = data_bytes.get<uint64_t>();
         if (size != declared)
             fail("dataset ", dir, ": '", d.bin_path_, "' has ", size, " bytes, the index says ", declared,
                  " (truncated or from another run)");
@@ -90,6 +100,7 @@ public:
                 fail("dataset ", index_path, ": sequence '", r.name, "' appears twice");
             d.records_.push_back(std::move(r));
         }
+        d.check_split_lists(index_path);
         return d;
     }
 
@@ -141,6 +152,12 @@ public:
                 const auto u = static_cast<uint32_t>(io::detail::npy_load_le(p + 4 * e, 4));
                 std::memcpy(&v[e], &u, 4);
             }
+            // Non-finite values are refused here, where they enter, naming the file (a NaN would
+            // otherwise surface steps later as a degenerate rotation or a NaN loss).
+            const int64_t bad = first_non_finite(v.data(), static_cast<int64_t>(v.size()));
+            if (bad < static_cast<int64_t>(v.size()))
+                fail("dataset ", dir_, ": sequence '", r.name, "' array '", k, "' frame ", bad / std::max<int64_t>(1, s.width(k)),
+                     " holds ", v[static_cast<size_t>(bad)], " (", bin_path_, " must hold finite values)");
             s.arrays[k] = std::move(v);
         }
         return s;
@@ -153,6 +170,34 @@ public:
     }
 
 private:
+    // The index's top-level "split" (what the tools show and the sequences' "split" fields say) must
+    // list every sequence exactly once, in its own split, and nothing else.
+    void check_split_lists(const std::string& index_path) const {
+        if (!index_.contains("split")) return;  // optional: the records' fields are authoritative
+        const nlohmann::json& sp = index_.at("split");
+        if (!sp.is_object()) fail("dataset ", index_path, ": 'split' must be an object of three lists");
+        size_t listed = 0;
+        for (auto it = sp.begin(); it != sp.end(); ++it) {
+            const std::string& key = it.key();
+            if (key != "train" && key != "validation" && key != "test")
+                fail("dataset ", index_path, ": split.", io::printable(key), ": unknown split (expected train, validation, test)");
+            if (!it.value().is_array()) fail("dataset ", index_path, ": split.", key, " must be a list of sequence names");
+            for (const auto& n : it.value()) {
+                if (!n.is_string()) fail("dataset ", index_path, ": split.", key, " holds ", n.dump(), ", not a name");
+                const int64_t i = find(n.get<std::string>());
+                if (i < 0)
+                    fail("dataset ", index_path, ": split.", key, " names '", n.get<std::string>(),
+                         "', which is not a sequence of the dataset");
+                if (records_[static_cast<size_t>(i)].split != key)
+                    fail("dataset ", index_path, ": split.", key, " names '", n.get<std::string>(), "', whose record says split '",
+                         records_[static_cast<size_t>(i)].split, "'");
+                ++listed;
+            }
+        }
+        if (listed != records_.size())
+            fail("dataset ", index_path, ": 'split' lists ", listed, " names for ", records_.size(), " sequences");
+    }
+
     void validate(const SequenceRecord& r, uint64_t file_size) const {
         const std::string what = "dataset " + dir_ + ": sequence '" + r.name + "'";
         if (r.split != "train" && r.split != "validation" && r.split != "test")
@@ -169,8 +214,15 @@ private:
                      io::detail::shape_to_str(shape));
         }
         for (const auto& [k, a] : r.arrays) {
-            for (int64_t d : a.shape)
+            // Element count without overflow: every dimension >= 0 and the product within the file.
+            uint64_t elements = 1;
+            for (int64_t d : a.shape) {
                 if (d < 0 || d > (int64_t(1) << 40)) fail(what, ": array '", k, "' has a bad shape");
+                if (d != 0 && elements > file_size / 4 / static_cast<uint64_t>(d))
+                    fail(what, ": array '", k, "' of shape ", io::detail::shape_to_str(a.shape),
+                         " is larger than the data file (", file_size, " bytes)");
+                elements *= static_cast<uint64_t>(d);
+            }
             if (a.shape.empty() || a.shape[0] != r.frames)
                 fail(what, ": array '", k, "' does not have one row per frame");
             if (a.offset % kDatasetAlign != 0 || a.offset < kDatasetAlign)

@@ -3,7 +3,8 @@
 // Sequences are appended one at a time straight to disk (memory holds one sequence plus the small
 // index); the files are written as DIR/sequences.bin.part and DIR/dataset.json.part and renamed on
 // finish(), so an interrupted or failed run never leaves a dataset that looks complete. A writer
-// destroyed without finish() removes its .part files.
+// destroyed without finish() removes its .part files, and the directories it created (when they are
+// empty then), so a failed `prepare` leaves nothing behind.
 //
 //   DatasetWriter w(dir, header);                 // header: conventions shared by all sequences
 //   w.add(record, {{"rot6d", {T, 22, 6}, ptr}, ...});
@@ -33,6 +34,13 @@ class DatasetWriter {
 public:
     DatasetWriter(const std::string& dir, nlohmann::json header) : dir_(dir), header_(std::move(header)) {
         std::error_code ec;
+        // The directories this writer creates, deepest first (removed again when it fails).
+        for (std::filesystem::path p = std::filesystem::absolute(dir_, ec).lexically_normal(); !p.empty() && !ec;
+             p = p.parent_path()) {
+            if (std::filesystem::exists(p, ec) || p == p.parent_path()) break;
+            created_.push_back(p);
+        }
+        ec.clear();
         std::filesystem::create_directories(dir_, ec);
         if (ec) fail("dataset: cannot create directory '", dir_, "' (", ec.message(), ")");
         bin_part_ = dir_ + "/" + kDatasetDataFile + ".part";
@@ -50,6 +58,9 @@ public:
             out_.close();
             std::remove(bin_part_.c_str());
             std::remove(json_part_.c_str());
+            std::error_code ec;
+            for (const auto& d : created_)
+                if (!std::filesystem::remove(d, ec)) break;  // remove() of a non-empty directory fails: kept
         }
     }
 
@@ -150,6 +161,7 @@ private:
     }
 
     std::string dir_, bin_part_, json_part_;
+    std::vector<std::filesystem::path> created_;
     nlohmann::json header_;
     std::ofstream out_;
     uint64_t offset_ = 0;

@@ -25,6 +25,7 @@
 #include "../body/rotations.hpp"
 #include "../body/skeleton.hpp"
 #include "../core/error.hpp"
+#include "../io/input_file.hpp"
 #include "../version.hpp"
 #include "amass.hpp"
 #include "dataset_writer.hpp"
@@ -107,6 +108,9 @@ inline std::vector<InputFile> find_inputs(const std::vector<std::string>& inputs
         if (rel.empty() || *rel.begin() == "..")
             fail("prepare: input file '", p.string(), "' is outside the data root '", root.string(),
                  "' (names in the split are relative to the root; set it with --root)");
+        if (!io::is_valid_utf8(rel.generic_string()))
+            fail("prepare: the file name '", io::printable(rel.generic_string()), "' (under '", root.string(),
+                 "') is not valid UTF-8; sequence names are UTF-8 text in dataset.json and the split: rename the file");
         out.push_back({p.string(), rel.generic_string()});
     };
     for (const auto& p : abs) {
@@ -175,7 +179,8 @@ struct PrepareReport {
 inline PrepareReport prepare_dataset(const std::vector<std::string>& inputs, const std::string& split_path,
                                      const std::string& out_dir, const PrepareOptions& opt) {
     const auto t0 = std::chrono::steady_clock::now();
-    if (!(opt.fps > 0) || !std::isfinite(opt.fps)) fail("prepare: --fps ", opt.fps, " is not positive");
+    if (!(opt.fps >= kAmassMinFps && opt.fps <= kAmassMaxFps))
+        fail("prepare: --fps ", opt.fps, " is outside [", kAmassMinFps, ", ", kAmassMaxFps, "] fps");
     const Split split = read_split(split_path);
     const std::vector<InputFile> files = find_inputs(inputs, opt.root);
     PrepareReport report;
@@ -233,6 +238,10 @@ inline PrepareReport prepare_dataset(const std::vector<std::string>& inputs, con
             Motion m = pack ? pack->sequence(items[i].pack_index) : load_amass(file.path, file.name);
             report.source_frames += m.frames();
             to_y_up(m, J0);
+            if (opt.resample == ResampleMethod::interpolate &&
+                interpolated_frame_count(m.frames(), m.fps, opt.fps) > kMaxSequenceFrames)
+                fail("prepare: ", items[i].name, ": ", m.frames(), " frames at ", m.fps, " fps resampled to ", opt.fps,
+                     " fps would be more than the limit of ", kMaxSequenceFrames, " frames per sequence");
             m = resample(m, opt.fps, opt.resample);
             const SequenceArrays a = sequence_arrays(m, sk);
             SequenceRecord r;

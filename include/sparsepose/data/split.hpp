@@ -9,7 +9,7 @@
 // "about" text); the three lists are required. A name may appear only once in the whole file.
 // assign() matches the sequences found in the input against the split: a sequence absent from the
 // split is an error naming it (or goes to train with Unlisted::train), and so is a split name that
-// is not in the input.
+// is not in the input. A key given twice in the file is an error.
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "../core/error.hpp"
+#include "../io/input_file.hpp"
 
 namespace sparsepose::data {
 
@@ -57,16 +58,9 @@ inline Split parse_split(const nlohmann::json& j, const std::string& what) {
     return s;
 }
 
+// Strict JSON (io/input_file.hpp): a key given twice (a second "train" list) is an error.
 inline Split read_split(const std::string& path) {
-    std::ifstream in(path);
-    if (!in) fail("split: cannot open '", path, "'");
-    nlohmann::json j;
-    try {
-        in >> j;
-    } catch (const std::exception& e) {
-        fail("split ", path, ": not valid JSON (", e.what(), ")");
-    }
-    return parse_split(j, path);
+    return parse_split(io::read_json_strict(path, "split", io::kMaxTextInputBytes), path);
 }
 
 namespace detail {

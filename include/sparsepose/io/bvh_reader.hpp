@@ -16,7 +16,10 @@
 // Errors raise sparsepose::Error as "bvh FILE:LINE: problem" (missing HIERARCHY / MOTION, unbalanced
 // braces, unknown keyword or channel, a CHANNELS count that does not match its names, a non-numeric
 // or non-finite value, a frame line with the wrong number of values, fewer or more frame lines than
-// "Frames:" says, a non-positive frame time).
+// "Frames:" says, a non-positive frame time), and beyond the documented limits (docs/input_limits.md):
+// joints nested deeper than kBvhMaxDepth, more than kBvhMaxJoints joints, a joint name that is not
+// valid UTF-8, a file over io::kMaxTextInputBytes; bvh_forward_kinematics refuses more than
+// kBvhMaxJointFrames joints x frames (what it allocates).
 #include <algorithm>
 #include <array>
 #include <cctype>
@@ -30,8 +33,13 @@
 #include "../body/euler.hpp"
 #include "../core/error.hpp"
 #include "../core/tensor.hpp"
+#include "input_file.hpp"
 
 namespace sparsepose::io {
+
+inline constexpr int kBvhMaxDepth = 1000;                       // the parser recurses once per level
+inline constexpr int kBvhMaxJoints = 100000;
+inline constexpr int64_t kBvhMaxJointFrames = int64_t(1) << 24;  // frames x joints of bvh_forward_kinematics
 
 enum class BvhChannel { Xposition, Yposition, Zposition, Xrotation, Yrotation, Zrotation };
 
@@ -126,7 +134,7 @@ public:
         pos_ = 1;
         const BvhToken& root = next("ROOT");
         if (root.text != "ROOT") error(root.line, "expected ROOT, found '", root.text, "'");
-        parse_joint(m, -1, root.line);
+        parse_joint(m, -1, root.line, 1);
         if (pos_ < tokens_.size()) {
             const BvhToken& t = tokens_[pos_];
             if (t.text == "}") error(t.line, "unbalanced braces: '}' without a matching '{'");
@@ -187,10 +195,16 @@ private:
     }
 
     // At the token after ROOT / JOINT. Reads "name { OFFSET .. CHANNELS .. children }".
-    void parse_joint(BvhMotion& m, int parent, int keyword_line) {
+    // `depth`: 1 for the root.
+    void parse_joint(BvhMotion& m, int parent, int keyword_line, int depth) {
         const BvhToken& name = next("a joint name");
         if (name.text == "{") error(name.line, "joint without a name");
         if (name.line != keyword_line) error(keyword_line, "joint without a name");
+        if (depth > kBvhMaxDepth)
+            error(name.line, "joints nested deeper than ", kBvhMaxDepth, " levels (the limit; a real skeleton has tens)");
+        if (m.num_joints() >= kBvhMaxJoints) error(name.line, "more than ", kBvhMaxJoints, " joints (the limit)");
+        if (!is_valid_utf8(name.text))
+            error(name.line, "joint name '", printable(name.text), "' is not valid UTF-8 text");
         const int j = m.num_joints();
         m.names.push_back(name.text);
         m.parents.push_back(parent);
@@ -230,7 +244,7 @@ private:
                 m.channels[static_cast<size_t>(j)] = list;
                 m.num_channels += static_cast<int>(list.size());
             } else if (t.text == "JOINT") {
-                parse_joint(m, j, t.line);
+                parse_joint(m, j, t.line, depth + 1);
             } else if (t.text == "End") {
                 const BvhToken& site = next("Site");
                 if (site.text != "Site") error(site.line, "expected 'End Site', found 'End ", site.text, "'");
@@ -317,12 +331,7 @@ inline BvhMotion parse_bvh(const std::string& text, const std::string& path = "<
 }
 
 inline BvhMotion read_bvh(const std::string& path) {
-    std::ifstream f(path, std::ios::binary);
-    if (!f) fail("bvh ", path, ": cannot open the file");
-    std::ostringstream ss;
-    ss << f.rdbuf();
-    if (f.bad()) fail("bvh ", path, ": read error");
-    return parse_bvh(ss.str(), path);
+    return parse_bvh(read_input_file(path, "bvh", kMaxTextInputBytes), path);
 }
 
 struct BvhPose {
@@ -348,6 +357,9 @@ inline BvhPose bvh_forward_kinematics(const BvhMotion& m, double scale = 1.0) {
     if (!(scale > 0) || !std::isfinite(scale)) fail("bvh ", m.path, ": unit scale must be positive, got ", scale);
     const int J = m.num_joints();
     const int64_t n = m.frames;
+    if (J > 0 && n > kBvhMaxJointFrames / J)
+        fail("bvh ", m.path, ": ", n, " frames x ", J, " joints is more than the limit of ", kBvhMaxJointFrames,
+             " joint poses (split the file)");
     BvhPose out{Tensor<double>(Shape{n, J, 3}), Tensor<double>(Shape{n, J, 3, 3})};
     for (int64_t f = 0; f < n; ++f) {
         for (int j = 0; j < J; ++j) {

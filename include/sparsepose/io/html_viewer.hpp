@@ -260,6 +260,9 @@ body { font-family: sans-serif; margin: 16px; background: #fafafa; color: #222; 
 // The page as a string (see the header comment).
 inline std::string viewer_html(const ViewerPair& pair, const std::string& title = "sparsepose viewer") {
     if (pair.frames < 1) fail("viewer: no frames to show");
+    if (!is_valid_utf8(title)) fail("viewer: the title '", printable(title), "' is not valid UTF-8 text");
+    // Paths need not be UTF-8 (Linux file names are bytes): shown with \xHH escapes then.
+    auto shown = [](const std::string& s) { return is_valid_utf8(s) ? s : printable(s, 4096); };
     nlohmann::json meta;
     meta["frames"] = pair.frames;
     meta["joints"] = pair.pred.joints();
@@ -268,8 +271,10 @@ inline std::string viewer_html(const ViewerPair& pair, const std::string& title 
     meta["fps"] = pair.pred.fps;
     meta["notice"] = pair.notice;
     meta["mean_error_cm"] = pair.mean_error_cm;
-    meta["pred_source"] = pair.pred.source;
-    meta["truth_source"] = pair.truth.source;
+    meta["pred_source"] = shown(pair.pred.source);
+    meta["truth_source"] = shown(pair.truth.source);
+    for (const std::string& n : pair.pred.names)
+        if (!is_valid_utf8(n)) fail("viewer: joint name '", printable(n), "' is not valid UTF-8 text");
     std::string data = meta.dump();
     data.pop_back();  // the closing brace
     data += ",\"pred\":";
@@ -283,8 +288,8 @@ inline std::string viewer_html(const ViewerPair& pair, const std::string& title 
     detail::replace_all(data, "<", "\\u003c");
     std::string page = detail::viewer_template();
     detail::replace_all(page, "@TITLE@", detail::html_escape(title));
-    detail::replace_all(page, "@PRED@", detail::html_escape(pair.pred.source));
-    detail::replace_all(page, "@TRUTH@", detail::html_escape(pair.truth.source));
+    detail::replace_all(page, "@PRED@", detail::html_escape(shown(pair.pred.source)));
+    detail::replace_all(page, "@TRUTH@", detail::html_escape(shown(pair.truth.source)));
     detail::replace_all(page, "@DATA@", data);
     return page;
 }

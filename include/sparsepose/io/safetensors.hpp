@@ -27,6 +27,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <sys/stat.h>
 #include <utility>
 #include <vector>
 
@@ -154,6 +155,12 @@ public:
 
     // Reads and validates a whole file; throws sparsepose::Error naming the file (and tensor) on any problem.
     static SafetensorsFile open(const std::string& path) {
+        {
+            struct stat st {};
+            if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode))
+                fail("safetensors '", path, "': ", S_ISDIR(st.st_mode) ? "is a directory" : "is not a regular file",
+                     ", expected a weights file");
+        }
         std::ifstream in(path, std::ios::binary | std::ios::ate);
         if (!in) fail("safetensors '", path, "': cannot open the file (", std::strerror(errno), ")");
         const std::streamoff size = in.tellg();
@@ -516,11 +523,10 @@ public:
             if (!out) fail("safetensors '", path, "': cannot open '", tmp, "' for writing (", std::strerror(errno), ")");
             out.write(header.data(), static_cast<std::streamsize>(header.size()));
             for (const Pending* p : order) out.write(p->bytes.data(), static_cast<std::streamsize>(p->bytes.size()));
-            out.flush();
+            out.close();  // close() flushes; a full disk may only show here
             if (!out) {
-                out.close();
                 std::remove(tmp.c_str());
-                fail("safetensors '", path, "': write error (disk full?)");
+                fail("safetensors '", path, "': write error on '", tmp, "' (disk full?); the previous file is unchanged");
             }
         }
         if (std::rename(tmp.c_str(), path.c_str()) != 0) {

@@ -31,6 +31,7 @@
 #include "../body/skeleton.hpp"
 #include "../core/error.hpp"
 #include "bvh_reader.hpp"
+#include "input_file.hpp"
 #include "npz.hpp"
 
 namespace sparsepose::io {
@@ -60,21 +61,28 @@ inline bool ends_with_ci(const std::string& s, const std::string& suffix) {
     return true;
 }
 
-// The "fps" of `path`'s entry in the index.json beside it (docs/predictions_format.md), else 30. A
-// malformed index is ignored (it only supplies the playback rate).
+// The "fps" of `path`'s entry in the index.json beside it (docs/predictions_format.md), else 30 (no index,
+// or no entry for the file). An index that is not valid JSON, or an entry whose fps is not a frame rate
+// in (0, 1000], is an error naming the index (a wrong playback rate would mislead silently).
 inline double predictions_index_fps(const std::string& path) {
     const std::filesystem::path p(path);
     const std::filesystem::path index = p.parent_path() / "index.json";
-    std::ifstream f(index);
-    if (!f) return 30.0;
-    try {
-        const nlohmann::json j = nlohmann::json::parse(f);
-        for (const auto& s : j.at("sequences"))
-            if (s.at("file").get<std::string>() == p.filename().string()) {
-                const double fps = s.at("fps").get<double>();
-                if (fps > 0 && std::isfinite(fps)) return fps;
-            }
-    } catch (const std::exception&) {
+    std::error_code ec;
+    if (!std::filesystem::exists(index, ec)) return 30.0;
+    const std::string where = index.string();
+    const nlohmann::json j = read_json_strict(where, "viewer: predictions index", kMaxTextInputBytes);
+    if (!j.is_object() || !j.contains("sequences") || !j.at("sequences").is_array())
+        fail("viewer: predictions index ", where, ": expected an object with a 'sequences' list");
+    for (const auto& s : j.at("sequences")) {
+        if (!s.is_object() || !s.contains("file") || !s.at("file").is_string() ||
+            s.at("file").get<std::string>() != p.filename().string())
+            continue;
+        const nlohmann::json fps = s.contains("fps") ? s.at("fps") : nlohmann::json();
+        if (fps.is_null()) return 30.0;
+        if (!fps.is_number() || !(fps.get<double>() > 0 && fps.get<double>() <= 1000))
+            fail("viewer: predictions index ", where, ": the entry of '", p.filename().string(), "' has fps ", fps.dump(),
+                 "; expected a frame rate in (0, 1000]");
+        return fps.get<double>();
     }
     return 30.0;
 }

@@ -140,6 +140,27 @@ public:
                  "-d (model.prior.d_model)");
     }
 
+    // Throws unless the file belongs to this data: every window must name a sequence of `frames`
+    // (name -> frame count) and end inside it, and at least one must be one of `trainable` (the windows the
+    // stage trains on); otherwise the CLIP loss terms would silently stay 0. `data` names the dataset.
+    void check_matches(const std::map<std::string, int64_t>& frames, const std::vector<ClipWindow>& trainable,
+                       const std::string& data) const {
+        for (size_t i = 0; i < windows_.size(); ++i) {
+            const ClipWindow& w = windows_[i];
+            auto it = frames.find(w.sequence);
+            if (it == frames.end())
+                fail("CLIP targets '", label_, "': windows[", i, "] names sequence '", w.sequence, "', which is not in the dataset ",
+                     data, " (CLIP targets made for another dataset?)");
+            if (w.end >= it->second)
+                fail("CLIP targets '", label_, "': windows[", i, "] ends at frame ", w.end, " but sequence '", w.sequence,
+                     "' has ", it->second, " frames in the dataset ", data);
+        }
+        for (const ClipWindow& w : trainable)
+            if (find(w.sequence, w.end) >= 0) return;
+        fail("CLIP targets '", label_, "': none of its ", windows_.size(), " windows is a training window of the dataset ", data,
+             " (window ends must fall on the config's window_stride grid), so the CLIP losses would be 0");
+    }
+
     // The targets of a batch of windows (missing windows: weight 0, zero row).
     template <class T>
     ClipBatch<T> batch(const std::vector<ClipWindow>& windows) const {

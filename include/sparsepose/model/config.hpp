@@ -25,6 +25,7 @@
 #include <string>
 
 #include "../body/skeleton.hpp"
+#include "../io/input_file.hpp"
 #include "../nn/transformer_config.hpp"
 #include "json_reader.hpp"
 
@@ -32,7 +33,14 @@ namespace sparsepose::model {
 
 inline constexpr const char* kConfigFormat = "sparsepose-config";
 inline constexpr int kConfigVersion = 1;
-inline constexpr int64_t kMaxWindow = 100000;  // a sanity bound: a window is a few seconds of motion
+// Size limits (docs/config.md): far above any model of the paper (d 512, 8 layers, feed-forward 1024,
+// window 60), low enough that a typo (d_model 1e9) is an error naming the key, not an allocation failure.
+inline constexpr int64_t kMaxWindow = 1024;           // frames; attention memory grows with window^2
+inline constexpr int64_t kMaxModelWidth = 4096;       // d_model, embedding_dim, sequence.hidden
+inline constexpr int64_t kMaxFeedforward = 16384;
+inline constexpr int64_t kMaxLayers = 64;             // transformer or LSTM layers
+inline constexpr int64_t kMaxHeads = 64;
+inline constexpr double kMaxParameters = 268435456;   // 2^28, estimated over all three models (paper: ~6e7)
 
 // One transformer stack: the full motion encoder and decoder ("prior") or the sparse encoder ("sparse").
 // Paper: 8 post-norm layers, d 512, 4 heads, feed-forward 1024, GELU, dropout 0.1 (DESIGN.md).
@@ -112,6 +120,10 @@ namespace detail {
 inline void check_positive(JsonObjectReader& r, const std::string& key, int64_t v) {
     if (v <= 0) r.fail_at(key, "must be a positive integer, got ", v);
 }
+inline void check_size(JsonObjectReader& r, const std::string& key, int64_t v, int64_t max) {
+    check_positive(r, key, v);
+    if (v > max) r.fail_at(key, v, " is more than the limit of ", max);
+}
 inline void check_dropout(JsonObjectReader& r, const std::string& key, double v) {
     if (!(v >= 0.0 && v < 1.0)) r.fail_at(key, "must be in [0, 1), got ", v);
 }
@@ -119,14 +131,14 @@ inline void check_dropout(JsonObjectReader& r, const std::string& key, double v)
 inline TransformerConfig parse_transformer(JsonObjectReader r) {
     TransformerConfig c;
     c.d_model = r.integer("d_model", c.d_model);
-    check_positive(r, "d_model", c.d_model);
+    check_size(r, "d_model", c.d_model, kMaxModelWidth);
     c.layers = r.integer("layers", c.layers);
-    check_positive(r, "layers", c.layers);
+    check_size(r, "layers", c.layers, kMaxLayers);
     c.heads = r.integer("heads", c.heads);
-    check_positive(r, "heads", c.heads);
+    check_size(r, "heads", c.heads, kMaxHeads);
     if (c.d_model % c.heads != 0) r.fail_at("heads", c.heads, " does not divide d_model ", c.d_model);
     c.feedforward = r.integer("feedforward", c.feedforward);
-    check_positive(r, "feedforward", c.feedforward);
+    check_size(r, "feedforward", c.feedforward, kMaxFeedforward);
     c.dropout = r.number("dropout", c.dropout);
     check_dropout(r, "dropout", c.dropout);
     const std::string act = r.text("activation", nn::activation_name(c.activation));
@@ -140,9 +152,9 @@ inline TransformerConfig parse_transformer(JsonObjectReader r) {
 inline SequenceConfig parse_sequence(JsonObjectReader r) {
     SequenceConfig c;
     c.hidden = r.integer("hidden", c.hidden);
-    check_positive(r, "hidden", c.hidden);
+    check_size(r, "hidden", c.hidden, kMaxModelWidth);
     c.layers = r.integer("layers", c.layers);
-    check_positive(r, "layers", c.layers);
+    check_size(r, "layers", c.layers, kMaxLayers);
     c.dropout = r.number("dropout", c.dropout);
     check_dropout(r, "dropout", c.dropout);
     c.motion_embedding = r.boolean("motion_embedding", c.motion_embedding);
@@ -158,8 +170,19 @@ inline ModelConfig parse_model(JsonObjectReader r) {
         fail(r.file(), ": ", r.key_path("sparse.d_model"), ": ", m.sparse.d_model, " must equal ",
              r.key_path("prior.d_model"), " ", m.prior.d_model, " (the sparse latent is matched to the prior's latent)");
     m.embedding_dim = r.integer("embedding_dim", m.embedding_dim);
-    check_positive(r, "embedding_dim", m.embedding_dim);
+    check_size(r, "embedding_dim", m.embedding_dim, kMaxModelWidth);
     m.sequence = parse_sequence(r.object("sequence"));
+    // A rough count (attention 4 d^2 and feed-forward 2 d ff per layer; the prior's decoder twice that; LSTM
+    // 8 h^2 per layer), only to refuse sizes that cannot fit in memory before anything is allocated.
+    auto stack = [](const TransformerConfig& t, double per_layer_factor) {
+        const double d = static_cast<double>(t.d_model), ff = static_cast<double>(t.feedforward);
+        return per_layer_factor * static_cast<double>(t.layers) * (4 * d * d + 2 * d * ff);
+    };
+    const double h = static_cast<double>(m.sequence.hidden);
+    const double params = stack(m.prior, 3) + stack(m.sparse, 1) + 8 * h * h * static_cast<double>(m.sequence.layers);
+    if (params > kMaxParameters)
+        fail(r.file(), ": ", r.path().empty() ? std::string("model") : r.path(), ": the models would have about ", params,
+             " parameters, more than the limit of ", kMaxParameters, " (reduce d_model, feedforward or layers)");
     r.finish();
     return m;
 }
@@ -234,15 +257,9 @@ inline Config parse_config(const nlohmann::json& j, const std::string& file) {
 
 // Reads and parses a config file (messages name `path` as given).
 inline Config read_config(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) fail(path, ": cannot open the config file");
-    nlohmann::json j;
-    try {
-        j = nlohmann::json::parse(in);
-    } catch (const nlohmann::json::exception& e) {
-        fail(path, ": not valid JSON (", e.what(), ")");
-    }
-    return parse_config(j, path);
+    // Strict JSON (io/input_file.hpp): a duplicate key is an error, not "the last one wins".
+    if (!std::ifstream(path)) fail(path, ": cannot open the config file");
+    return parse_config(io::parse_json_strict(io::read_input_file(path, "config", io::kMaxConfigBytes), path), path);
 }
 
 // ---- back to JSON (stored in weights files and run directories; parse_config reads it back) --------

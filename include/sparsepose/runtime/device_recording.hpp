@@ -10,7 +10,10 @@
 //   left_...  right_...                      the same 8 columns for the left and the right controller
 // Separator ',' (spaces around values are ignored); empty lines and lines starting with '#' are skipped;
 // "nan" / "inf" are accepted as numbers (the tracker rejects and holds such samples). Errors name the file,
-// the line and the column.
+// the line and the column. Refused as well (docs/input_limits.md): a line longer than kDeviceCsvMaxLine bytes
+// (so /dev/zero or a binary file fails fast), NUL bytes, a value with trailing garbage, and times beyond
+// +-kDeviceMaxTime seconds: a double at 1e10 still resolves microseconds, while Unix time in milliseconds or
+// nanoseconds (a common mistake) would make the 30 fps ticks round away.
 //
 // AMASS: the file resampled to 30 fps (data/resample.hpp), FK with the given skeleton in the file's own Z-up
 // frame (world joints = FK(J, poses) + trans), and the head / wrist joints taken as the devices (frame amass,
@@ -26,6 +29,7 @@
 #include "../core/error.hpp"
 #include "../data/amass.hpp"
 #include "../data/resample.hpp"
+#include "../io/input_file.hpp"
 #include "tracker.hpp"
 
 namespace sparsepose::runtime {
@@ -34,6 +38,9 @@ struct DeviceSample {
     double t = 0;
     DevicePose device[3];  // head, left, right
 };
+
+inline constexpr size_t kDeviceCsvMaxLine = 1 << 16;  // bytes; a 25-column line needs well under 1 KiB
+inline constexpr double kDeviceMaxTime = 1e10;         // seconds (Unix seconds reach it in the year 2286)
 
 inline constexpr const char* kDeviceNames[3] = {"head", "left", "right"};
 inline constexpr const char* kDeviceFields[8] = {"px", "py", "pz", "qx", "qy", "qz", "qw", "tracked"};
@@ -80,8 +87,23 @@ inline std::vector<DeviceSample> parse_device_csv(std::istream& in, const std::s
     std::vector<int> slot;  // column index in the file -> index in `want`
     bool have_header = false;
     std::vector<DeviceSample> out;
-    while (std::getline(in, line)) {
+    std::streambuf* sb = in.rdbuf();
+    for (;;) {
+        // One line, at most kDeviceCsvMaxLine bytes (std::getline would read a newline-free file whole).
+        line.clear();
+        bool any = false;
+        for (int c; sb && (c = sb->sbumpc()) != std::char_traits<char>::eof();) {
+            any = true;
+            if (c == '\n') break;
+            if (line.size() >= kDeviceCsvMaxLine)
+                fail("track input ", path, ":", lineno + 1, ": line longer than ", kDeviceCsvMaxLine,
+                     " bytes (not a device CSV?)");
+            line.push_back(static_cast<char>(c));
+        }
+        if (!any) break;
         ++lineno;
+        if (line.find('\0') != std::string::npos)
+            fail("track input ", path, ":", lineno, ": the line contains a NUL byte (not a text file?)");
         const std::string t = detail::trim(line);
         if (t.empty() || t[0] == '#') continue;
         const std::vector<std::string> cells = detail::split_csv(t);
@@ -92,7 +114,7 @@ inline std::vector<DeviceSample> parse_device_csv(std::istream& in, const std::s
                 for (size_t w = 0; w < want.size(); ++w)
                     if (cells[c] == want[w]) k = static_cast<int>(w);
                 if (k < 0)
-                    fail("track input ", path, ":", lineno, ": column ", c + 1, ": unknown column name '", cells[c],
+                    fail("track input ", path, ":", lineno, ": column ", c + 1, ": unknown column name '", io::printable(cells[c]),
                          "' (expected t and head_/left_/right_ px py pz qx qy qz qw tracked; docs/track_input.md)");
                 if (seen[static_cast<size_t>(k)]++)
                     fail("track input ", path, ":", lineno, ": column ", c + 1, ": '", cells[c], "' appears twice");
@@ -110,15 +132,19 @@ inline std::vector<DeviceSample> parse_device_csv(std::istream& in, const std::s
             const int k = slot[c];
             const std::string& v = cells[c];
             auto bad = [&](const char* what) {
-                fail("track input ", path, ":", lineno, ": column ", c + 1, " (", want[static_cast<size_t>(k)], "): '", v,
-                     "' is not ", what);
+                fail("track input ", path, ":", lineno, ": column ", c + 1, " (", want[static_cast<size_t>(k)], "): '",
+                     io::printable(v), "' is not ", what);
             };
             if (k == 0 || (k - 1) % 8 != 7) {
                 char* end = nullptr;
                 const double x = std::strtod(v.c_str(), &end);
-                if (v.empty() || *end != '\0') bad("a number");
+                if (v.empty() || end != v.c_str() + v.size()) bad("a number");
                 if (k == 0) {
                     if (!std::isfinite(x)) bad("a finite time");
+                    if (std::fabs(x) > kDeviceMaxTime)
+                        fail("track input ", path, ":", lineno, ": column ", c + 1, " (t): time ", v, " is beyond +-",
+                             kDeviceMaxTime, " s, where a double no longer resolves the 30 fps ticks; t is in seconds "
+                             "(Unix time in milliseconds or nanoseconds? divide by 1e3 or 1e9)");
                     s.t = x;
                 } else {
                     DevicePose& d = s.device[(k - 1) / 8];
@@ -143,7 +169,8 @@ inline std::vector<DeviceSample> parse_device_csv(std::istream& in, const std::s
 }
 
 inline std::vector<DeviceSample> read_device_csv(const std::string& path) {
-    std::ifstream f(path);
+    io::require_input_file(path, "track input");
+    std::ifstream f(path, std::ios::binary);
     if (!f) fail("track input ", path, ": cannot open the file");
     return parse_device_csv(f, path);
 }

@@ -12,7 +12,9 @@
 // LAST, so checkpoint.json always names two complete files. A kill at any moment leaves either the old
 // or the new checkpoint. Older checkpoint-*.safetensors files are removed after the new manifest is in
 // place (a leftover from a kill in between is harmless and removed by the next checkpoint).
-// No fsync: a power cut (not a kill) may lose the last checkpoint on some file systems.
+// No fsync: a power cut (not a kill) may lose the last checkpoint on some file systems. A write that fails
+// (a full disk) is an error and leaves the previous checkpoint in place. The manifest carries a checksum
+// of its own content; loading checks it, that both files belong to its step, and that they are finite.
 //
 // The epoch's data order is not stored: it is a function of (seed, epoch) (train/seeds.hpp).
 #include <cstdint>
@@ -25,7 +27,9 @@
 #include <string>
 
 #include "../core/error.hpp"
+#include "../core/finite.hpp"
 #include "../core/rng.hpp"
+#include "../io/input_file.hpp"
 #include "../io/npz.hpp"  // crc32
 #include "../model/model_io.hpp"
 #include "../optim/adam.hpp"
@@ -45,10 +49,10 @@ inline void write_text_atomic(const std::string& path, const std::string& text) 
         std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
         if (!out) fail("cannot write '", tmp, "' (", std::strerror(errno), ")");
         out.write(text.data(), static_cast<std::streamsize>(text.size()));
-        out.flush();
+        out.close();  // close() flushes; a full disk may only show here
         if (!out) {
             std::remove(tmp.c_str());
-            fail("write error on '", tmp, "'");
+            fail("write error on '", tmp, "' (disk full?); '", path, "' is unchanged");
         }
     }
     std::error_code ec;
@@ -60,18 +64,13 @@ inline void write_text_atomic(const std::string& path, const std::string& text) 
 }
 
 inline std::string read_text(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) fail("cannot open '", path, "'");
-    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    if (!std::ifstream(path)) fail("cannot open '", path, "'");
+    return io::read_input_file(path, "file", io::kMaxConfigBytes);
 }
 
+// Strict JSON (io/input_file.hpp: no duplicate keys, bounded depth and size).
 inline nlohmann::json read_json_file(const std::string& path) {
-    const std::string text = read_text(path);
-    try {
-        return nlohmann::json::parse(text);
-    } catch (const nlohmann::json::exception& e) {
-        fail(path, ": not valid JSON (", e.what(), ")");
-    }
+    return io::parse_json_strict(read_text(path), path);
 }
 
 // CRC-32 (zip polynomial) of a whole file: a fingerprint of weights and dataset files.
@@ -131,20 +130,35 @@ struct CheckpointState {
     std::string model_file, optim_file;  // relative to RUN_DIR
 };
 
+// The manifest's "checksum": CRC-32 of its compact dump without the checksum key (nlohmann::json keeps
+// keys sorted, so the dump is canonical). An edited counter (a step changed by hand) fails the check.
+inline uint32_t manifest_checksum(nlohmann::json j) {
+    j.erase("checksum");
+    const std::string text = j.dump();
+    return io::detail::crc32(reinterpret_cast<const unsigned char*>(text.data()), text.size());
+}
+
 inline nlohmann::json to_json(const CheckpointState& c) {
-    return {{"format", kCheckpointFormat}, {"version", kCheckpointVersion}, {"stage", c.stage},
-            {"epoch", c.epoch},  {"batch", c.batch}, {"step", c.step}, {"done", c.done},
-            {"rng", {{"store", rng_to_json(c.store_rng)}, {"augment", rng_to_json(c.augment_rng)}}},
-            {"log_bytes", c.log_bytes}, {"threads", c.threads}, {"elapsed_seconds", c.elapsed_seconds},
-            {"model_file", c.model_file}, {"optim_file", c.optim_file}};
+    nlohmann::json j = {{"format", kCheckpointFormat}, {"version", kCheckpointVersion}, {"stage", c.stage},
+                        {"epoch", c.epoch},  {"batch", c.batch}, {"step", c.step}, {"done", c.done},
+                        {"rng", {{"store", rng_to_json(c.store_rng)}, {"augment", rng_to_json(c.augment_rng)}}},
+                        {"log_bytes", c.log_bytes}, {"threads", c.threads}, {"elapsed_seconds", c.elapsed_seconds},
+                        {"model_file", c.model_file}, {"optim_file", c.optim_file}};
+    j["checksum"] = manifest_checksum(j);
+    return j;
 }
 
 inline CheckpointState checkpoint_from_json(const nlohmann::json& j, const std::string& where) {
-    if (!j.is_object() || j.value("format", std::string()) != kCheckpointFormat)
+    if (!j.is_object() || !j.contains("format") || j.at("format") != kCheckpointFormat)
         fail(where, ": not a ", kCheckpointFormat, " manifest");
-    if (j.value("version", -1) != kCheckpointVersion)
-        fail(where, ": checkpoint version ", j.value("version", -1), " is not supported (this build reads ",
-             kCheckpointVersion, ")");
+    const nlohmann::json version = j.contains("version") ? j.at("version") : nlohmann::json();
+    if (!version.is_number_integer() || version != kCheckpointVersion)
+        fail(where, ": checkpoint version ", version.dump(), " is not supported (this build reads ", kCheckpointVersion, ")");
+    if (!j.contains("checksum") || !j.at("checksum").is_number_unsigned())
+        fail(where, ": no 'checksum' (written by an older build, or edited); start the run over with --force");
+    if (j.at("checksum").get<uint64_t>() != manifest_checksum(j))
+        fail(where, ": the checksum does not match the content (the manifest was edited or is corrupt); "
+                    "start the run over with --force");
     CheckpointState c;
     try {
         c.stage = j.at("stage").get<std::string>();
@@ -200,9 +214,28 @@ inline std::optional<CheckpointState> read_checkpoint_manifest(const std::string
 
 // Restores the model's parameters and the optimizer's state of a checkpoint (RNG states and counters
 // are in `state`; the caller applies them).
+// Both files must belong to the manifest's step (their "checkpoint_step" metadata) and hold finite values
+// only (a NaN would otherwise surface steps later as "the loss is nan"); errors name the file.
 template <class T>
 void load_checkpoint(const std::string& run_dir, const CheckpointState& state, model::ModelBase<T>& model,
                      optim::Adam<T>& optimizer) {
+    for (const std::string* name : {&state.model_file, &state.optim_file}) {
+        const std::string path = run_dir + "/" + *name;
+        const io::SafetensorsFile f = io::SafetensorsFile::open(path);
+        const std::string step = f.metadata_or("checkpoint_step", "");
+        if (step != std::to_string(state.step))
+            fail(path, ": written at step '", step, "', but ", kCheckpointManifest, " says step ", state.step,
+                 " (files of different checkpoints?)");
+        std::vector<double> values;
+        for (const io::TensorEntry& e : f.entries()) {
+            values.resize(static_cast<size_t>(e.numel()));
+            f.read_into(e, values.data());
+            const int64_t bad = first_non_finite(values.data(), e.numel());
+            if (bad < e.numel())
+                fail(path, ": tensor '", e.name, "' element ", bad, " is ", values[static_cast<size_t>(bad)],
+                     " (a checkpoint holds finite values only; the run diverged before it, or the file is corrupt)");
+        }
+    }
     model::load_model(run_dir + "/" + state.model_file, model);
     optimizer.load_state(run_dir + "/" + state.optim_file);
 }

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "../core/error.hpp"
+#include "../io/input_file.hpp"
 
 namespace sparsepose::train {
 
@@ -66,6 +67,7 @@ private:
 
 // Reads a log back (blank lines skipped; a malformed line is an error naming its number).
 inline std::vector<nlohmann::json> read_log(const std::string& path) {
+    io::require_input_file(path, "training log");
     std::ifstream in(path, std::ios::binary);
     if (!in) fail("cannot open the training log '", path, "'");
     std::vector<nlohmann::json> out;
@@ -74,11 +76,7 @@ inline std::vector<nlohmann::json> read_log(const std::string& path) {
     while (std::getline(in, line)) {
         ++n;
         if (line.empty()) continue;
-        try {
-            out.push_back(nlohmann::json::parse(line));
-        } catch (const nlohmann::json::exception& e) {
-            fail("training log '", path, "' line ", n, ": not valid JSON (", e.what(), ")");
-        }
+        out.push_back(io::parse_json_strict(line, "training log '" + path + "' line " + std::to_string(n)));
     }
     return out;
 }

@@ -14,10 +14,28 @@
 // Rules (prepare_run_dir): an existing non-empty RUN_DIR is refused unless --resume (continue it: its
 // stage, identity and config must match this invocation) or --force (start over: the directory is
 // deleted first, but only when it is a run directory, i.e. holds run.json, so a mistyped --out never
-// deletes unrelated files). --resume on a missing or empty directory starts a new run.
+// deletes unrelated files). --resume on a missing or empty directory starts a new run. A run directory
+// that never reached its first checkpoint (run.json but neither checkpoint.json nor model.safetensors: a
+// run that failed early, e.g. on a config that did not fit in memory) is started over by a rerun, with or
+// without --resume (there is nothing to continue).
+//
+// One process at a time (RunDirLock): `train` holds RUN_DIR/train.lock, an exclusive flock(2) on a file
+// holding the owner's pid, for as long as it runs; a second `train` on the same RUN_DIR (with or without
+// --resume) is refused naming that pid. The kernel drops the lock when its owner dies, so the lock file
+// a killed run leaves behind is stale and taken over by the next run. (On Windows there is no lock.)
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
+#if !defined(_WIN32)
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/file.h>
+#include <sys/stat.h>
+#include <unistd.h>
+#endif
 
 #include "../core/error.hpp"
 #include "../model/model_io.hpp"
@@ -34,17 +52,132 @@ inline constexpr const char* kRunConfigFile = "config.json";
 inline constexpr const char* kModelFile = "model.safetensors";
 inline constexpr const char* kCurvesFile = "curves.svg";
 
+inline constexpr const char* kRunLockFile = "train.lock";
+
+// The lock of a run directory (see the top). Creates the directory when it is missing (and removes it
+// again on release when it is still empty then).
+class RunDirLock {
+public:
+    RunDirLock() = default;
+    explicit RunDirLock(const std::string& dir) : dir_(dir), path_(dir + "/" + kRunLockFile) {
+        std::error_code ec;
+        if (std::filesystem::exists(dir, ec) && !std::filesystem::is_directory(dir, ec))
+            fail("--out ", dir, " exists and is not a directory");
+        created_dir_ = !std::filesystem::exists(dir, ec);
+        std::filesystem::create_directories(dir, ec);
+        if (ec) fail("cannot create the run directory ", dir, " (", ec.message(), ")");
+#if !defined(_WIN32)
+        for (int attempt = 0; attempt < 100; ++attempt) {
+            fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+            if (fd_ < 0) fail("cannot create the lock file ", path_, " (", std::strerror(errno), ")");
+            if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+                const int err = errno;
+                const std::string owner = read_owner();
+                ::close(fd_);
+                fd_ = -1;
+                if (err == EWOULDBLOCK)
+                    fail("--out ", dir, " is in use by another sparsepose train process",
+                         owner.empty() ? std::string() : " (pid " + owner + ")", "; lock file ", path_,
+                         ". Wait for it to finish or stop it; two runs on one directory would mix their files");
+                fail("cannot lock ", path_, " (", std::strerror(err), ")");
+            }
+            // The owner before us may have removed the file between our open() and flock(): then we
+            // locked an unlinked file and must try again with the new one.
+            struct stat held {}, now {};
+            if (::fstat(fd_, &held) == 0 && ::stat(path_.c_str(), &now) == 0 && held.st_ino == now.st_ino &&
+                held.st_dev == now.st_dev)
+                break;
+            ::close(fd_);
+            fd_ = -1;
+        }
+        if (fd_ < 0) fail("cannot lock ", path_, " (the lock file keeps changing)");
+        stale_owner_ = read_owner();  // a pid left by a killed run (its lock died with it)
+        const std::string text = std::to_string(static_cast<long long>(::getpid())) + "\n";
+        if (::ftruncate(fd_, 0) != 0 || ::pwrite(fd_, text.data(), text.size(), 0) != static_cast<ssize_t>(text.size()))
+            fail("cannot write the lock file ", path_, " (", std::strerror(errno), ")");
+#endif
+    }
+    RunDirLock(const RunDirLock&) = delete;
+    RunDirLock& operator=(const RunDirLock&) = delete;
+    RunDirLock(RunDirLock&& o) noexcept { *this = std::move(o); }
+    RunDirLock& operator=(RunDirLock&& o) noexcept {
+        if (this != &o) {
+            release();
+            dir_ = std::move(o.dir_);
+            path_ = std::move(o.path_);
+            stale_owner_ = std::move(o.stale_owner_);
+            fd_ = o.fd_;
+            created_dir_ = o.created_dir_;
+            o.fd_ = -1;
+            o.dir_.clear();
+        }
+        return *this;
+    }
+    ~RunDirLock() { release(); }
+
+    bool held() const { return fd_ >= 0; }
+    // The pid a previous, dead owner left in the lock file ("" when none).
+    const std::string& stale_owner() const { return stale_owner_; }
+
+    // Removes the lock file (while still holding the lock, so no one can lock the old file after us).
+    void release() {
+#if !defined(_WIN32)
+        if (fd_ >= 0) {
+            ::unlink(path_.c_str());
+            ::close(fd_);
+            fd_ = -1;
+        }
+#endif
+        if (created_dir_ && !dir_.empty()) {
+            std::error_code ec;
+            std::filesystem::remove(dir_, ec);  // only when empty
+        }
+        dir_.clear();
+    }
+
+private:
+    std::string read_owner() const {
+#if !defined(_WIN32)
+        char buf[32] = {};
+        const ssize_t n = ::pread(fd_, buf, sizeof buf - 1, 0);
+        std::string s(buf, n > 0 ? static_cast<size_t>(n) : 0);
+        while (!s.empty() && (s.back() == '\n' || s.back() == ' ')) s.pop_back();
+        return s.find_first_not_of("0123456789") == std::string::npos ? s : std::string();
+#else
+        return {};
+#endif
+    }
+    std::string dir_, path_, stale_owner_;
+    int fd_ = -1;
+    bool created_dir_ = false;
+};
+
 inline const char* model_kind_of(Stage s) {
     return s == Stage::prior ? model::MotionPrior<float>::kKind
            : s == Stage::sparse ? model::SparseMotionEncoder<float>::kKind
                                 : model::SequenceModel<float>::kKind;
 }
 
+// Missing, or empty but for the lock file.
 inline bool dir_is_empty_or_missing(const std::string& dir) {
     std::error_code ec;
     if (!std::filesystem::exists(dir, ec)) return true;
     if (!std::filesystem::is_directory(dir, ec)) fail("--out ", dir, " exists and is not a directory");
-    return std::filesystem::directory_iterator(dir, ec) == std::filesystem::directory_iterator();
+    for (const auto& e : std::filesystem::directory_iterator(dir, ec))
+        if (e.path().filename() != kRunLockFile) return false;
+    return true;
+}
+
+// Removes everything in a run directory except the lock file (held by this process).
+inline void clear_run_dir(const std::string& dir, const char* why) {
+    std::error_code ec;
+    std::vector<std::filesystem::path> entries;
+    for (const auto& e : std::filesystem::directory_iterator(dir, ec))
+        if (e.path().filename() != kRunLockFile) entries.push_back(e.path());
+    for (const auto& p : entries) {
+        std::filesystem::remove_all(p, ec);
+        if (ec) fail(why, ": cannot remove ", p.string(), " (", ec.message(), ")");
+    }
 }
 
 // Creates or checks RUN_DIR; returns true when an existing run is continued. `run` is the new run.json
@@ -56,13 +189,15 @@ inline bool prepare_run_dir(const std::string& dir, bool resume, bool force, con
     const std::string run_path = dir + "/" + kRunFile;
     if (!fresh) {
         const bool is_run = std::filesystem::exists(run_path);
+        const bool never_checkpointed = is_run && !std::filesystem::exists(dir + "/" + kCheckpointManifest) &&
+                                        !std::filesystem::exists(dir + "/" + kModelFile);
         if (force) {
             if (!is_run)
                 fail("--out ", dir, " exists and is not a sparsepose run directory (no ", kRunFile,
                      "); refusing to delete it with --force");
-            std::error_code ec;
-            std::filesystem::remove_all(dir, ec);
-            if (ec) fail("--force: cannot remove ", dir, " (", ec.message(), ")");
+            clear_run_dir(dir, "--force");
+        } else if (never_checkpointed) {
+            clear_run_dir(dir, "--out");  // a run that failed before its first checkpoint: nothing to keep
         } else if (resume) {
             if (!is_run) fail("--resume: ", dir, " is not a sparsepose run directory (no ", kRunFile, ")");
             const nlohmann::json old = read_json_file(run_path);

@@ -103,6 +103,13 @@ inline TrainResult run(const TrainOptions& o) {
     if (!o.clip_path.empty()) {
         clip = std::make_unique<model::ClipTargets>(model::ClipTargets::read(o.clip_path));
         clip->check_dim(config.model.prior.d_model);
+        std::map<std::string, int64_t> frames;  // every sequence of the dataset's train and validation splits
+        std::vector<model::ClipWindow> trainable;
+        for (const bool v : {false, true})
+            for (const auto& seq : data.sequences(v)) frames[seq.record.name] = seq.frames();
+        for (const auto& w : data.windows(false))
+            trainable.push_back({data.sequences(false)[static_cast<size_t>(w.sequence)].record.name, w.end});
+        clip->check_matches(frames, trainable, o.data_dir);
     }
 
     // 4. the run directory
@@ -124,6 +131,8 @@ inline TrainResult run(const TrainOptions& o) {
                                        {"sparse", o.sparse_dir},
                                        {"clip", o.clip_path}}}};
     const nlohmann::json config_json = model::to_json(config);
+    const RunDirLock lock(o.out_dir);  // held until train() returns: one process per RUN_DIR
+    if (!lock.stale_owner().empty()) note("note: took over the lock of a dead run (pid " + lock.stale_owner() + ")");
     const bool resuming = prepare_run_dir(o.out_dir, o.resume, o.force, run_json, config_json);
 
     // 5. the task and the loop

@@ -126,6 +126,8 @@ struct TrainConfig {
     const StageConfig& stage(Stage s) const { return s == Stage::prior ? prior : s == Stage::sparse ? sparse : sequence; }
 };
 
+inline constexpr int64_t kMaxBatch = 65536;  // windows per batch (docs/config.md)
+
 namespace detail {
 
 using model::JsonObjectReader;
@@ -168,6 +170,7 @@ inline StageConfig parse_stage_config(JsonObjectReader r, const StageConfig& def
     StageConfig c = def;
     c.epochs = positive_int(r, "epochs", def.epochs);
     c.batch = positive_int(r, "batch", def.batch);
+    if (c.batch > kMaxBatch) r.fail_at("batch", c.batch, " is more than the limit of ", kMaxBatch, " windows");
     c.lr = r.number("lr", def.lr);
     if (!std::isfinite(c.lr) || c.lr <= 0) r.fail_at("lr", "must be a finite number > 0, got ", c.lr);
     const std::string opt = r.text("optimizer", def.adamw ? "adamw" : "adam");
