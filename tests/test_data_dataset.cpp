@@ -153,8 +153,7 @@ TEST_CASE("dataset: a writer that does not finish leaves nothing behind") {
         r.split = "dev";
         CHECK(has(error_of([&] { w.add(r, {}); }), "has split 'dev'"));
     }
-    CHECK(fs::is_empty(dir));
-    fs::remove_all(dir);
+    CHECK_FALSE(fs::exists(dir));  // the writer created the directory, so it removed it again
 }
 
 TEST_CASE("dataset errors: corrupt data fails the CRC") {

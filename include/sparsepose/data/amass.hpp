@@ -78,15 +78,17 @@ inline void check_amass_values(const std::string& where, const std::vector<doubl
     for (int64_t t = 0; t < n; ++t)
         for (int64_t k = 0; k < width; ++k) {
             const double v = poses[static_cast<size_t>((first + t) * width + k)];
+            if (!std::isfinite(v)) fail("amass ", where, ": field 'poses' frame ", t, " column ", k, " is not finite (", v, ")");
             if (!(std::fabs(v) <= kAmassMaxAbsPose))
-                fail("amass ", where, ": field 'poses' frame ", t, " column ", k, " is ", v, " (expected a finite angle within +-",
+                fail("amass ", where, ": field 'poses' frame ", t, " column ", k, " is ", v, " (expected an angle within +-",
                      kAmassMaxAbsPose, " radians)");
         }
     for (int64_t t = 0; t < n; ++t)
         for (int64_t k = 0; k < 3; ++k) {
             const double v = trans[static_cast<size_t>((first + t) * 3 + k)];
+            if (!std::isfinite(v)) fail("amass ", where, ": field 'trans' frame ", t, " axis ", k, " is not finite (", v, ")");
             if (!(std::fabs(v) <= kAmassMaxAbsTrans))
-                fail("amass ", where, ": field 'trans' frame ", t, " axis ", k, " is ", v, " (expected a finite position within +-",
+                fail("amass ", where, ": field 'trans' frame ", t, " axis ", k, " is ", v, " (expected a position within +-",
                      kAmassMaxAbsTrans, " m)");
         }
 }

@@ -154,11 +154,6 @@ inline CheckpointState checkpoint_from_json(const nlohmann::json& j, const std::
     const nlohmann::json version = j.contains("version") ? j.at("version") : nlohmann::json();
     if (!version.is_number_integer() || version != kCheckpointVersion)
         fail(where, ": checkpoint version ", version.dump(), " is not supported (this build reads ", kCheckpointVersion, ")");
-    if (!j.contains("checksum") || !j.at("checksum").is_number_unsigned())
-        fail(where, ": no 'checksum' (written by an older build, or edited); start the run over with --force");
-    if (j.at("checksum").get<uint64_t>() != manifest_checksum(j))
-        fail(where, ": the checksum does not match the content (the manifest was edited or is corrupt); "
-                    "start the run over with --force");
     CheckpointState c;
     try {
         c.stage = j.at("stage").get<std::string>();
@@ -180,6 +175,12 @@ inline CheckpointState checkpoint_from_json(const nlohmann::json& j, const std::
     for (const std::string* f : {&c.model_file, &c.optim_file})
         if (f->empty() || f->find('/') != std::string::npos || f->find('\\') != std::string::npos)
             fail(where, ": bad file name '", *f, "'");
+    // Last, so that the messages above say what is malformed: a well-formed but edited manifest.
+    if (!j.contains("checksum") || !j.at("checksum").is_number_unsigned())
+        fail(where, ": no 'checksum' (written by an older build, or edited); start the run over with --force");
+    if (j.at("checksum").get<uint64_t>() != manifest_checksum(j))
+        fail(where, ": the checksum does not match the content (the manifest was edited or is corrupt); "
+                    "start the run over with --force");
     return c;
 }
 
