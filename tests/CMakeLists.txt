@@ -77,10 +77,12 @@ sparsepose_add_test(tests_core AREA CORE SOURCES test_core.cpp test_gemm.cpp tes
                     test_gradcheck_table.cpp test_nn.cpp test_optim.cpp)
 sparsepose_add_test(tests_body AREA HALF a SOURCES test_body_rotations.cpp test_body_forward_kinematics.cpp
                     test_body_rot6d_fixtures.cpp)
-sparsepose_add_test(tests_io AREA HALF a SOURCES test_io_npy.cpp test_io_npz.cpp test_io_weights.cpp test_io_bvh.cpp)
+sparsepose_add_test(tests_io AREA HALF a SOURCES test_io_npy.cpp test_io_npz.cpp test_io_weights.cpp test_io_bvh.cpp
+                    test_io_bad_input.cpp)
 sparsepose_add_test(tests_data AREA HALF a SOURCES test_data_amass.cpp test_data_dataset.cpp test_data_prepare.cpp
-                    test_data_sparse_signals.cpp)
-sparsepose_add_test(tests_model AREA HALF b SOURCES test_model.cpp test_eval.cpp test_eval_evaluate.cpp test_train.cpp)
+                    test_data_sparse_signals.cpp test_data_bad_input.cpp)
+sparsepose_add_test(tests_model AREA HALF b SOURCES test_model.cpp test_eval.cpp test_eval_evaluate.cpp test_train.cpp
+                    test_train_run_safety.cpp)
 sparsepose_add_test(tests_runtime AREA HALF a SOURCES test_runtime_pipeline.cpp test_runtime_tracker.cpp
                     test_runtime_c_api.cpp)
 if(TARGET tests_runtime)
