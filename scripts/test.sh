@@ -6,14 +6,16 @@
 #      examples/c_tracker (plain C, the sparsepose_c shared library) build against find_package(sparsepose) and run;
 #   3. clang++ Release: the umbrella header (every header in one translation unit) and the core suites;
 #   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: every unit test;
-#   5. g++ without OpenMP (single-threaded): the same as clang++.
+#   5. g++ without OpenMP (single-threaded): the same as clang++;
+#   6. clang++ libFuzzer targets (tests/fuzz): every reader's committed corpus replayed once (-runs=0).
 # Ends with one line "N passed, N failed" over all ctest runs. Exit status 0 only if everything passed.
 #
 # CI allows 90 minutes on 2 cores and we keep it under 25. Compiling is nearly all of the cost, so each leg
 # builds only what it tests, the tests are compiled as a few large translation units (docs/design.md,
 # "Tests and CI"), and the legs run two at a time (g++ with the sanitizers, then clang++ with no-OpenMP),
 # so that one leg's serial stretches (its last big unit, linking, running tests) overlap the other's
-# compiling. Each leg's output is printed when it ends, with its wall time.
+# compiling; the fuzz targets join the second pair. Each leg's output is printed when it ends, with its
+# wall time.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/deps.sh || exit 1
@@ -121,6 +123,17 @@ leg_noomp() {
   fi
 }
 
+# The fuzz targets with libFuzzer + ASan + UBSan (clang++), each replaying its corpus once: deterministic,
+# every input that ever crashed a reader stays a regression case (tests/fuzz/README.md).
+leg_fuzz() {
+  if build fuzz sparsepose_fuzzers -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPARSEPOSE_BUILD_FUZZERS=ON \
+       -DSPARSEPOSE_BUILD_TESTS=OFF -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF \
+       -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_USE_OPENMP=OFF; then
+    echo "=== fuzz corpus replay"
+    run_ctest "$out/fuzz" -L fuzz
+  fi
+}
+
 # run_leg NAME: runs leg_NAME in the background, its output to $out/NAME.log, its counts to $out/NAME.counts.
 run_leg() {
   local name=$1
@@ -147,7 +160,7 @@ finish_leg() {
 }
 
 rm -f "$out"/*.counts "$out"/*.log
-for pair in "gcc asan" "clang noomp"; do
+for pair in "gcc asan" "clang noomp fuzz"; do
   for name in $pair; do run_leg "$name"; done
   wait
   for name in $pair; do finish_leg "$name"; done

@@ -9,8 +9,9 @@ endif()
 
 set(SPARSEPOSE_FUZZ_TARGETS
   safetensors npy npz amass bvh device_csv config split dataset tracker_model checkpoint log clip viewer_motion)
-# -O1: the usual fuzzing level (fast to build, sanitizers precise enough).
-set(_fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1)
+# -O1: the usual fuzzing level (fast to build, sanitizers precise enough); -g1: line tables are all a crash
+# report needs, and full -g costs about 40 % more compile time.
+set(_fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g1 -O1)
 
 add_custom_target(sparsepose_fuzzers)
 foreach(t ${SPARSEPOSE_FUZZ_TARGETS})
