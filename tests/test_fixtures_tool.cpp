@@ -229,6 +229,11 @@ TEST_CASE("fixtures registry: skipped reference tensors, runner errors, ambiguit
     Tensor<double> nan = ref.clone();
     nan[1] = std::nan("");
     CHECK(!compare("y", nan, ref, Precision::Float).pass);
+    CHECK(compare("y", nan, ref, Precision::Float).note == "non-finite value in our result");
+    // A NaN in the reference is blamed on the fixture file, not on our result.
+    const Row bad_ref = compare("y", ref, nan, Precision::Float);
+    CHECK(!bad_ref.pass);
+    CHECK(bad_ref.note == "the reference itself has a NaN (element 1): a bad fixture file");
     Tensor<double> off = ref.clone();
     off[0] += 6.0 * 5e-9;  // error 5e-9
     CHECK(!compare("y", off, ref, Precision::Double).pass);
