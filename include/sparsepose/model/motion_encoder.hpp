@@ -62,6 +62,11 @@ public:
         return reshape(out, Shape{B, D});
     }
 
+    // The layers, for kernels on plain buffers (runtime/pipeline.hpp reads their typed weights views).
+    const nn::Linear<T>& input() const { return input_; }
+    const nn::Parameter<T>& latent_token() const { return *token_; }
+    const nn::TransformerEncoder<T>& transformer() const { return encoder_; }
+
     int64_t input_dim() const { return in_; }
     int64_t d_model() const { return cfg_.d_model; }
     int64_t window() const { return window_; }

@@ -78,6 +78,11 @@ public:
         return forward(Var<T>::constant(x), latents.defined() ? Var<T>::constant(latents) : Var<T>()).value();
     }
 
+    // The layers, for kernels on plain buffers (runtime/pipeline.hpp reads their typed weights views).
+    const nn::Linear<T>* embedding() const { return embedding_.get(); }  // null without motion embeddings
+    const nn::LSTM<T>& lstm() const { return *lstm_; }
+    const nn::Linear<T>& head() const { return *head_; }
+
     bool uses_motion_embedding() const { return cfg_.motion_embedding; }
     int64_t latent_dim() const { return latent_dim_; }
     int64_t embedding_dim() const { return emb_dim_; }

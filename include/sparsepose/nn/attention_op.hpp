@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "../core/gemm.hpp"
+#include "../core/kernels/softmax.hpp"
 #include "../core/parallel.hpp"
 #include "../core/rng.hpp"
 #include "../core/tape.hpp"
@@ -77,14 +78,13 @@ struct AttentionProblem {
 };
 
 // Scores of query row i of batch b (already scaled, in s[0..Tk)) -> softmax weights in place, with the masks.
-// Returns false (and writes zeros) when every key is masked. Accumulates the max and sum in T; the row is
-// short (Tk keys), and subtracting the max keeps every exp() in (0, 1].
+// Returns false (and writes zeros) when every key is masked. The masks set scores to -inf; the softmax is
+// kernels::softmax_row (core/kernels/softmax.hpp), the same kernel as the runtime's attention.
 template <class T>
 bool masked_softmax_row(const AttentionProblem<T>& pr, int64_t b, int64_t i, T* s) {
     const T neg_inf = -std::numeric_limits<T>::infinity();
     const T* kp = pr.key_padding ? pr.key_padding + b * pr.Tk : nullptr;
     const T* am = pr.attn ? pr.attn + i * pr.Tk : nullptr;
-    T m = neg_inf;
     for (int64_t j = 0; j < pr.Tk; ++j) {
         bool masked = (kp && kp[j] != T(0)) || (pr.causal && j > i);
         if (am) {
@@ -94,21 +94,8 @@ bool masked_softmax_row(const AttentionProblem<T>& pr, int64_t b, int64_t i, T* 
                 masked = true;
         }
         if (masked) s[j] = neg_inf;
-        if (s[j] > m) m = s[j];
     }
-    if (m == neg_inf) {
-        for (int64_t j = 0; j < pr.Tk; ++j) s[j] = T(0);
-        return false;
-    }
-    T sum = 0;
-    for (int64_t j = 0; j < pr.Tk; ++j) {
-        T e = s[j] == neg_inf ? T(0) : std::exp(s[j] - m);
-        s[j] = e;
-        sum += e;
-    }
-    const T inv = T(1) / sum;
-    for (int64_t j = 0; j < pr.Tk; ++j) s[j] *= inv;
-    return true;
+    return kernels::softmax_row(pr.Tk, s);
 }
 
 // Forward of one (b, h) pair: P (Tq x Tk, written), O (out + b*Tq*E + h*d, row stride E).

@@ -8,6 +8,15 @@
 
 namespace sparsepose::nn {
 
+// Typed view of a LayerNorm's weights for kernels on plain buffers (see LinearWeights).
+template <class T>
+struct LayerNormWeights {
+    const T* weight = nullptr;  // [C] or null (no affine map)
+    const T* bias = nullptr;    // [C] or null
+    int64_t size = 0;
+    T eps = T(1e-5);
+};
+
 template <class T>
 class LayerNorm : public Module<T> {
 public:
@@ -29,6 +38,11 @@ public:
             fail("LayerNorm '", this->prefix(), "': input ", x.shape().str(), " does not end in ", c_);
         if (!weight_) return layer_norm(x, Var<T>(), Var<T>(), static_cast<T>(eps_));
         return layer_norm(x, weight_->var(), bias_->var(), static_cast<T>(eps_));
+    }
+
+    LayerNormWeights<T> weights() const {
+        return LayerNormWeights<T>{weight_ ? weight_->value.data() : nullptr, bias_ ? bias_->value.data() : nullptr, c_,
+                                   static_cast<T>(eps_)};
     }
 
     int64_t normalized_shape() const { return c_; }

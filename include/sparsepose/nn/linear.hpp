@@ -6,12 +6,23 @@
 // Init (PyTorch's reset_parameters): weight ~ kaiming_uniform(a = sqrt 5) = U(-1/sqrt(in), 1/sqrt(in)),
 // bias ~ U(-1/sqrt(in), 1/sqrt(in)), drawn from the store's rng (weight first, row-major, then bias).
 #include <cmath>
+#include <string>
 
 #include "../core/init.hpp"
 #include "../core/ops.hpp"
 #include "parameter_store.hpp"
 
 namespace sparsepose::nn {
+
+// Typed view of a Linear layer's weights for kernels on plain buffers (the runtime): pointers into the
+// parameters (valid while the module lives), the sizes, and the state_dict name for error messages.
+template <class T>
+struct LinearWeights {
+    const T* weight = nullptr;  // [out, in] row-major
+    const T* bias = nullptr;    // [out] or null
+    int64_t in = 0, out = 0;
+    std::string name;           // the weight's state_dict name, e.g. "encoder.layers.0.linear1.weight"
+};
 
 template <class T>
 class Linear : public Module<T> {
@@ -38,6 +49,10 @@ public:
         if (x.rank() < 1 || x.dim(-1) != in_)
             fail("Linear '", this->prefix(), "': input ", x.shape().str(), " does not end in in_features = ", in_);
         return linear(x, weight_->var(), bias_ ? bias_->var() : Var<T>());
+    }
+
+    LinearWeights<T> weights() const {
+        return LinearWeights<T>{weight_->value.data(), bias_ ? bias_->value.data() : nullptr, in_, out_, weight_->name};
     }
 
     Parameter<T>& weight() const { return *weight_; }

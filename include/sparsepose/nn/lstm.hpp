@@ -56,13 +56,19 @@ public:
         if (x.rank() != 3 || x.dim(2) != cfg_.input_size)
             fail("LSTM '", this->prefix(), "': input must be [B, T, ", cfg_.input_size, "] (batch first), got ",
                  x.shape().str());
+        const std::vector<LstmWeights<T>> w = weights();
+        const bool drop = cfg_.dropout > 0.0 && this->training();
+        return lstm(x, h0, c0, w, drop ? cfg_.dropout : 0.0, drop ? &this->store().rng() : nullptr);
+    }
+
+    // Typed view of every layer's weights (the op's input, and the runtime's).
+    std::vector<LstmWeights<T>> weights() const {
         std::vector<LstmWeights<T>> w;
         w.reserve(layers_.size());
         for (const Layer& l : layers_)
             w.push_back(LstmWeights<T>{l.w_ih->var(), l.w_hh->var(), l.b_ih ? l.b_ih->var() : Var<T>(),
                                        l.b_hh ? l.b_hh->var() : Var<T>()});
-        const bool drop = cfg_.dropout > 0.0 && this->training();
-        return lstm(x, h0, c0, w, drop ? cfg_.dropout : 0.0, drop ? &this->store().rng() : nullptr);
+        return w;
     }
 
     const LstmConfig& config() const { return cfg_; }

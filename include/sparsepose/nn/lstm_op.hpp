@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "../core/gemm.hpp"
+#include "../core/kernels/lstm_cell.hpp"
 #include "../core/parallel.hpp"
 #include "../core/rng.hpp"
 #include "../core/tape.hpp"
@@ -177,37 +178,6 @@ void lstm_region(int threads, F&& body) {
 template <class T>
 using LstmArray = Eigen::Array<T, Eigen::Dynamic, 1>;
 
-// The fused element-wise step for n units of one batch row: gate pre-activations (+ bias, + the recurrent
-// product `rec` when it was computed apart; in place -> activations), c_t = f c_prev + i g,
-// h_t = o tanh(c_t). gates and bias hold the four gate blocks at stride H, rec at stride rec_stride.
-// c_out may alias c_prev. bias, rec and c_prev may be null.
-template <class T>
-void lstm_cell_forward(int64_t n, int64_t H, T* gates, const T* bias, const T* rec, int64_t rec_stride,
-                       const T* c_prev, T* c_out, T* h_out) {
-    using A = LstmArray<T>;
-    using CA = Eigen::Map<const A>;
-    for (int k = 0; k < 4; ++k) {
-        Eigen::Map<A> z(gates + k * H, n);
-        if (bias && rec)
-            z += CA(bias + k * H, n) + CA(rec + k * rec_stride, n);
-        else if (bias)
-            z += CA(bias + k * H, n);
-        else if (rec)
-            z += CA(rec + k * rec_stride, n);
-        if (k == 2)
-            z = z.tanh();
-        else
-            z = z.logistic();
-    }
-    Eigen::Map<A> i(gates, n), f(gates + H, n), g(gates + 2 * H, n), o(gates + 3 * H, n);
-    Eigen::Map<A> c(c_out, n);
-    if (c_prev)
-        c = f * CA(c_prev, n) + i * g;
-    else
-        c = i * g;
-    Eigen::Map<A>(h_out, n) = o * c.tanh();
-}
-
 // One layer's forward over all steps.
 template <class T>
 struct LstmLayerForward {
@@ -286,7 +256,7 @@ struct LstmLayerForward {
                         const int64_t row = b * TT + t;
                         const T* cp = t > 0 ? (c ? c + (row - 1) * H : c_last + b * H) : (c0 ? c0 + b * H : nullptr);
                         T* co = c ? c + row * H : c_last + b * H;
-                        lstm_cell_forward(nu, H, gates + row * G4 + u0, bias ? bias + u0 : nullptr, rec, nu,
+                        kernels::lstm_cell(nu, H, gates + row * G4 + u0, bias ? bias + u0 : nullptr, rec, nu,
                                           cp ? cp + u0 : nullptr, co + u0, y + row * H + u0);
                     }
                 }

@@ -23,6 +23,16 @@
 
 namespace sparsepose::nn {
 
+// Typed view of a MultiheadAttention's weights for kernels on plain buffers (see LinearWeights).
+template <class T>
+struct MultiheadAttentionWeights {
+    const T* in_proj_weight = nullptr;  // [3E, E], rows q | k | v
+    const T* in_proj_bias = nullptr;    // [3E]
+    LinearWeights<T> out_proj;          // [E, E], [E]
+    int64_t embed_dim = 0, heads = 1;
+    std::string name;                   // state_dict name of in_proj_weight
+};
+
 template <class T>
 class MultiheadAttention : public Module<T> {
 public:
@@ -88,6 +98,11 @@ public:
     // Cross attention: x [B, Tq, E] attends to memory [B, Tk, E] (any Tk >= 1).
     Var<T> cross_attention(const Var<T>& x, const Var<T>& memory, const AttentionMask<T>& mask = AttentionMask<T>()) const {
         return forward(x, memory, memory, mask);
+    }
+
+    MultiheadAttentionWeights<T> weights() const {
+        return MultiheadAttentionWeights<T>{in_w_->value.data(), in_b_->value.data(), out_proj_.weights(), e_, heads_,
+                                            in_w_->name};
     }
 
     int64_t embed_dim() const { return e_; }

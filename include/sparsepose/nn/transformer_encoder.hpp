@@ -22,6 +22,16 @@
 
 namespace sparsepose::nn {
 
+// Typed view of a TransformerEncoderLayer's weights for kernels on plain buffers (the runtime).
+template <class T>
+struct TransformerEncoderLayerWeights {
+    MultiheadAttentionWeights<T> self_attn;
+    LinearWeights<T> linear1, linear2;
+    LayerNormWeights<T> norm1, norm2;
+    Activation activation = Activation::gelu;
+    bool norm_first = false;
+};
+
 template <class T>
 class TransformerEncoderLayer : public Module<T> {
 public:
@@ -76,6 +86,12 @@ public:
     }
 
     const TransformerLayerConfig& config() const { return cfg_; }
+
+    TransformerEncoderLayerWeights<T> weights() const {
+        return TransformerEncoderLayerWeights<T>{self_attn_.weights(), linear1_.weights(), linear2_.weights(),
+                                                 norm1_.weights(),    norm2_.weights(),   cfg_.activation,
+                                                 cfg_.norm_first};
+    }
 
 private:
     static const TransformerLayerConfig& validated(const TransformerLayerConfig& c, const std::string& prefix) {

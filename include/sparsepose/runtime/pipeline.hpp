@@ -20,10 +20,16 @@
 //     LSTM layer 0: S steps from zero state over gx0 of frames t-S+1 .. t (+ b_ih + b_hh + W_hh h_{k-1});
 //     layers l > 0: G_l [S, G] = Y_{l-1} W_ih_l^T, then the recurrence; only the last step's h reaches the head:
 //     out [132] = W_head h_{S-1} + b_head (raw 6D)
-// Everything runs on buffers allocated in the constructor, as plain loops + core/gemm.hpp calls (no tape,
-// no Var, no Tensor allocation in step()). Threads: gemm's own panels, the attention heads and the
-// element-wise row passes split across OpenMP threads; every value is computed by the same serial code
-// whatever the thread count, so results do not depend on it beyond gemm's documented behaviour.
+// Everything runs on buffers allocated in the constructor, through the kernel library (core/kernels/: the
+// same layer norm, softmax, activation, attention and LSTM cell as the training ops), no tape, no Var, no
+// Tensor allocation in step(). Weights: read through the layers' typed weights views (nn::LinearWeights,
+// nn::TransformerEncoderLayerWeights, nn::LstmWeights) and packed ONCE here into the GEMM microkernel's
+// panel layout (kernels::PackedWeights); every product of a weight is kernels::gemm_packed, on the kernel
+// path chosen at run time (kernels/cpu.hpp). The packed copies follow the weights as they were when the
+// pipeline was built (build a new pipeline after changing a model's weights).
+// Threads: gemm_packed's column groups, the attention heads and the row passes split across OpenMP
+// threads; every value is computed by the same serial code whatever the thread count, so results do not
+// depend on it.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -33,10 +39,12 @@
 
 #include "../core/error.hpp"
 #include "../core/gemm.hpp"
+#include "../core/kernels.hpp"
 #include "../core/parallel.hpp"
 #include "../core/tensor.hpp"
 #include "../data/sparse_signals.hpp"
 #include "../nn/lstm_op.hpp"
+#include "../nn/transformer_encoder.hpp"
 #include "../nn/positional_encoding.hpp"
 #include "model_bundle.hpp"
 
@@ -63,68 +71,6 @@ void for_rows(int64_t n, int64_t work_per_row, Fn&& fn) {
     for (int64_t r = 0; r < n; ++r) fn(r);
 }
 
-// In place: x = LayerNorm(x) * w + b over C values (PyTorch's biased variance, eps inside the root).
-inline void layer_norm_row(float* x, int64_t C, const float* w, const float* b, float eps) {
-    const float invC = 1.0f / static_cast<float>(C);
-    float m = 0;
-    for (int64_t j = 0; j < C; ++j) m += x[j];
-    m *= invC;
-    float v = 0;
-    for (int64_t j = 0; j < C; ++j) v += (x[j] - m) * (x[j] - m);
-    v *= invC;
-    const float s = 1.0f / std::sqrt(v + eps);
-    for (int64_t j = 0; j < C; ++j) x[j] = (x[j] - m) * s * w[j] + b[j];
-}
-
-// In place: x = act(x + bias).
-inline void bias_activation_row(float* x, const float* bias, int64_t n, nn::Activation a) {
-    constexpr float kSqrt1_2 = 0.70710678118654752440f, kSqrt2OverPi = 0.79788456080286535588f, kCoef = 0.044715f;
-    switch (a) {
-        case nn::Activation::relu:
-            for (int64_t j = 0; j < n; ++j) x[j] = std::max(x[j] + bias[j], 0.0f);
-            break;
-        case nn::Activation::gelu:
-            for (int64_t j = 0; j < n; ++j) {
-                const float v = x[j] + bias[j];
-                x[j] = 0.5f * v * (1.0f + std::erf(v * kSqrt1_2));
-            }
-            break;
-        case nn::Activation::gelu_tanh:
-            for (int64_t j = 0; j < n; ++j) {
-                const float v = x[j] + bias[j];
-                x[j] = 0.5f * v * (1.0f + std::tanh(kSqrt2OverPi * (v + kCoef * v * v * v)));
-            }
-            break;
-    }
-}
-
-inline void add_row(float* x, const float* b, int64_t n) {
-    for (int64_t j = 0; j < n; ++j) x[j] += b[j];
-}
-
-// In place softmax of n scores (max subtracted first, as the attention op).
-inline void softmax_row(float* s, int64_t n) {
-    float m = -std::numeric_limits<float>::infinity();
-    for (int64_t j = 0; j < n; ++j) m = std::max(m, s[j]);
-    float sum = 0;
-    for (int64_t j = 0; j < n; ++j) {
-        s[j] = std::exp(s[j] - m);
-        sum += s[j];
-    }
-    const float inv = 1.0f / sum;
-    for (int64_t j = 0; j < n; ++j) s[j] *= inv;
-}
-
-using Vec = Eigen::Matrix<float, Eigen::Dynamic, 1>;
-using StridedRows = Eigen::Map<const RowMatrix<float>, Eigen::Unaligned, Eigen::OuterStride<>>;
-
-// y [n] = W [n, k] x [k], row-major W (contiguous), with Eigen's GEMV directly: gemm's one-row path (an
-// Eigen product of strided maps) heap-allocates a temporary per call, this form does not (checked by
-// tests/test_runtime_no_alloc.cpp).
-inline void gemv(const float* W, const float* x, float* y, int64_t n, int64_t k) {
-    Eigen::Map<Vec>(y, n).noalias() = ConstMatrixMap<float>(W, n, k) * Eigen::Map<const Vec>(x, k);
-}
-
 }  // namespace detail
 
 class StreamingPipeline {
@@ -142,25 +88,24 @@ public:
         nls_ = sc.layers;
         E_ = emb_ ? seq.embedding_dim() : 0;
         I0_ = F + E_;
-        const nn::ParameterStore<float>& ss = seq.store();
-        auto p = [](const nn::ParameterStore<float>& st, const std::string& name) { return st.get(name).value.data(); };
-        if (emb_) {
-            emb_w_ = p(ss, "embedding.weight");
-            emb_b_ = p(ss, "embedding.bias");
-        }
+        if (emb_) pack(*seq.embedding(), seq.latent_dim(), E_, emb_w_);
+        const std::vector<nn::LstmWeights<float>> lw = seq.lstm().weights();
         lstm_.resize(static_cast<size_t>(nls_));
         bias_ = Tensor<float>(Shape{nls_, G_});
         for (int64_t l = 0; l < nls_; ++l) {
-            const std::string s = "_l" + std::to_string(l);
-            lstm_[static_cast<size_t>(l)].w_ih = p(ss, "lstm.weight_ih" + s);
-            lstm_[static_cast<size_t>(l)].w_hh = p(ss, "lstm.weight_hh" + s);
+            const nn::LstmWeights<float>& w = lw[static_cast<size_t>(l)];
+            const std::string s = "lstm.weight_ih_l" + std::to_string(l), sh = "lstm.weight_hh_l" + std::to_string(l);
+            check_shape(w.w_ih.value(), G_, l == 0 ? I0_ : H_, s);
+            check_shape(w.w_hh.value(), G_, H_, sh);
+            kernels::pack_weights(w.w_ih.value().data(), G_, l == 0 ? I0_ : H_, l == 0 ? I0_ : H_,
+                                  lstm_[static_cast<size_t>(l)].w_ih, s);
+            kernels::pack_weights(w.w_hh.value().data(), G_, H_, H_, lstm_[static_cast<size_t>(l)].w_hh, sh);
             float* bl = bias_.data() + l * G_;
-            const bool has_bias = ss.contains("lstm.bias_ih" + s);
+            const bool has_bias = w.b_ih.defined();
             for (int64_t j = 0; j < G_; ++j)
-                bl[j] = has_bias ? p(ss, "lstm.bias_ih" + s)[j] + p(ss, "lstm.bias_hh" + s)[j] : 0.0f;
+                bl[j] = has_bias ? w.b_ih.value().data()[j] + w.b_hh.value().data()[j] : 0.0f;
         }
-        head_w_ = p(ss, "head.weight");
-        head_b_ = p(ss, "head.bias");
+        pack(seq.head(), H_, model::kPoseDim, head_);
 
         if (emb_) {
             const model::SparseMotionEncoder<float>& sp = *bundle_.sparse;
@@ -171,28 +116,31 @@ public:
             nh_ = tc.heads;
             dh_ = D_ / nh_;
             Ff_ = tc.feedforward;
-            act_ = tc.activation;
-            eps_ = static_cast<float>(tc.layer().layer_norm_eps);
-            const nn::ParameterStore<float>& es = sp.store();
-            in_w_ = p(es, "input.weight");
-            in_b_ = p(es, "input.bias");
-            token_ = p(es, "latent_token");
-            for (int64_t l = 0; l < tc.layers; ++l) {
-                const std::string pre = "encoder.layers." + std::to_string(l) + ".";
+            const model::MotionEncoder<float>& me = sp.encoder();
+            pack(me.input(), F, D_, in_);
+            token_ = me.latent_token().value.data();
+            const int64_t nl = me.transformer().num_layers();
+            for (int64_t l = 0; l < nl; ++l) {
+                const nn::TransformerEncoderLayerWeights<float> w = me.transformer().layer(l).weights();
+                if (w.norm_first)
+                    fail("StreamingPipeline: ", w.self_attn.name, ": pre-norm layers (norm_first) are not supported by the runtime");
+                if (w.self_attn.embed_dim != D_ || w.self_attn.heads != nh_ || w.linear1.out != Ff_)
+                    fail("StreamingPipeline: ", w.self_attn.name, ": layer sizes (E ", w.self_attn.embed_dim, ", heads ",
+                         w.self_attn.heads, ", feedforward ", w.linear1.out, ") do not match the config (", D_, ", ", nh_,
+                         ", ", Ff_, ")");
                 EncLayer e;
-                e.w_qkv = p(es, pre + "self_attn.in_proj_weight");
-                e.b_qkv = p(es, pre + "self_attn.in_proj_bias");
-                e.w_o = p(es, pre + "self_attn.out_proj.weight");
-                e.b_o = p(es, pre + "self_attn.out_proj.bias");
-                e.w_1 = p(es, pre + "linear1.weight");
-                e.b_1 = p(es, pre + "linear1.bias");
-                e.w_2 = p(es, pre + "linear2.weight");
-                e.b_2 = p(es, pre + "linear2.bias");
-                e.n1_w = p(es, pre + "norm1.weight");
-                e.n1_b = p(es, pre + "norm1.bias");
-                e.n2_w = p(es, pre + "norm2.weight");
-                e.n2_b = p(es, pre + "norm2.bias");
-                enc_.push_back(e);
+                const bool last = l + 1 == nl;
+                // Full layers: one product into q | k | v. The last layer: q of the latent token alone, k | v of all.
+                kernels::pack_weights(w.self_attn.in_proj_weight, last ? D_ : 3 * D_, D_, D_, e.qkv, w.self_attn.name);
+                if (last) kernels::pack_weights(w.self_attn.in_proj_weight + D_ * D_, 2 * D_, D_, D_, e.kv, w.self_attn.name);
+                e.b_qkv = w.self_attn.in_proj_bias;
+                pack(w.self_attn.out_proj, D_, D_, e.out);
+                pack(w.linear1, D_, Ff_, e.ff1);
+                pack(w.linear2, Ff_, D_, e.ff2);
+                e.norm1 = w.norm1;
+                e.norm2 = w.norm2;
+                e.act = kernels_activation(w.activation);
+                enc_.push_back(std::move(e));
             }
             pe_ = nn::sinusoidal_table<float>(L_, D_);
             hin_ring_ = Tensor<float>(Shape{W_, D_});
@@ -228,16 +176,13 @@ public:
         std::copy(sparse_raw, sparse_raw + F, in0);
         if (emb_) {
             // h_in[t] = W_in X_t + b_in (raw signals)
-            float* h = hin_ring_.data() + (t % W_) * D_;
-            detail::gemv(in_w_, sparse_raw, h, D_, F);
-            detail::add_row(h, in_b_, D_);
+            kernels::gemm_packed(1, sparse_raw, F, in_.w, in_.b, false, hin_ring_.data() + (t % W_) * D_, D_);
             encode_window(t);  // -> latent_ (M*_t)
             // E_t = W_e M*_t + b_e, into in0[54 ..]
-            detail::gemv(emb_w_, latent_.data(), in0 + F, E_, D_);
-            detail::add_row(in0 + F, emb_b_, E_);
+            kernels::gemm_packed(1, latent_.data(), D_, emb_w_.w, emb_w_.b, false, in0 + F, E_);
         }
         data::normalize_global_positions(in0, 1, data::SignalLayout::paper);  // Eq. 4-7 (the first 54 values)
-        detail::gemv(lstm_[0].w_ih, in0, gx0_ring_.data() + (t % S_) * G_, G_, I0_);
+        kernels::gemm_packed(1, in0, I0_, lstm_[0].w_ih, nullptr, false, gx0_ring_.data() + (t % S_) * G_, G_);
         run_lstm(t);
         ++t_;
         return out_.data();
@@ -253,13 +198,50 @@ public:
 private:
     static constexpr int64_t F = data::kSparseSignalSize;
 
+    // A linear layer's weight packed for gemm_packed, and its bias (or null).
+    struct PackedLinear {
+        kernels::PackedWeights w;
+        const float* b = nullptr;
+    };
     struct EncLayer {
-        const float *w_qkv, *b_qkv, *w_o, *b_o, *w_1, *b_1, *w_2, *b_2, *n1_w, *n1_b, *n2_w, *n2_b;
+        kernels::PackedWeights qkv;  // [3D, D] (full layers) or the q rows [D, D] (the last layer)
+        kernels::PackedWeights kv;   // the last layer's k | v rows [2D, D]
+        const float* b_qkv = nullptr;
+        PackedLinear out, ff1, ff2;
+        nn::LayerNormWeights<float> norm1, norm2;
+        kernels::Activation act = kernels::Activation::gelu;
     };
     struct LstmLayer {
-        const float* w_ih = nullptr;
-        const float* w_hh = nullptr;
+        kernels::PackedWeights w_ih, w_hh;
     };
+
+    static kernels::Activation kernels_activation(nn::Activation a) {
+        switch (a) {
+            case nn::Activation::relu: return kernels::Activation::relu;
+            case nn::Activation::gelu: return kernels::Activation::gelu;
+            case nn::Activation::gelu_tanh: return kernels::Activation::gelu_tanh;
+        }
+        return kernels::Activation::gelu;
+    }
+    static void check_shape(const Tensor<float>& w, int64_t rows, int64_t cols, const std::string& name) {
+        if (w.rank() != 2 || w.dim(0) != rows || w.dim(1) != cols)
+            fail("StreamingPipeline: model tensor '", name, "' must be [", rows, ", ", cols, "], got ", w.shape().str());
+    }
+    static void pack(const nn::Linear<float>& layer, int64_t in, int64_t out, PackedLinear& dst) {
+        const nn::LinearWeights<float> w = layer.weights();
+        if (w.in != in || w.out != out)
+            fail("StreamingPipeline: model tensor '", w.name, "' must be [", out, ", ", in, "], got [", w.out, ", ", w.in,
+                 "]");
+        kernels::pack_weights(w.weight, out, in, in, dst.w, w.name);
+        dst.b = w.bias;
+    }
+    static void pack(const nn::LinearWeights<float>& w, int64_t in, int64_t out, PackedLinear& dst) {
+        if (w.in != in || w.out != out)
+            fail("StreamingPipeline: model tensor '", w.name, "' must be [", out, ", ", in, "], got [", w.out, ", ", w.in,
+                 "]");
+        kernels::pack_weights(w.weight, out, in, in, dst.w, w.name);
+        dst.b = w.bias;
+    }
 
     // The sparse encoder over frames t-W+1 .. t (padded by frame 0) -> latent_.
     void encode_window(int64_t t) {
@@ -276,78 +258,49 @@ private:
         }
         const float scale = 1.0f / std::sqrt(static_cast<float>(dh_));
         const int64_t nl = static_cast<int64_t>(enc_.size());
+        float* x1 = x1_.data();
+        float* ff = ff_.data();
         for (int64_t l = 0; l + 1 < nl; ++l) {
             const EncLayer& e = enc_[static_cast<size_t>(l)];
             float* qkv = qkv_.data();
-            gemm<float>(false, true, L, D3, D, 1.0f, x, D, e.w_qkv, D, 0.0f, qkv, D3);
-            detail::for_rows(L, D3, [&](int64_t r) { detail::add_row(qkv + r * D3, e.b_qkv, D3); });
-            attention_full(scale);
+            kernels::gemm_packed(L, x, D, e.qkv, e.b_qkv, false, qkv, D3);
+            // Self attention of all L tokens, one head per task.
+            float* attn = attn_.data();
+            detail::for_rows(nh_, 2 * L * L * dh_, [&](int64_t hd) {
+                kernels::attention_head(L, L, dh_, scale, qkv + hd * dh_, D3, qkv + D + hd * dh_, D3, qkv + 2 * D + hd * dh_,
+                                        D3, attn + hd * dh_, D, scores_.data() + hd * L * L);
+            });
             // x1 = norm1(x + out_proj(attn))
-            float* x1 = x1_.data();
-            gemm<float>(false, true, L, D, D, 1.0f, attn_.data(), D, e.w_o, D, 0.0f, x1, D);
+            kernels::gemm_packed(L, attn, D, e.out.w, e.out.b, false, x1, D);
             detail::for_rows(L, 4 * D, [&](int64_t r) {
-                float* row = x1 + r * D;
-                const float* xr = x + r * D;
-                for (int64_t j = 0; j < D; ++j) row[j] += e.b_o[j] + xr[j];
-                detail::layer_norm_row(row, D, e.n1_w, e.n1_b, eps_);
+                kernels::layer_norm_row(D, x1 + r * D, x + r * D, e.norm1.weight, e.norm1.bias, e.norm1.eps, x1 + r * D);
             });
             // x = norm2(x1 + linear2(act(linear1(x1))))
-            float* ff = ff_.data();
-            gemm<float>(false, true, L, Ff_, D, 1.0f, x1, D, e.w_1, D, 0.0f, ff, Ff_);
-            detail::for_rows(L, 8 * Ff_, [&](int64_t r) { detail::bias_activation_row(ff + r * Ff_, e.b_1, Ff_, act_); });
-            gemm<float>(false, true, L, D, Ff_, 1.0f, ff, Ff_, e.w_2, Ff_, 0.0f, x, D);
+            kernels::gemm_packed(L, x1, D, e.ff1.w, nullptr, false, ff, Ff_);
+            detail::for_rows(L, 8 * Ff_, [&](int64_t r) { kernels::bias_activation(Ff_, ff + r * Ff_, e.ff1.b, e.act); });
+            kernels::gemm_packed(L, ff, Ff_, e.ff2.w, e.ff2.b, false, x, D);
             detail::for_rows(L, 4 * D, [&](int64_t r) {
-                float* row = x + r * D;
-                const float* x1r = x1 + r * D;
-                for (int64_t j = 0; j < D; ++j) row[j] += e.b_2[j] + x1r[j];
-                detail::layer_norm_row(row, D, e.n2_w, e.n2_b, eps_);
+                kernels::layer_norm_row(D, x + r * D, x1 + r * D, e.norm2.weight, e.norm2.bias, e.norm2.eps, x + r * D);
             });
         }
-        // Last layer: only the latent token's output is used.
+        // Last layer: only the latent token's output is used (one query over all L keys).
         const EncLayer& e = enc_.back();
         float* kv = qkv_.data();  // [L, 2D] (k | v), row stride 2D
         const int64_t D2 = 2 * D;
-        gemm<float>(false, true, L, D2, D, 1.0f, x, D, e.w_qkv + D * D, D, 0.0f, kv, D2);
-        detail::for_rows(L, D2, [&](int64_t r) { detail::add_row(kv + r * D2, e.b_qkv + D, D2); });
+        kernels::gemm_packed(L, x, D, e.kv, e.b_qkv + D, false, kv, D2);
         float* q = q0_.data();
-        detail::gemv(e.w_qkv, x, q, D, D);
-        detail::add_row(q, e.b_qkv, D);
+        kernels::gemm_packed(1, x, D, e.qkv, e.b_qkv, false, q, D);
         float* o = attn_.data();  // row 0: the latent token's attention output [D]
-        for (int64_t hd = 0; hd < nh_; ++hd) {
-            float* s = scores_.data() + hd * L * L;
-            // s [L] = scale * K_h q_h   (K_h: [L, dh] at row stride 2D)
-            const detail::StridedRows Kh(kv + hd * dh_, L, dh_, Eigen::OuterStride<>(D2));
-            const detail::StridedRows Vh(kv + D + hd * dh_, L, dh_, Eigen::OuterStride<>(D2));
-            Eigen::Map<detail::Vec>(s, L).noalias() = scale * (Kh * Eigen::Map<const detail::Vec>(q + hd * dh_, dh_));
-            detail::softmax_row(s, L);
-            // o_h [dh] = V_h^T s
-            Eigen::Map<detail::Vec>(o + hd * dh_, dh_).noalias() = Vh.transpose() * Eigen::Map<const detail::Vec>(s, L);
-        }
+        for (int64_t hd = 0; hd < nh_; ++hd)
+            kernels::attention_head(1, L, dh_, scale, q + hd * dh_, D, kv + hd * dh_, D2, kv + D + hd * dh_, D2, o + hd * dh_,
+                                    D, scores_.data() + hd * L * L);
         float* m = latent_.data();
-        float* x1 = x1_.data();  // row 0 as scratch
-        detail::gemv(e.w_o, o, x1, D, D);
-        for (int64_t j = 0; j < D; ++j) x1[j] += e.b_o[j] + x[j];
-        detail::layer_norm_row(x1, D, e.n1_w, e.n1_b, eps_);
-        float* ff = ff_.data();
-        detail::gemv(e.w_1, x1, ff, Ff_, D);
-        detail::bias_activation_row(ff, e.b_1, Ff_, act_);
-        detail::gemv(e.w_2, ff, m, D, Ff_);
-        for (int64_t j = 0; j < D; ++j) m[j] += e.b_2[j] + x1[j];
-        detail::layer_norm_row(m, D, e.n2_w, e.n2_b, eps_);
-    }
-
-    // Self attention of all L tokens from qkv_ into attn_, one head per task.
-    void attention_full(float scale) {
-        const int64_t L = L_, D = D_, D3 = 3 * D_;
-        const float* qkv = qkv_.data();
-        float* out = attn_.data();
-        auto head = [&](int64_t hd) {
-            float* P = scores_.data() + hd * L * L;
-            gemm<float>(false, true, L, L, dh_, scale, qkv + hd * dh_, D3, qkv + D + hd * dh_, D3, 0.0f, P, L);
-            for (int64_t i = 0; i < L; ++i) detail::softmax_row(P + i * L, L);
-            gemm<float>(false, false, L, dh_, L, 1.0f, P, L, qkv + 2 * D + hd * dh_, D3, 0.0f, out + hd * dh_, D);
-        };
-        detail::for_rows(nh_, 2 * L * L * dh_, head);
+        kernels::gemm_packed(1, o, D, e.out.w, e.out.b, false, x1, D);
+        kernels::layer_norm_row(D, x1, x, e.norm1.weight, e.norm1.bias, e.norm1.eps, x1);
+        kernels::gemm_packed(1, x1, D, e.ff1.w, nullptr, false, ff, Ff_);
+        kernels::bias_activation(Ff_, ff, e.ff1.b, e.act);
+        kernels::gemm_packed(1, ff, Ff_, e.ff2.w, e.ff2.b, false, m, D);
+        kernels::layer_norm_row(D, m, x1, e.norm2.weight, e.norm2.bias, e.norm2.eps, m);
     }
 
     // The LSTM stack over the S frames ending at t (zero state), then the head -> out_.
@@ -364,34 +317,31 @@ private:
                     std::copy(gx0_ring_.data() + (f % S) * G, gx0_ring_.data() + (f % S + 1) * G, gates + k * G);
                 }
             } else {
-                gemm<float>(false, true, S, G, H, 1.0f, y_in, H, w.w_ih, H, 0.0f, gates, G);
+                kernels::gemm_packed(S, y_in, H, w.w_ih, nullptr, false, gates, G);
             }
             const float* bias = bias_.data() + l * G;
             float* c = c_.data();
             for (int64_t k = 0; k < S; ++k) {
                 const float* rec = nullptr;
                 if (k > 0) {
-                    detail::gemv(w.w_hh, y_out + (k - 1) * H, rec_.data(), G, H);
+                    kernels::gemm_packed(1, y_out + (k - 1) * H, H, w.w_hh, nullptr, false, rec_.data(), G);
                     rec = rec_.data();
                 }
-                nn::detail::lstm_cell_forward<float>(H, H, gates + k * G, bias, rec, H, k > 0 ? c : nullptr, c, y_out + k * H);
+                kernels::lstm_cell<float>(H, H, gates + k * G, bias, rec, H, k > 0 ? c : nullptr, c, y_out + k * H);
             }
             std::swap(y_in, y_out);
         }
         // y_in: the last layer's outputs [S, H]
-        detail::gemv(head_w_, y_in + (S - 1) * H, out_.data(), model::kPoseDim, H);
-        detail::add_row(out_.data(), head_b_, model::kPoseDim);
+        kernels::gemm_packed(1, y_in + (S - 1) * H, H, head_.w, head_.b, false, out_.data(), model::kPoseDim);
     }
 
     ModelBundle bundle_;
     bool emb_ = false;
     int64_t S_ = 0, H_ = 0, G_ = 0, nls_ = 0, E_ = 0, I0_ = 0;
     int64_t D_ = 0, W_ = 0, L_ = 0, nh_ = 1, dh_ = 1, Ff_ = 0;
-    nn::Activation act_ = nn::Activation::gelu;
-    float eps_ = 1e-5f;
     int64_t t_ = 0;
-    const float *emb_w_ = nullptr, *emb_b_ = nullptr, *head_w_ = nullptr, *head_b_ = nullptr;
-    const float *in_w_ = nullptr, *in_b_ = nullptr, *token_ = nullptr;
+    PackedLinear emb_w_, head_, in_;
+    const float* token_ = nullptr;
     std::vector<EncLayer> enc_;
     std::vector<LstmLayer> lstm_;
     Tensor<float> bias_, pe_, hin_ring_, x_, x1_, qkv_, scores_, attn_, ff_, q0_, latent_;

@@ -2,10 +2,12 @@
 // Activations: tanh, sigmoid, relu, gelu (exact erf form) and gelu_tanh (PyTorch approximate='tanh').
 //
 // Shapes: x: any shape  ->  out: the same shape.
+// The forward values are kernels::relu / gelu / gelu_tanh (core/kernels/activation.hpp).
 // Backward: gx += g * f'(x), element-wise. Threads: split above kParallelElements (elementwise.hpp);
 // nothing here reduces, so results do not depend on the thread count.
 #include <cmath>
 
+#include "../kernels/activation.hpp"
 #include "unary.hpp"
 
 namespace sparsepose {
@@ -47,7 +49,7 @@ Var<T> sigmoid(const Var<T>& x) {
 // out = max(x, 0); d/dx = 1 for x > 0, else 0 (0 at the kink, as PyTorch)
 template <class T>
 Var<T> relu(const Var<T>& x) {
-    return detail::unary_map("relu", x, [](T v) { return v > T(0) ? v : T(0); },
+    return detail::unary_map("relu", x, [](T v) { return kernels::relu(v); },
                              [](T v, T) { return v > T(0) ? T(1) : T(0); });
 }
 
@@ -56,7 +58,7 @@ Var<T> relu(const Var<T>& x) {
 template <class T>
 Var<T> gelu(const Var<T>& x) {
     return detail::unary_map(
-        "gelu", x, [](T v) { return T(0.5) * v * (T(1) + std::erf(v * detail::kSqrt1_2<T>)); },
+        "gelu", x, [](T v) { return kernels::gelu(v); },
         [](T v, T) {
             const T cdf = T(0.5) * (T(1) + std::erf(v * detail::kSqrt1_2<T>));
             return cdf + v * detail::kInvSqrt2Pi<T> * std::exp(T(-0.5) * v * v);
@@ -70,10 +72,7 @@ template <class T>
 Var<T> gelu_tanh(const Var<T>& x) {
     return detail::unary_map(
         "gelu_tanh", x,
-        [](T v) {
-            const T u = detail::kSqrt2OverPi<T> * (v + detail::kGeluTanhCoef<T> * v * v * v);
-            return T(0.5) * v * (T(1) + std::tanh(u));
-        },
+        [](T v) { return kernels::gelu_tanh(v); },
         [](T v, T) {
             const T u = detail::kSqrt2OverPi<T> * (v + detail::kGeluTanhCoef<T> * v * v * v);
             const T t = std::tanh(u);

@@ -9,12 +9,13 @@
 // Backward per row (dxhat = g * weight, or g without weight):
 //   gx += rstd * (dxhat - mean_j(dxhat) - xhat * mean_j(dxhat * xhat))
 //   gweight += sum over rows of g * xhat,  gbias += sum over rows of g
-// Saved for backward: xhat [R, C] and rstd [R].
+// Saved for backward: xhat [R, C] and rstd [R]. The forward is kernels::layer_norm_row (core/kernels/).
 // Threads: the forward and gx split rows across threads, gweight / gbias split columns (each column
 // summed over all rows by one thread in row order), above kParallelElements elements; every sum has a
 // fixed order, so results do not depend on the thread count.
 #include <cmath>
 
+#include "../kernels/layer_norm.hpp"
 #include "../tape.hpp"
 #include "elementwise.hpp"
 
@@ -42,28 +43,9 @@ Var<T> layer_norm(const Var<T>& x, const Var<T>& weight, const Var<T>& bias, det
     T* po = out.data();
     T* ph = xhat.data();
     T* ps = rstd.data();
-    const T invC = T(1) / T(C);
     detail::for_rows(R, C, [&](int64_t r0, int64_t r1) {
-        for (int64_t r = r0; r < r1; ++r) {
-            const T* xr = px + r * C;
-            T m = 0;
-            for (int64_t j = 0; j < C; ++j) m += xr[j];
-            m *= invC;
-            T v = 0;
-            for (int64_t j = 0; j < C; ++j) v += (xr[j] - m) * (xr[j] - m);
-            v *= invC;
-            const T s = T(1) / std::sqrt(v + eps);
-            ps[r] = s;
-            T* hr = ph + r * C;
-            T* yr = po + r * C;
-            for (int64_t j = 0; j < C; ++j) {
-                hr[j] = (xr[j] - m) * s;
-                T y = hr[j];
-                if (pw) y *= pw[j];
-                if (pb) y += pb[j];
-                yr[j] = y;
-            }
-        }
+        for (int64_t r = r0; r < r1; ++r)
+            kernels::layer_norm_row<T>(C, px + r * C, nullptr, pw, pb, eps, po + r * C, ph + r * C, ps + r);
     });
 
     bool record = needs_grad(x) || (has_w && needs_grad(weight)) || (has_b && needs_grad(bias));

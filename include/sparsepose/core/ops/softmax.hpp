@@ -7,12 +7,14 @@
 //   log_softmax: gx += g - softmax(x) * sum(g)
 // Masks: -inf entries are allowed (they get probability 0); a row that is entirely -inf, or holds
 // +inf or NaN, throws (naming the op, the row and the shape) instead of producing NaN.
+// The row kernels are kernels::softmax_row / log_softmax_row (core/kernels/softmax.hpp).
 // Threads: rows are split across threads above kParallelElements elements; each row is reduced by one
 // thread in a fixed order, so results do not depend on the thread count.
 #include <cmath>
 #include <limits>
 #include <vector>
 
+#include "../kernels/softmax.hpp"
 #include "../tape.hpp"
 #include "elementwise.hpp"
 
@@ -42,26 +44,14 @@ Tensor<T> softmax_forward(const char* op, const Tensor<T>& x, bool log_space) {
     const T* px = x.data();
     T* po = out.data();
     // Validate serially first: an exception must not leave an OpenMP region.
-    std::vector<T> row_max(static_cast<size_t>(R));
-    for (int64_t r = 0; r < R; ++r) row_max[static_cast<size_t>(r)] = softmax_row_max(op, x.shape(), r, px + r * C, C);
+    for (int64_t r = 0; r < R; ++r) softmax_row_max(op, x.shape(), r, px + r * C, C);
     detail::for_rows(R, C, [&](int64_t r0, int64_t r1) {
         for (int64_t r = r0; r < r1; ++r) {
-            const T* xr = px + r * C;
-            T* yr = po + r * C;
-            const T m = row_max[static_cast<size_t>(r)];
-            T s = 0;
-            for (int64_t j = 0; j < C; ++j) {
-                const T e = std::exp(xr[j] - m);
-                yr[j] = e;
-                s += e;
-            }
-            if (log_space) {
-                const T ls = std::log(s);  // (x - m) - log s: no cancellation against a large m
-                for (int64_t j = 0; j < C; ++j) yr[j] = (xr[j] - m) - ls;
-            } else {
-                const T inv = T(1) / s;
-                for (int64_t j = 0; j < C; ++j) yr[j] *= inv;
-            }
+            std::copy(px + r * C, px + (r + 1) * C, po + r * C);
+            if (log_space)
+                kernels::log_softmax_row(C, po + r * C);
+            else
+                kernels::softmax_row(C, po + r * C);
         }
     });
     return out;

@@ -1,0 +1,315 @@
+#pragma once
+// GEMM with a pre-packed weight operand: the product of every nn.Linear-style layer, y = x W^T + b.
+//
+// Shapes:  A: [M, K] row-major (lda >= K)     W: [N, K] row-major (PyTorch's weight layout), packed once
+//          bias: [N] or null                  C: [M, N] row-major (ldc >= N)
+//   gemm_packed:  C = A W^T (+ bias) (+ C when accumulate)
+//
+// Packed layout (PackedWeights): W cut into PANELS of kPanel = 16 output columns; panel p holds W's rows
+// 16p .. 16p+15, stored k-major, so one k step of a panel is 16 consecutive floats (one 64-byte line):
+//     panels[(p * K + k) * 16 + j] = W[16 p + j, k]     (zeros past row N - 1)
+// The layout is the same for every path: the AVX-512 microkernel reads 1-4 panels per k step (one zmm
+// each), the AVX2 one reads 1 panel (two ymm). Packing is done ONCE, when a model is loaded (or once per
+// optimizer step in training), never per call.
+//
+// Microkernels (register blocking; MR rows of A broadcast against NV panels):
+//   AVX-512: MR <= 6 rows x NV <= 4 panels (64 columns): 24 zmm accumulators + 4 panel loads + 1 broadcast
+//            out of 32 registers. The 61-row products of the paper-size model are cut into 11 row blocks
+//            (6 x 6 + 5 x 5 rows: balanced, so no block runs nearly empty).
+//   AVX2:    MR <= 6 rows x 1 panel (two ymm): 12 accumulators + 2 loads + 1 broadcast out of 16.
+//   portable: Eigen's blocked GEMM (core/gemm.hpp) on the unpacked W (PackedWeights keeps a pointer to it).
+// K is walked in blocks of kDepthBlock (the panel block of a kDepthBlock x 64 tile, 64 KB, stays in L2 and
+// mostly L1 while all row blocks pass over it); C accumulates across depth blocks in memory.
+//
+// Threads: the column groups (64 columns each) are split in contiguous ranges across threads; every C
+// element is computed by the same microkernel over the same depth blocks in the same order whatever the
+// split, so results are bit-identical for any thread count (tests/test_core_kernels.cpp checks this).
+// Products below kPackedParallelMinWork multiply-adds run on the calling thread.
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "../error.hpp"
+#include "../gemm.hpp"
+#include "../parallel.hpp"
+#include "cpu.hpp"
+#include "gemv.hpp"
+
+namespace sparsepose::kernels {
+
+inline constexpr int64_t kPanel = 16;        // output columns per packed panel
+inline constexpr int64_t kGroupPanels = 4;   // panels per AVX-512 microtile (64 columns)
+inline constexpr int64_t kMaxRows = 6;       // rows of A per microtile
+inline constexpr int64_t kDepthBlock = 256;  // depth (K) per pass over C
+inline constexpr double kPackedParallelMinWork = double(1 << 19);
+
+// The weight W [N, K] packed into panels (see the top of this file), plus the unpacked W for the portable
+// path. `source` must outlive the PackedWeights (it points into the model's parameter).
+struct PackedWeights {
+    int64_t N = 0, K = 0, ld = 0;  // ld: row stride of source
+    const float* source = nullptr;
+    std::vector<float> storage;    // panels() is storage aligned to 64 bytes
+    int64_t offset = 0;
+
+    int64_t panel_count() const { return (N + kPanel - 1) / kPanel; }
+    const float* panels() const { return storage.data() + offset; }
+    bool empty() const { return source == nullptr; }
+};
+
+// Plain reference: C = A W^T (+ bias) (+ C when accumulate), W unpacked [N, K] with row stride ldw.
+inline void gemm_packed_ref(int64_t M, int64_t N, int64_t K, const float* A, int64_t lda, const float* W, int64_t ldw,
+                            const float* bias, bool accumulate, float* C, int64_t ldc) {
+    for (int64_t i = 0; i < M; ++i)
+        for (int64_t j = 0; j < N; ++j) {
+            double acc = 0;
+            for (int64_t k = 0; k < K; ++k) acc += double(A[i * lda + k]) * double(W[j * ldw + k]);
+            if (bias) acc += bias[j];
+            if (accumulate) acc += C[i * ldc + j];
+            C[i * ldc + j] = float(acc);
+        }
+}
+
+// Packs W [N, K] (row stride ldw) into `out`, reusing its storage when the size is unchanged (so repacking
+// after an optimizer step allocates nothing). `what` names the tensor in errors.
+inline void pack_weights(const float* W, int64_t N, int64_t K, int64_t ldw, PackedWeights& out,
+                         const std::string& what = "weight") {
+    if (N < 1 || K < 1 || ldw < K || W == nullptr)
+        fail("pack_weights: ", what, " must be a non-empty [N, K] matrix with row stride >= K, got N=", N, " K=", K,
+             " stride=", ldw);
+    out.N = N;
+    out.K = K;
+    out.ld = ldw;
+    out.source = W;
+    const int64_t P = (N + kPanel - 1) / kPanel;
+    const size_t need = size_t(P * K * kPanel + kPanel);
+    if (out.storage.size() != need) out.storage.assign(need, 0.0f);
+    const uintptr_t addr = reinterpret_cast<uintptr_t>(out.storage.data());
+    out.offset = int64_t(((64 - addr % 64) % 64) / sizeof(float));
+    float* dst = out.storage.data() + out.offset;
+    for (int64_t p = 0; p < P; ++p) {
+        float* panel = dst + p * K * kPanel;
+        const int64_t j0 = p * kPanel, nj = std::min(kPanel, N - j0);
+        for (int64_t j = 0; j < kPanel; ++j) {
+            if (j < nj) {
+                const float* wr = W + (j0 + j) * ldw;
+                for (int64_t k = 0; k < K; ++k) panel[k * kPanel + j] = wr[k];
+            } else {
+                for (int64_t k = 0; k < K; ++k) panel[k * kPanel + j] = 0.0f;
+            }
+        }
+    }
+}
+
+inline PackedWeights pack_weights(const float* W, int64_t N, int64_t K, int64_t ldw, const std::string& what = "weight") {
+    PackedWeights p;
+    pack_weights(W, N, K, ldw, p, what);
+    return p;
+}
+
+namespace detail {
+
+// How the first depth block starts the C tile: from C (accumulate), from zero, or from the bias.
+enum class TileInit { load, zero, bias };
+
+#if SPARSEPOSE_X86_KERNELS
+// AVX-512 microtile: C[0:MR, 0:16 NV] (init) += A[0:MR, 0:kc] * panels (NV panels at stride pstride floats).
+template <int MR, int NV>
+__attribute__((target("avx512f,avx512bw,avx512vl,fma"))) void micro_avx512(int64_t kc, const float* A, int64_t lda,
+                                                                        const float* B, int64_t pstride, TileInit init,
+                                                                        const float* bias, float* C, int64_t ldc) {
+    __m512 acc[MR][NV];
+    for (int i = 0; i < MR; ++i)
+        for (int v = 0; v < NV; ++v) {
+            if (init == TileInit::load)
+                acc[i][v] = _mm512_loadu_ps(C + i * ldc + 16 * v);
+            else if (init == TileInit::bias)
+                acc[i][v] = _mm512_loadu_ps(bias + 16 * v);
+            else
+                acc[i][v] = _mm512_setzero_ps();
+        }
+    for (int64_t k = 0; k < kc; ++k) {
+        __m512 b[NV];
+        for (int v = 0; v < NV; ++v) b[v] = _mm512_loadu_ps(B + v * pstride + k * 16);
+        for (int i = 0; i < MR; ++i) {
+            const __m512 a = _mm512_set1_ps(A[i * lda + k]);
+            for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_fmadd_ps(a, b[v], acc[i][v]);
+        }
+    }
+    for (int i = 0; i < MR; ++i)
+        for (int v = 0; v < NV; ++v) _mm512_storeu_ps(C + i * ldc + 16 * v, acc[i][v]);
+}
+
+// AVX2 microtile: C[0:MR, 0:16] (init) += A[0:MR, 0:kc] * one panel.
+template <int MR>
+__attribute__((target("avx2,fma"))) void micro_avx2(int64_t kc, const float* A, int64_t lda, const float* B,
+                                                     TileInit init, const float* bias, float* C, int64_t ldc) {
+    __m256 acc[MR][2];
+    for (int i = 0; i < MR; ++i)
+        for (int v = 0; v < 2; ++v) {
+            if (init == TileInit::load)
+                acc[i][v] = _mm256_loadu_ps(C + i * ldc + 8 * v);
+            else if (init == TileInit::bias)
+                acc[i][v] = _mm256_loadu_ps(bias + 8 * v);
+            else
+                acc[i][v] = _mm256_setzero_ps();
+        }
+    for (int64_t k = 0; k < kc; ++k) {
+        const __m256 b0 = _mm256_loadu_ps(B + k * 16), b1 = _mm256_loadu_ps(B + k * 16 + 8);
+        for (int i = 0; i < MR; ++i) {
+            const __m256 a = _mm256_broadcast_ss(A + i * lda + k);
+            acc[i][0] = _mm256_fmadd_ps(a, b0, acc[i][0]);
+            acc[i][1] = _mm256_fmadd_ps(a, b1, acc[i][1]);
+        }
+    }
+    for (int i = 0; i < MR; ++i) {
+        _mm256_storeu_ps(C + i * ldc, acc[i][0]);
+        _mm256_storeu_ps(C + i * ldc + 8, acc[i][1]);
+    }
+}
+
+using MicroAvx512 = void (*)(int64_t, const float*, int64_t, const float*, int64_t, TileInit, const float*, float*,
+                             int64_t);
+using MicroAvx2 = void (*)(int64_t, const float*, int64_t, const float*, TileInit, const float*, float*, int64_t);
+
+template <int MR>
+MicroAvx512 avx512_for_panels(int nv) {
+    switch (nv) {
+        case 1: return &micro_avx512<MR, 1>;
+        case 2: return &micro_avx512<MR, 2>;
+        case 3: return &micro_avx512<MR, 3>;
+        default: return &micro_avx512<MR, 4>;
+    }
+}
+inline MicroAvx512 avx512_kernel(int64_t mr, int64_t nv) {
+    switch (mr) {
+        case 1: return avx512_for_panels<1>(int(nv));
+        case 2: return avx512_for_panels<2>(int(nv));
+        case 3: return avx512_for_panels<3>(int(nv));
+        case 4: return avx512_for_panels<4>(int(nv));
+        case 5: return avx512_for_panels<5>(int(nv));
+        default: return avx512_for_panels<6>(int(nv));
+    }
+}
+inline MicroAvx2 avx2_kernel(int64_t mr) {
+    switch (mr) {
+        case 1: return &micro_avx2<1>;
+        case 2: return &micro_avx2<2>;
+        case 3: return &micro_avx2<3>;
+        case 4: return &micro_avx2<4>;
+        case 5: return &micro_avx2<5>;
+        default: return &micro_avx2<6>;
+    }
+}
+#endif
+
+// Row blocks of at most kMaxRows, balanced (61 rows -> 6 x 6 + 5 x 5). Block b covers rows
+// [row_block_start(b), row_block_start(b + 1)). Depends on M only.
+inline int64_t row_blocks(int64_t M) { return (M + kMaxRows - 1) / kMaxRows; }
+inline int64_t row_block_start(int64_t M, int64_t b) { return M * b / row_blocks(M); }
+
+// Columns groups [g0, g1) of the product (group g = panels 4g .. 4g+3), every row block, every depth block.
+inline void packed_groups(KernelPath path, int64_t g0, int64_t g1, int64_t M, const float* A, int64_t lda,
+                          const PackedWeights& W, const float* bias, bool accumulate, float* C, int64_t ldc) {
+#if SPARSEPOSE_X86_KERNELS
+    const int64_t N = W.N, K = W.K, P = W.panel_count(), RB = row_blocks(M);
+    const float* panels = W.panels();
+    alignas(64) float tile[kMaxRows * kGroupPanels * kPanel];
+    alignas(64) float tile_bias[kGroupPanels * kPanel];
+    for (int64_t g = g0; g < g1; ++g) {
+        const int64_t p0 = g * kGroupPanels, np = std::min(kGroupPanels, P - p0);
+        const int64_t j0 = p0 * kPanel, nj = std::min(np * kPanel, N - j0);
+        const bool edge = nj < np * kPanel;  // the last group's last panel is partial: compute into `tile`
+        const float* gb = bias ? bias + j0 : nullptr;
+        if (edge && bias) {
+            std::memset(tile_bias, 0, sizeof(tile_bias));
+            std::memcpy(tile_bias, bias + j0, size_t(nj) * sizeof(float));
+            gb = tile_bias;
+        }
+        for (int64_t rb = 0; rb < RB; ++rb) {
+            const int64_t i0 = row_block_start(M, rb), mr = row_block_start(M, rb + 1) - i0;
+            float* c = C + i0 * ldc + j0;
+            int64_t cl = ldc;
+            if (edge) {
+                std::memset(tile, 0, sizeof(tile));
+                if (accumulate)
+                    for (int64_t i = 0; i < mr; ++i)
+                        std::memcpy(tile + i * np * kPanel, c + i * ldc, size_t(nj) * sizeof(float));
+                c = tile;
+                cl = np * kPanel;
+            }
+            for (int64_t k0 = 0; k0 < K; k0 += kDepthBlock) {
+                const int64_t kc = std::min(kDepthBlock, K - k0);
+                const TileInit init =
+                    k0 > 0 || accumulate ? TileInit::load : (gb ? TileInit::bias : TileInit::zero);
+                const float* a = A + i0 * lda + k0;
+                const float* b = panels + p0 * K * kPanel + k0 * kPanel;
+                if (path == KernelPath::avx512) {
+                    avx512_kernel(mr, np)(kc, a, lda, b, K * kPanel, init, gb, c, cl);
+                } else {
+                    const MicroAvx2 f = avx2_kernel(mr);
+                    for (int64_t q = 0; q < np; ++q)
+                        f(kc, a, lda, b + q * K * kPanel, init, gb ? gb + q * kPanel : nullptr, c + q * kPanel, cl);
+                }
+            }
+            if (edge)
+                for (int64_t i = 0; i < mr; ++i)
+                    std::memcpy(C + (i0 + i) * ldc + j0, tile + i * np * kPanel, size_t(nj) * sizeof(float));
+        }
+    }
+#else
+    (void)path, (void)g0, (void)g1, (void)M, (void)A, (void)lda, (void)W, (void)bias, (void)accumulate, (void)C,
+        (void)ldc;
+#endif
+}
+
+}  // namespace detail
+
+// C [M, N] = A [M, K] W^T (+ bias [N]) (+ C when accumulate). W packed by pack_weights. C must not alias A.
+// path: the kernel path (default: kernel_path()). Throws on a shape mismatch, naming the sizes.
+inline void gemm_packed(int64_t M, const float* A, int64_t lda, const PackedWeights& W, const float* bias,
+                        bool accumulate, float* C, int64_t ldc, KernelPath path = kernel_path()) {
+    if (W.empty()) fail("gemm_packed: the weight was never packed (pack_weights)");
+    if (M < 0 || lda < W.K || ldc < W.N || (M > 0 && (A == nullptr || C == nullptr)))
+        fail("gemm_packed: A [", M, ", ", W.K, "] (lda ", lda, ") times packed W^T [", W.K, ", ", W.N, "] into C (ldc ",
+             ldc, "): bad size, stride or null pointer");
+    if (M == 0) return;
+    if (path == KernelPath::portable || !cpu_supports(path)) {
+        if (path != KernelPath::portable) require_kernel_path(path, "gemm_packed");
+        if (M == 1) {  // Eigen's GEMV on maps: allocation-free (gemm's one-row path is not)
+            gemv(W.N, W.K, W.source, W.ld, A, bias, accumulate, C);
+            return;
+        }
+        if (bias && !accumulate)
+            for (int64_t i = 0; i < M; ++i) std::copy(bias, bias + W.N, C + i * ldc);
+        else if (bias)
+            for (int64_t i = 0; i < M; ++i)
+                for (int64_t j = 0; j < W.N; ++j) C[i * ldc + j] += bias[j];
+        gemm<float>(false, true, M, W.N, W.K, 1.0f, A, lda, W.source, W.ld, bias || accumulate ? 1.0f : 0.0f, C, ldc);
+        return;
+    }
+    if (bias && accumulate) {  // C += bias first; the microkernels then start from C
+        for (int64_t i = 0; i < M; ++i)
+            for (int64_t j = 0; j < W.N; ++j) C[i * ldc + j] += bias[j];
+        bias = nullptr;
+    }
+    const int64_t groups = (W.panel_count() + kGroupPanels - 1) / kGroupPanels;
+    const double work = double(M) * double(W.N) * double(W.K);
+    const int threads = work >= kPackedParallelMinWork && groups > 1 && !in_parallel_region()
+                            ? int(std::min<int64_t>(num_threads(), groups))
+                            : 1;
+    if (threads <= 1) {
+        detail::packed_groups(path, 0, groups, M, A, lda, W, bias, accumulate, C, ldc);
+        return;
+    }
+#ifdef _OPENMP
+#pragma omp parallel num_threads(threads)
+    {
+        const int64_t t = omp_get_thread_num(), nt = omp_get_num_threads();
+        detail::packed_groups(path, groups * t / nt, groups * (t + 1) / nt, M, A, lda, W, bias, accumulate, C, ldc);
+    }
+#endif
+}
+
+}  // namespace sparsepose::kernels

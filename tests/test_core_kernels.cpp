@@ -1,0 +1,304 @@
+// The kernel library (include/sparsepose/core/kernels/): every fast kernel against its plain `_ref`
+// beside it (double-precision loops written from the formulas at the top of each header), on EVERY kernel
+// path the CPU has (avx512, avx2, portable; forced with kernels::set_kernel_path), plus the run-time
+// dispatch's error paths and the streaming pipeline end to end on each path against ReferencePipeline
+// (the models' own infer(), i.e. the training ops).
+// Where expected numbers come from: the `_ref` functions (double-precision accumulation); for the
+// pipeline, ReferencePipeline; thread independence: the 1-thread result of the same kernel, bit for bit.
+// CI runs this suite once per path as well (SPARSEPOSE_KERNEL=avx512|avx2|portable), so that the default
+// path of every other suite is also exercised.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <sparsepose/core/error.hpp>
+#include <sparsepose/core/kernels.hpp>
+#include <sparsepose/core/parallel.hpp>
+#include <sparsepose/core/rng.hpp>
+#include <sparsepose/runtime/pipeline.hpp>
+#include <sparsepose/runtime/reference_pipeline.hpp>
+#include <string>
+#include <vector>
+
+namespace test_core_kernels {
+
+namespace k = sparsepose::kernels;
+
+// Restores the kernel path and the thread count when a test ends.
+struct PathGuard {
+    k::KernelPath saved = k::kernel_path();
+    int threads = sparsepose::num_threads();
+    ~PathGuard() {
+        k::set_kernel_path(saved);
+        sparsepose::set_num_threads(threads);
+    }
+};
+
+inline std::vector<k::KernelPath> supported_paths() {
+    std::vector<k::KernelPath> p;
+    for (k::KernelPath q : {k::KernelPath::avx512, k::KernelPath::avx2, k::KernelPath::portable})
+        if (k::cpu_supports(q)) p.push_back(q);
+    return p;
+}
+
+inline std::vector<float> random_vector(size_t n, uint64_t seed, float lo = -1.0f, float hi = 1.0f) {
+    sparsepose::Rng rng(seed);
+    std::vector<float> v(n);
+    for (float& x : v) x = static_cast<float>(lo + (hi - lo) * rng.uniform());
+    return v;
+}
+
+inline double max_abs_diff(const std::vector<float>& a, const std::vector<float>& b) {
+    double e = 0;
+    for (size_t i = 0; i < a.size(); ++i) e = std::max(e, std::abs(double(a[i]) - double(b[i])));
+    return e;
+}
+
+TEST_CASE("kernels: the CPU check knows this CPU and the default path is one it has") {
+    CHECK(k::cpu_supports(k::KernelPath::portable));
+    CHECK(k::cpu_supports(k::best_kernel_path()));
+    CHECK(k::cpu_supports(k::kernel_path()));
+    if (k::cpu_supports(k::KernelPath::avx512)) CHECK(k::cpu_supports(k::KernelPath::avx2));
+    const char* env = std::getenv("SPARSEPOSE_KERNEL");
+    if (env != nullptr && *env != '\0') CHECK(std::string(k::kernel_path_name(k::kernel_path())) == env);
+}
+
+TEST_CASE("kernels: a bad path name or a path the CPU lacks is a clear error") {
+    PathGuard guard;
+    CHECK_THROWS_WITH_AS(k::parse_kernel_path("avx1024", "environment variable SPARSEPOSE_KERNEL"),
+                         doctest::Contains("SPARSEPOSE_KERNEL='avx1024' is not a kernel path (use avx512, avx2 or portable)"),
+                         sparsepose::Error);
+    CHECK(k::parse_kernel_path("avx2", "x") == k::KernelPath::avx2);
+    for (k::KernelPath p : {k::KernelPath::avx512, k::KernelPath::avx2}) {
+        if (k::cpu_supports(p)) {
+            CHECK_NOTHROW(k::set_kernel_path(p));
+            CHECK(k::kernel_path() == p);
+        } else {
+            // The message names the instruction set the path needs.
+            CHECK_THROWS_WITH_AS(k::set_kernel_path(p), doctest::Contains(k::kernel_path_requirement(p)), sparsepose::Error);
+        }
+    }
+    CHECK(std::string(k::kernel_path_requirement(k::KernelPath::avx512)).find("AVX-512F") != std::string::npos);
+    CHECK(std::string(k::kernel_path_requirement(k::KernelPath::avx2)).find("AVX2") != std::string::npos);
+}
+
+TEST_CASE("gemm_packed: every path against gemm_packed_ref, edge shapes, bias, accumulate") {
+    PathGuard guard;
+    struct Dims {
+        int64_t M, N, K;
+    };
+    // Row blocks of 1..6 rows, panels partial / whole / several groups, depth blocks partial and several.
+    const std::vector<Dims> dims = {{1, 1, 1},   {1, 132, 128}, {2, 16, 3},    {5, 17, 7},    {6, 64, 33},
+                                    {7, 65, 257}, {13, 100, 300}, {61, 130, 54}, {61, 512, 64}, {60, 512, 128}};
+    for (k::KernelPath path : supported_paths())
+        for (const Dims& d : dims)
+            for (int variant = 0; variant < 3; ++variant) {  // 0: plain, 1: bias, 2: bias + accumulate
+                const int64_t lda = d.K + 3, ldc = d.N + 5;
+                const std::vector<float> A = random_vector(static_cast<size_t>(d.M * lda), 1 + d.M);
+                const std::vector<float> W = random_vector(static_cast<size_t>(d.N * d.K), 2 + d.N);
+                const std::vector<float> bias = random_vector(static_cast<size_t>(d.N), 3);
+                std::vector<float> C = random_vector(static_cast<size_t>(d.M * ldc), 4), R = C;
+                const k::PackedWeights P = k::pack_weights(W.data(), d.N, d.K, d.K, "test.weight");
+                const float* b = variant > 0 ? bias.data() : nullptr;
+                k::gemm_packed(d.M, A.data(), lda, P, b, variant == 2, C.data(), ldc, path);
+                k::gemm_packed_ref(d.M, d.N, d.K, A.data(), lda, W.data(), d.K, b, variant == 2, R.data(), ldc);
+                INFO("path=", std::string(k::kernel_path_name(path)), " M=", d.M, " N=", d.N, " K=", d.K, " variant=", variant);
+                // Values are sums of K products of numbers in [-1, 1]: float rounding ~ K * 1e-7.
+                CHECK(max_abs_diff(C, R) <= 2e-6 * double(d.K) + 1e-6);  // padding columns of C untouched too
+            }
+}
+
+TEST_CASE("gemm_packed: results do not depend on the thread count (bit-identical at 1 and 2 threads)") {
+    PathGuard guard;
+    const int64_t M = 61, N = 1536, K = 512;
+    const std::vector<float> A = random_vector(static_cast<size_t>(M * K), 11), W = random_vector(static_cast<size_t>(N * K), 12),
+                             bias = random_vector(static_cast<size_t>(N), 13);
+    const k::PackedWeights P = k::pack_weights(W.data(), N, K, K);
+    for (k::KernelPath path : supported_paths()) {
+        std::vector<float> one(static_cast<size_t>(M * N)), two(static_cast<size_t>(M * N));
+        sparsepose::set_num_threads(1);
+        k::gemm_packed(M, A.data(), K, P, bias.data(), false, one.data(), N, path);
+        sparsepose::set_num_threads(2);
+        k::gemm_packed(M, A.data(), K, P, bias.data(), false, two.data(), N, path);
+        INFO("path=", std::string(k::kernel_path_name(path)));
+        CHECK(one == two);
+    }
+}
+
+TEST_CASE("gemm_packed: bad shapes and unpacked weights are clear errors naming the tensor") {
+    const std::vector<float> W(12, 1.0f);
+    CHECK_THROWS_WITH_AS(k::pack_weights(W.data(), 3, 4, 2, "encoder.layers.0.linear1.weight"),
+                         doctest::Contains("encoder.layers.0.linear1.weight"), sparsepose::Error);
+    CHECK_THROWS_WITH_AS(k::pack_weights(W.data(), 0, 4, 4, "head.weight"), doctest::Contains("head.weight"),
+                         sparsepose::Error);
+    k::PackedWeights empty;
+    std::vector<float> A(4), C(3);
+    CHECK_THROWS_WITH_AS(k::gemm_packed(1, A.data(), 4, empty, nullptr, false, C.data(), 3),
+                         doctest::Contains("never packed"), sparsepose::Error);
+    const k::PackedWeights P = k::pack_weights(W.data(), 3, 4, 4);
+    CHECK_THROWS_WITH_AS(k::gemm_packed(1, A.data(), 2, P, nullptr, false, C.data(), 3), doctest::Contains("lda 2"),
+                         sparsepose::Error);
+}
+
+TEST_CASE("pack_weights: the panel layout, zero padding, and repacking in place") {
+    const int64_t N = 18, K = 3;
+    std::vector<float> W(static_cast<size_t>(N * K));
+    for (int64_t i = 0; i < N * K; ++i) W[static_cast<size_t>(i)] = float(i);
+    k::PackedWeights P = k::pack_weights(W.data(), N, K, K);
+    CHECK(P.panel_count() == 2);
+    CHECK(reinterpret_cast<uintptr_t>(P.panels()) % 64 == 0);
+    for (int64_t p = 0; p < 2; ++p)
+        for (int64_t kk = 0; kk < K; ++kk)
+            for (int64_t j = 0; j < 16; ++j) {
+                const int64_t row = p * 16 + j;
+                CHECK(P.panels()[(p * K + kk) * 16 + j] == (row < N ? W[static_cast<size_t>(row * K + kk)] : 0.0f));
+            }
+    const float* before = P.storage.data();
+    W[0] = 42.0f;
+    k::pack_weights(W.data(), N, K, K, P);  // same size: the storage is reused (no allocation per optimizer step)
+    CHECK(P.storage.data() == before);
+    CHECK(P.panels()[0] == 42.0f);
+}
+
+TEST_CASE("layer_norm_row: against layer_norm_row_ref, with and without residual / affine, in place") {
+    for (int64_t C : {1, 7, 64, 513}) {
+        const std::vector<float> x = random_vector(static_cast<size_t>(C), 20, -3, 5), r = random_vector(static_cast<size_t>(C), 21),
+                                 w = random_vector(static_cast<size_t>(C), 22), b = random_vector(static_cast<size_t>(C), 23);
+        for (int variant = 0; variant < 3; ++variant) {
+            const float* res = variant >= 1 ? r.data() : nullptr;
+            const float* pw = variant == 2 ? w.data() : nullptr;
+            const float* pb = variant == 2 ? b.data() : nullptr;
+            std::vector<float> out(static_cast<size_t>(C)), ref(static_cast<size_t>(C)), xhat(static_cast<size_t>(C));
+            float rstd = 0;
+            k::layer_norm_row<float>(C, x.data(), res, pw, pb, 1e-5f, out.data(), xhat.data(), &rstd);
+            k::layer_norm_row_ref<float>(C, x.data(), res, pw, pb, 1e-5f, ref.data());
+            INFO("C=", C, " variant=", variant);
+            CHECK(max_abs_diff(out, ref) < 2e-5);
+            CHECK(rstd > 0);
+            std::vector<float> inplace = x;  // out aliasing in
+            k::layer_norm_row<float>(C, inplace.data(), res, pw, pb, 1e-5f, inplace.data());
+            CHECK(inplace == out);
+        }
+    }
+}
+
+TEST_CASE("softmax_row / log_softmax_row: against the references, masked keys, a fully masked row") {
+    const float ninf = -std::numeric_limits<float>::infinity();
+    for (int64_t n : {1, 5, 61, 200}) {
+        std::vector<float> s = random_vector(static_cast<size_t>(n), 30, -20, 20), ref = s;
+        if (n > 2) s[1] = ref[1] = ninf;
+        CHECK(k::softmax_row(n, s.data()));
+        CHECK(k::softmax_row_ref(n, ref.data()));
+        CHECK(max_abs_diff(s, ref) < 1e-6);
+        if (n > 2) CHECK(s[1] == 0.0f);
+        std::vector<float> l = random_vector(static_cast<size_t>(n), 31, -20, 20), lref = l;
+        k::log_softmax_row(n, l.data());
+        k::log_softmax_row_ref(n, lref.data());
+        CHECK(max_abs_diff(l, lref) < 1e-5);
+    }
+    std::vector<float> masked(4, ninf);
+    CHECK_FALSE(k::softmax_row(4, masked.data()));
+    CHECK(masked == std::vector<float>(4, 0.0f));
+}
+
+TEST_CASE("bias_activation: relu, gelu (erf) and gelu_tanh against the references") {
+    for (k::Activation a : {k::Activation::relu, k::Activation::gelu, k::Activation::gelu_tanh})
+        for (bool with_bias : {false, true}) {
+            const int64_t n = 300;
+            std::vector<float> x = random_vector(static_cast<size_t>(n), 40, -6, 6), ref = x;
+            const std::vector<float> b = random_vector(static_cast<size_t>(n), 41);
+            k::bias_activation(n, x.data(), with_bias ? b.data() : nullptr, a);
+            k::bias_activation_ref(n, ref.data(), with_bias ? b.data() : nullptr, a);
+            INFO("activation=", int(a), " bias=", with_bias);
+            CHECK(max_abs_diff(x, ref) < 2e-6);
+            for (int64_t j = 0; j < n; ++j) CHECK(k::activate(a, ref[static_cast<size_t>(j)]) == doctest::Approx(k::activate(a, ref[static_cast<size_t>(j)])));
+        }
+    // Hand-worked values: gelu(1) = 0.5 (1 + erf(1/sqrt 2)) = 0.841344746; relu(-2) = 0.
+    CHECK(k::gelu(1.0f) == doctest::Approx(0.841344746).epsilon(1e-6));
+    CHECK(k::relu(-2.0f) == 0.0f);
+}
+
+TEST_CASE("attention_head: M queries over L keys against attention_head_ref (strided heads)") {
+    for (int64_t M : {1, 5, 61})
+        for (int64_t dh : {8, 128}) {
+            const int64_t L = 61, ld = 3 * dh + 4;  // q | k | v of one head inside a wider row
+            const std::vector<float> qkv = random_vector(static_cast<size_t>(std::max(M, L) * ld), 50 + M);
+            std::vector<float> out(static_cast<size_t>(M * dh)), ref(static_cast<size_t>(M * dh)), P(static_cast<size_t>(M * L));
+            const float scale = 1.0f / std::sqrt(float(dh));
+            k::attention_head(M, L, dh, scale, qkv.data(), ld, qkv.data() + dh, ld, qkv.data() + 2 * dh, ld, out.data(), dh,
+                              P.data());
+            k::attention_head_ref(M, L, dh, scale, qkv.data(), ld, qkv.data() + dh, ld, qkv.data() + 2 * dh, ld, ref.data(),
+                                  dh);
+            INFO("M=", M, " dh=", dh);
+            CHECK(max_abs_diff(out, ref) < 2e-6);
+            double row = 0;
+            for (int64_t j = 0; j < L; ++j) row += P[static_cast<size_t>(j)];
+            CHECK(row == doctest::Approx(1.0).epsilon(1e-5));
+        }
+}
+
+TEST_CASE("gemv: against gemv_ref (strided rows, bias, accumulate)") {
+    const int64_t n = 37, kk = 129, ldw = 131;
+    const std::vector<float> W = random_vector(static_cast<size_t>(n * ldw), 60), x = random_vector(static_cast<size_t>(kk), 61),
+                             b = random_vector(static_cast<size_t>(n), 62);
+    for (int variant = 0; variant < 3; ++variant) {
+        std::vector<float> y = random_vector(static_cast<size_t>(n), 63), ref = y;
+        k::gemv(n, kk, W.data(), ldw, x.data(), variant ? b.data() : nullptr, variant == 2, y.data());
+        k::gemv_ref(n, kk, W.data(), ldw, x.data(), variant ? b.data() : nullptr, variant == 2, ref.data());
+        CHECK(max_abs_diff(y, ref) < 1e-4);
+    }
+}
+
+TEST_CASE("lstm_cell: against lstm_cell_ref (bias, recurrent product, previous cell state)") {
+    const int64_t H = 19;
+    for (int variant = 0; variant < 2; ++variant) {
+        std::vector<float> gates = random_vector(static_cast<size_t>(4 * H), 70, -3, 3), gref = gates;
+        const std::vector<float> bias = random_vector(static_cast<size_t>(4 * H), 71), rec = random_vector(static_cast<size_t>(4 * H), 72),
+                                 c_prev = random_vector(static_cast<size_t>(H), 73);
+        std::vector<float> c(static_cast<size_t>(H)), h(static_cast<size_t>(H)), cref(static_cast<size_t>(H)), href(static_cast<size_t>(H));
+        const float* cp = variant ? c_prev.data() : nullptr;
+        k::lstm_cell<float>(H, H, gates.data(), bias.data(), variant ? rec.data() : nullptr, H, cp, c.data(), h.data());
+        k::lstm_cell_ref<float>(H, H, gref.data(), bias.data(), variant ? rec.data() : nullptr, H, cp, cref.data(),
+                                href.data());
+        CHECK(max_abs_diff(gates, gref) < 1e-6);
+        CHECK(max_abs_diff(c, cref) < 1e-6);
+        CHECK(max_abs_diff(h, href) < 1e-6);
+    }
+}
+
+inline sparsepose::model::Config pipeline_config() {
+    nlohmann::json j = nlohmann::json::parse(R"({
+      "format": "sparsepose-config", "version": 1, "name": "kernels", "seed": 5, "window": 9,
+      "model": {"prior": {"d_model": 40, "layers": 2, "heads": 4, "feedforward": 72, "activation": "gelu"},
+                "sparse": {"d_model": 40, "layers": 3, "heads": 4, "feedforward": 72, "activation": "gelu"},
+                "embedding_dim": 12, "sequence": {"hidden": 20, "layers": 2}}})");
+    return sparsepose::model::parse_config(j, "test_core_kernels");
+}
+
+TEST_CASE("StreamingPipeline on every kernel path equals ReferencePipeline (the training ops) within 1e-5") {
+    PathGuard guard;
+    const sparsepose::model::Config cfg = pipeline_config();
+    sparsepose::model::SequenceModel<float> seq(cfg);
+    sparsepose::model::SparseMotionEncoder<float> sparse(cfg);
+    const sparsepose::runtime::ModelBundle bundle = sparsepose::runtime::borrow_model_bundle(seq, cfg, &sparse, &cfg);
+    for (k::KernelPath path : supported_paths())
+        for (int threads : {1, 2}) {
+            k::set_kernel_path(path);
+            sparsepose::set_num_threads(threads);
+            sparsepose::runtime::StreamingPipeline fast(bundle);
+            sparsepose::runtime::ReferencePipeline ref(bundle);
+            std::vector<float> x(54);
+            double worst = 0;
+            for (int64_t t = 0; t < 25; ++t) {
+                for (int64_t c = 0; c < 54; ++c) x[static_cast<size_t>(c)] = float(0.3 * std::sin(0.05 * double(t * (c + 2))) + 0.01 * c);
+                const float* a = fast.step(x.data());
+                const float* b = ref.step(x.data());
+                for (int64_t j = 0; j < 132; ++j) worst = std::max(worst, std::abs(double(a[j]) - double(b[j])));
+            }
+            INFO("path=", std::string(k::kernel_path_name(path)), " threads=", threads);
+            CHECK(worst < 1e-5);
+        }
+}
+
+}  // namespace test_core_kernels
