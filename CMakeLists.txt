@@ -82,9 +82,20 @@ endif()
 
 # The C API (include/sparsepose/runtime/sparsepose_c.h): a shared library over the header-only tracker. Only the
 # sp_* functions are exported (hidden visibility for everything else).
+# Built WITHOUT -march=native (SPARSEPOSE_NATIVE does not apply here): the shared library must run on any
+# x86-64 CPU. Its GEMM microkernels are compiled per function for AVX-512 and AVX2 (target attributes)
+# and chosen at run time by cpuid (include/sparsepose/core/kernels/cpu.hpp), so it still uses them.
 add_library(sparsepose_c SHARED src/sparsepose_c.cpp)
 add_library(sparsepose::sparsepose_c ALIAS sparsepose_c)
-target_link_libraries(sparsepose_c PRIVATE sparsepose_dev)
+target_link_libraries(sparsepose_c PRIVATE sparsepose)
+target_compile_options(sparsepose_c PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic>)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(sparsepose_c PRIVATE -Wno-maybe-uninitialized -Wno-uninitialized)  # GCC bug 105593, as above
+endif()
+if(SPARSEPOSE_SANITIZE)
+  target_compile_options(sparsepose_c PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  target_link_options(sparsepose_c PRIVATE -fsanitize=address,undefined)
+endif()
 target_include_directories(sparsepose_c PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

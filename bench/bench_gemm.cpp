@@ -4,11 +4,16 @@
 //
 // Prints, in this order:
 //  1. the float32 FMA peak measured with a small loop (independent accumulators, plain C++ the compiler
-//     vectorises), on 1 thread and on every thread of the team (the 2-core figure);
+//     vectorises), on 1 thread and on every thread of the team (the 2-core figure); and, when the CPU has
+//     AVX512_BF16, the bf16 dot-product peak (a loop of vdpbf16ps on 12 independent accumulators: 32
+//     bf16 products summed into 16 float32 lanes per instruction, 64 flops);
 //  2. per GEMM shape (M x K)(K x N) and layout: GFLOP/s of sparsepose::gemm at 1 and 2 threads and as a
 //     share of the 1-core / 2-core peak, plus plain single-thread Eigen (`c.noalias() = a * b`) measured in
 //     the same run and the ratio gemm(2 threads) / Eigen(1 thread);
-//  3. the per-op overhead of a tiny op through the tape (add of two [4] tensors), recording and under
+//  3. the pre-packed GEMM of the runtime (kernels::gemm_packed, y = x W^T with W packed once) on the
+//     per-frame and training shapes, on every kernel path the CPU has (avx512, avx2, portable), at 1 and
+//     2 threads with the share of the peak; validated against gemm_packed_ref first;
+//  4. the per-op overhead of a tiny op through the tape (add of two [4] tensors), recording and under
 //     NoGradGuard, in ns/op.
 // Every figure is the median over --reps repetitions (default 11), each repetition running for at least
 // --min-ms milliseconds (default 30). Wall-clock on a shared 2-vCPU VM is noisy: check `uptime` first.
@@ -33,6 +38,7 @@
 #include <vector>
 
 #include <sparsepose/core/gemm.hpp>
+#include <sparsepose/core/kernels/packed_gemm.hpp>
 #include <sparsepose/core/ops/binary.hpp>
 #include <sparsepose/core/rng.hpp>
 #include <sparsepose/version.hpp>
@@ -158,6 +164,42 @@ float fma_loop(int64_t iters, float m, float a) {
     return s;
 }
 
+#if SPARSEPOSE_X86_KERNELS && defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12
+#define BENCH_GEMM_BF16 1
+constexpr int kBf16Acc = 12;
+__attribute__((noinline, target("avx512f,avx512bf16"))) float bf16_loop(int64_t iters) {
+    __m512 acc[kBf16Acc];
+    for (int l = 0; l < kBf16Acc; ++l) acc[l] = _mm512_set1_ps(float(l) * 1e-3f);
+    const __m512bh a = (__m512bh)_mm512_set1_epi16(0x3f80), b = (__m512bh)_mm512_set1_epi16(0x3400);  // 1.0, ~1.2e-7
+    for (int64_t i = 0; i < iters; ++i)
+        for (int l = 0; l < kBf16Acc; ++l) acc[l] = _mm512_dpbf16_ps(acc[l], a, b);
+    __m512 s = acc[0];
+    for (int l = 1; l < kBf16Acc; ++l) s = _mm512_add_ps(s, acc[l]);
+    return _mm512_reduce_add_ps(s);
+}
+
+// GFLOP/s of bf16_loop on `threads` threads at once (64 flops per vdpbf16ps).
+double bf16_peak(const Options& opt, int threads) {
+    const int64_t iters = 1 << 16;
+    double sec = time_per_call(opt, [&] {
+#ifdef _OPENMP
+#pragma omp parallel num_threads(threads)
+#endif
+        {
+            float s = bf16_loop(iters);
+#ifdef _OPENMP
+#pragma omp atomic
+#endif
+            g_sink += s;
+        }
+    });
+#ifndef _OPENMP
+    threads = 1;
+#endif
+    return 64.0 * kBf16Acc * double(iters) * threads / sec / 1e9;
+}
+#endif
+
 // GFLOP/s of fma_loop on `threads` threads at once (each thread runs its own loop).
 double fma_peak(const Options& opt, int threads) {
     volatile float vm = 0.9999999f, va = 1e-7f;
@@ -269,7 +311,47 @@ GemmRow bench_shape(const Options& opt, const Shape3& s) {
     return row;
 }
 
-// ---- 3. per-op overhead through the tape ----
+// ---- 3. pre-packed GEMM ----
+struct PackedRow {
+    double gflops_1 = 0, gflops_2 = 0, max_err = 0;
+};
+
+PackedRow bench_packed(const Options& opt, int64_t M, int64_t K, int64_t N, sp::kernels::KernelPath path) {
+    namespace k = sp::kernels;
+    sp::Rng rng(9);
+    std::vector<float> A = random_vector(size_t(M * K), rng), W = random_vector(size_t(N * K), rng);
+    std::vector<float> bias = random_vector(size_t(N), rng), C(size_t(M * N)), R(size_t(M * N));
+    const k::PackedWeights P = k::pack_weights(W.data(), N, K, K);
+    const double flops = 2.0 * double(M) * double(N) * double(K);
+    auto run = [&] { k::gemm_packed(M, A.data(), K, P, bias.data(), false, C.data(), N, path); };
+    PackedRow row;
+    run();
+    k::gemm_packed_ref(M, N, K, A.data(), K, W.data(), K, bias.data(), false, R.data(), N);
+    for (size_t i = 0; i < C.size(); ++i)
+        row.max_err = std::max(row.max_err, double(std::fabs(C[i] - R[i])) / (1.0 + std::fabs(double(R[i]))));
+    sp::set_num_threads(1);
+    row.gflops_1 = flops / time_per_call(opt, run) / 1e9;
+    sp::set_num_threads(opt.threads);
+    if (!opt.cpu_time || path == k::KernelPath::portable) {
+        row.gflops_2 = flops / time_per_call(opt, run) / 1e9;
+    } else {
+        // gemm_packed's own split: contiguous ranges of 64-column groups, a clock around each thread's range.
+        const int64_t groups = (P.panel_count() + k::kGroupPanels - 1) / k::kGroupPanels;
+        const int threads = int(std::min<int64_t>(opt.threads, groups));
+        row.gflops_2 = flops /
+                       self_timed_per_call(opt, [&] {
+                           return slowest_thread_seconds(threads, [&](int64_t t, int64_t nt) {
+                               k::detail::packed_groups(path, groups * t / nt, groups * (t + 1) / nt, M, A.data(), K, P,
+                                                        bias.data(), false, C.data(), N);
+                           });
+                       }) /
+                       1e9;
+    }
+    g_sink = g_sink + C[0];
+    return row;
+}
+
+// ---- 4. per-op overhead through the tape ----
 double tape_overhead_ns(const Options& opt, bool record) {
     auto x = sp::Var<float>::leaf(sp::Tensor<float>::full(sp::Shape{4}, 1.f), true);
     auto y = sp::Var<float>::leaf(sp::Tensor<float>::full(sp::Shape{4}, 2.f), true);
@@ -353,8 +435,19 @@ int main(int argc, char** argv) {
 
     const double peak1 = fma_peak(opt, 1);
     const double peak2 = fma_peak(opt, opt.threads);
-    std::printf("\nfloat32 FMA peak: %.1f GFLOP/s on 1 thread, %.1f GFLOP/s on %d threads\n\n", peak1, peak2,
+    std::printf("\nfloat32 FMA peak: %.1f GFLOP/s on 1 thread, %.1f GFLOP/s on %d threads\n", peak1, peak2,
                 opt.threads);
+#ifdef BENCH_GEMM_BF16
+    if (sp::kernels::cpu_features().avx512_bf16) {
+        const double b1 = bf16_peak(opt, 1), b2 = bf16_peak(opt, opt.threads);
+        std::printf("bf16 dot-product peak (vdpbf16ps): %.1f GFLOP/s on 1 thread (%.2fx FMA), %.1f GFLOP/s on %d threads "
+                    "(%.2fx)\n",
+                    b1, b1 / peak1, b2, opt.threads, b2 / peak2);
+    } else {
+        std::printf("bf16 dot-product peak: this CPU has no AVX512_BF16\n");
+    }
+#endif
+    std::printf("\n");
 
     std::printf("%-24s %-11s %9s %7s %9s %7s %9s %7s  %s\n", "shape (MxK)(KxN)", "use", "1 thread", "%peak", "2 threads",
                 "%peak", "Eigen 1t", "ratio", "max rel err");
@@ -376,11 +469,40 @@ int main(int argc, char** argv) {
                 "threads / Eigen at 1; (x)(W)^T = B stored [N, K] as a linear weight; (g)^T(x) = A stored [K, M])\n\n",
                 opt.threads, opt.threads);
 
+    // Pre-packed GEMM: the per-frame products of configs/paper.json (61 tokens, d_model 512, feed-forward
+    // 1024, q | k | v 1536; the LSTM's input product 60 x 128 -> 512) and training batches.
+    struct PackedShape {
+        int64_t M, K, N;
+        const char* what;
+    };
+    std::vector<PackedShape> packed = {
+        {61, 512, 1536, "qkv (paper)"}, {61, 512, 512, "out_proj"}, {61, 512, 1024, "linear1"},
+        {61, 1024, 512, "linear2"},     {61, 512, 2048, "N=2048"},   {60, 128, 512, "lstm W_ih"},
+        {1, 512, 1024, "1 row"},        {1952, 512, 1024, "training"}, {640, 512, 512, "training"},
+    };
+    if (!opt.shape.empty()) packed = {PackedShape{shapes[0].M, shapes[0].K, shapes[0].N, "custom"}};
+    std::printf("pre-packed GEMM, C = A W^T + b (kernels::gemm_packed; W [N, K] packed once)\n");
+    std::printf("%-18s %-12s %-9s %9s %7s %9s %7s  %s\n", "shape MxKxN", "use", "path", "1 thread", "%peak", "2 threads",
+                "%peak", "max rel err");
+    for (const auto& s : packed)
+        for (sp::kernels::KernelPath path :
+             {sp::kernels::KernelPath::avx512, sp::kernels::KernelPath::avx2, sp::kernels::KernelPath::portable}) {
+            if (!sp::kernels::cpu_supports(path)) continue;
+            const PackedRow r = bench_packed(opt, s.M, s.K, s.N, path);
+            char name[64];
+            std::snprintf(name, sizeof name, "%ldx%ldx%ld", long(s.M), long(s.K), long(s.N));
+            std::printf("%-18s %-12s %-9s %9.1f %6.1f%% %9.1f %6.1f%%  %.1e\n", name, s.what,
+                        sp::kernels::kernel_path_name(path), r.gflops_1, 100 * r.gflops_1 / peak1, r.gflops_2,
+                        100 * r.gflops_2 / peak2, r.max_err);
+            if (!(r.max_err < 1e-4)) ok = false;
+        }
+    std::printf("\n");
+
     sp::set_num_threads(1);
     std::printf("tape overhead, add of two [4] tensors: %.0f ns/op recording, %.0f ns/op under NoGradGuard\n",
                 tape_overhead_ns(opt, true), tape_overhead_ns(opt, false));
     if (!ok) {
-        std::printf("FAILED: gemm disagrees with gemm_ref\n");
+        std::printf("FAILED: gemm disagrees with gemm_ref (or gemm_packed with gemm_packed_ref)\n");
         return 1;
     }
     return 0;

@@ -10,7 +10,13 @@
 // largest output difference.
 //
 // Usage: bench_tracker [--config FILE]... [--frames 3000] [--threads N]... [--ref-frames 100]
-//                      [--no-reference] [--tracker]
+//                      [--no-reference] [--tracker] [--contend] [--kernel avx512|avx2|portable]
+//   --contend runs a busy loop on a thread pinned to the LAST CPU of this process's affinity mask for the
+//   whole measurement (the load a game engine or a VR runtime puts on "the other core"), so everyone
+//   measures under the same load; compare the 1- and 2-thread rows of one --contend run.
+//   --streams N adds a row "<config>xN": StreamingPipeline with N streams per step (one server, N users);
+//   its times are per STEP (N frames), and "per stream" = p50 / N is printed after it.
+//   --kernel forces the GEMM kernel path (as SPARSEPOSE_KERNEL; core/kernels/cpu.hpp).
 //   --tracker adds a row "<config>+trk": runtime::Tracker::push + reading the pose per 30 fps frame (the
 //   integrator's whole call; run_tracker below).
 //   defaults: configs/paper.json and configs/small.json, 1 and 2 threads.
@@ -24,10 +30,15 @@
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
+#include <memory>
 #include <new>
+#include <thread>
+#include <pthread.h>
+#include <sched.h>
 #include <string>
 #include <vector>
 
+#include <sparsepose/core/kernels/cpu.hpp>
 #include <sparsepose/core/parallel.hpp>
 #include <sparsepose/model/config.hpp>
 #include <sparsepose/runtime/pipeline.hpp>
@@ -112,6 +123,32 @@ Stats run(P& p, const std::vector<float>& x, int64_t warm, int64_t frames, std::
     return s;
 }
 
+// --streams: N streams per step; stream n reads the synthetic stream shifted by 7 n frames.
+Stats run_streams(runtime::StreamingPipeline& p, const std::vector<float>& x, int64_t warm, int64_t frames) {
+    const int64_t N = p.streams();
+    std::vector<float> in(static_cast<size_t>(N * 54));
+    auto fill = [&](int64_t t) {
+        for (int64_t n = 0; n < N; ++n) std::copy(x.data() + (t + 7 * n) * 54, x.data() + (t + 7 * n + 1) * 54, in.data() + n * 54);
+    };
+    for (int64_t t = 0; t < warm; ++t) {
+        fill(t);
+        p.step(in.data());
+    }
+    std::vector<double> ms(static_cast<size_t>(frames));
+    g_news = 0;
+    g_counting = true;
+    const double c0 = cpu_ms();
+    for (int64_t i = 0; i < frames; ++i) {
+        fill(warm + i);
+        const auto t0 = std::chrono::steady_clock::now();
+        p.step(in.data());
+        ms[static_cast<size_t>(i)] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    }
+    const double c1 = cpu_ms();
+    g_counting = false;
+    return summarize(ms, c1 - c0);
+}
+
 // --tracker: the whole per-frame call of an integrator, runtime::Tracker::push + reading the pose (device
 // validation, resampling, X_t, the pipeline, Gram-Schmidt, FK, frame map), one push per 30 fps frame of a
 // smooth synthetic headset / controller stream (OpenXR frame, VR offset estimates).
@@ -143,9 +180,43 @@ Stats run_tracker(runtime::Tracker& tr, int64_t warm, int64_t frames) {
     return s;
 }
 
+// --contend: a busy loop pinned to one CPU until stopped.
+class BusyLoop {
+public:
+    BusyLoop() {
+        cpu_set_t mask;
+        CPU_ZERO(&mask);
+        if (sched_getaffinity(0, sizeof mask, &mask) == 0)
+            for (int c = 0; c < CPU_SETSIZE; ++c)
+                if (CPU_ISSET(c, &mask)) cpu_ = c;
+        thread_ = std::thread([this] {
+            cpu_set_t one;
+            CPU_ZERO(&one);
+            CPU_SET(cpu_, &one);
+            pinned_ = pthread_setaffinity_np(pthread_self(), sizeof one, &one) == 0;
+            ready_ = true;
+            volatile double x = 1.0;
+            while (!stop_.load(std::memory_order_relaxed)) x = x * 1.0000001 + 1e-9;
+        });
+        while (!ready_.load()) std::this_thread::yield();
+    }
+    ~BusyLoop() {
+        stop_ = true;
+        thread_.join();
+    }
+    int cpu() const { return cpu_; }
+    bool pinned() const { return pinned_; }
+
+private:
+    int cpu_ = 0;
+    std::atomic<bool> stop_{false};
+    std::atomic<bool> pinned_{false}, ready_{false};
+    std::thread thread_;
+};
+
 int usage(const char* msg) {
     std::fprintf(stderr, "bench_tracker: %s\nusage: bench_tracker [--config FILE]... [--frames N] [--threads N]... "
-                         "[--ref-frames N] [--no-reference] [--tracker]\n", msg);
+                         "[--ref-frames N] [--no-reference] [--tracker] [--contend] [--streams N] [--kernel avx512|avx2|portable]\n", msg);
     return 2;
 }
 
@@ -155,7 +226,9 @@ int main(int argc, char** argv) {
     std::vector<std::string> configs;
     std::vector<int> threads;
     int64_t frames = 3000, ref_frames = 100;
-    bool reference = true, tracker = false;
+    bool reference = true, tracker = false, contend = false;
+    int64_t streams = 1;
+    std::string kernel;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         auto value = [&]() -> std::string {
@@ -171,15 +244,26 @@ int main(int argc, char** argv) {
         else if (a == "--ref-frames") ref_frames = std::atoll(value().c_str());
         else if (a == "--no-reference") reference = false;
         else if (a == "--tracker") tracker = true;
+        else if (a == "--contend") contend = true;
+        else if (a == "--streams") streams = std::atoll(value().c_str());
+        else if (a == "--kernel") kernel = value();
         else return usage(("unknown option " + a).c_str());
     }
     if (frames < 1) return usage("--frames must be >= 1");
     if (ref_frames < 1) return usage("--ref-frames must be >= 1");
+    if (streams < 1) return usage("--streams must be >= 1");
     for (int t : threads)
         if (t < 1) return usage("--threads must be >= 1");
     if (configs.empty()) configs = {SPARSEPOSE_SOURCE_DIR "/configs/paper.json", SPARSEPOSE_SOURCE_DIR "/configs/small.json"};
     if (threads.empty()) threads = {1, 2};
     try {
+        if (!kernel.empty()) kernels::set_kernel_path(kernels::parse_kernel_path(kernel, "--kernel"));
+        std::unique_ptr<BusyLoop> busy;
+        if (contend) busy = std::make_unique<BusyLoop>();
+        std::printf("kernel path %s; %s\n", kernels::kernel_path_name(kernels::kernel_path()),
+                    busy ? ("--contend: a busy loop pinned to CPU " + std::to_string(busy->cpu()) +
+                            (busy->pinned() ? "" : " (pinning FAILED: unpinned)")).c_str()
+                         : "no added load");
         std::printf("%-8s %3s %7s %9s %9s %9s %9s %6s | %9s %9s %8s %8s %10s\n", "config", "thr", "frames", "p50 ms", "p90 ms",
                     "mean ms", "cpu ms", "allocs", "ref p50", "ref cpu", "x p50", "x cpu", "max|diff|");
         for (const std::string& path : configs) {
@@ -189,7 +273,7 @@ int main(int argc, char** argv) {
             if (cfg.model.sequence.motion_embedding) sparse = std::make_unique<model::SparseMotionEncoder<float>>(cfg);
             const runtime::ModelBundle bundle = runtime::borrow_model_bundle(seq, cfg, sparse.get(), sparse ? &cfg : nullptr);
             const int64_t warm = std::max<int64_t>(cfg.window, 1) + 10;
-            const std::vector<float> x = stream(warm + std::max(frames, ref_frames));
+            const std::vector<float> x = stream(warm + std::max(frames, ref_frames) + 7 * streams);
             for (int nt : threads) {
                 set_num_threads(nt);
                 runtime::StreamingPipeline p(bundle);
@@ -207,6 +291,14 @@ int main(int argc, char** argv) {
                     std::printf(" %9.3f %9.3f %7.2fx %7.2fx %10.2e\n", r.p50, r.cpu, r.p50 / s.p50, r.cpu / s.cpu, worst);
                 } else {
                     std::printf(" %9s %9s %8s %8s %10s\n", "-", "-", "-", "-", "-");
+                }
+                if (streams > 1) {
+                    runtime::StreamingPipeline ps(bundle, streams);
+                    const Stats m = run_streams(ps, x, warm, frames);
+                    std::printf("%-8s %3d %7lld %9.3f %9.3f %9.3f %9.3f %6ld | per stream: p50 %.3f ms = %.2fx the 1-stream p50\n",
+                                (cfg.name + "x" + std::to_string(streams)).c_str(), nt, static_cast<long long>(frames), m.p50,
+                                m.p90, m.mean, m.cpu, m.allocations, m.p50 / double(streams),
+                                m.p50 / double(streams) / s.p50);
                 }
                 if (tracker) {
                     runtime::TrackerOptions o;

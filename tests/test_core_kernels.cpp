@@ -301,4 +301,42 @@ TEST_CASE("StreamingPipeline on every kernel path equals ReferencePipeline (the 
         }
 }
 
+TEST_CASE("StreamingPipeline with N streams per step equals N single-stream pipelines") {
+    PathGuard guard;
+    const sparsepose::model::Config cfg = pipeline_config();
+    sparsepose::model::SequenceModel<float> seq(cfg);
+    sparsepose::model::SparseMotionEncoder<float> sparse(cfg);
+    const sparsepose::runtime::ModelBundle bundle = sparsepose::runtime::borrow_model_bundle(seq, cfg, &sparse, &cfg);
+    const int64_t N = 3;
+    for (k::KernelPath path : supported_paths()) {
+        k::set_kernel_path(path);
+        sparsepose::set_num_threads(2);
+        sparsepose::runtime::StreamingPipeline many(bundle, N);
+        CHECK(many.streams() == N);
+        std::vector<sparsepose::runtime::StreamingPipeline> single;
+        for (int64_t n = 0; n < N; ++n) single.emplace_back(bundle);
+        std::vector<float> x(static_cast<size_t>(N * 54));
+        double worst = 0;
+        for (int64_t t = 0; t < 20; ++t) {
+            for (int64_t n = 0; n < N; ++n)
+                for (int64_t c = 0; c < 54; ++c)
+                    x[static_cast<size_t>(n * 54 + c)] = float(0.4 * std::sin(0.07 * double(t * (c + 1)) + double(n)) + 0.02 * c);
+            const float* y = many.step(x.data());
+            for (int64_t n = 0; n < N; ++n) {
+                const float* y1 = single[static_cast<size_t>(n)].step(x.data() + n * 54);
+                for (int64_t j = 0; j < 132; ++j) worst = std::max(worst, std::abs(double(y[n * 132 + j]) - double(y1[j])));
+            }
+        }
+        INFO("path=", std::string(k::kernel_path_name(path)));
+        // The AVX paths compute every row with the same microkernel whatever the row count: bit-identical.
+        // The portable path is Eigen's GEMM, whose blocking depends on M: float rounding only.
+        if (path == k::KernelPath::portable)
+            CHECK(worst < 1e-5);
+        else
+            CHECK(worst == 0.0);
+    }
+    CHECK_THROWS_WITH_AS(sparsepose::runtime::StreamingPipeline(bundle, 0), doctest::Contains("streams must be in 1 .. 4096"),
+                         sparsepose::Error);
+}
+
 }  // namespace test_core_kernels

@@ -92,8 +92,18 @@ inline bool openmp_enabled() {
 #endif
 }
 
-// True when called from inside an OpenMP parallel region (then nested work must stay serial).
+namespace detail {
+// True on a thread while it runs a chunk of a WorkerPool job (core/thread_pool.hpp).
+inline bool& in_pool_task() {
+    static thread_local bool inside = false;
+    return inside;
+}
+}  // namespace detail
+
+// True when called from inside an OpenMP parallel region or a WorkerPool chunk (then nested work must
+// stay serial).
 inline bool in_parallel_region() {
+    if (detail::in_pool_task()) return true;
 #ifdef _OPENMP
     return omp_in_parallel() != 0;
 #else

@@ -3,6 +3,11 @@
 // interface the Tracker uses. step(X_t) reproduces eval::SequenceModelPredictor::predict_6d frame by frame
 // (window padding by repeating frame 0 at a cold start, Eq. 4-7 per frame, zero LSTM state per window),
 // within float rounding; ReferencePipeline (reference_pipeline.hpp) is the plain path it is tested against.
+// N STREAMS: StreamingPipeline(bundle, N) runs N independent streams (one server tracking N users) in one
+// step: step() takes N frames [N, 54] and returns [N, 132]; every product then has N times the rows (the
+// encoder's M = 61 N at paper size), which the packed GEMM runs at a higher share of the peak. Each stream's
+// rows are computed by the same microkernels as a single stream's, so the outputs equal N single pipelines
+// (bit for bit on the AVX paths; tests/test_core_kernels.cpp).
 //
 // Shapes (D = d_model, W = encoder window, L = W + 1 tokens, nh heads of dh = D / nh, Ff = feed-forward,
 // E = embedding_dim, S = sequence window, H = LSTM hidden, G = 4H, I0 = 54 + E (54 without the embedding)):
@@ -41,6 +46,7 @@
 #include "../core/gemm.hpp"
 #include "../core/kernels.hpp"
 #include "../core/parallel.hpp"
+#include "../core/thread_pool.hpp"
 #include "../core/tensor.hpp"
 #include "../data/sparse_signals.hpp"
 #include "../nn/lstm_op.hpp"
@@ -56,18 +62,15 @@ namespace detail {
 // fork/join costs 1-2 us with warm threads, and on a busy machine a second thread may not run at once.
 inline constexpr double kParallelMinWork = double(1 << 17);
 
-// Row passes over n rows: split across threads above kParallelMinWork (each row by one thread, same code).
+// Row passes over n rows: split across threads above kParallelMinWork (each row one chunk of
+// parallel_chunks, core/thread_pool.hpp: by one thread, the same code whichever).
 template <class Fn>
 void for_rows(int64_t n, int64_t work_per_row, Fn&& fn) {
-#ifdef _OPENMP
     const int nt = num_threads();
-    if (nt > 1 && !in_parallel_region() && n > 1 && double(n) * double(work_per_row) >= kParallelMinWork) {
-#pragma omp parallel for schedule(static) num_threads(nt)
-        for (int64_t r = 0; r < n; ++r) fn(r);
+    if (nt > 1 && n > 1 && double(n) * double(work_per_row) >= kParallelMinWork) {
+        parallel_chunks(n, nt, fn);
         return;
     }
-#endif
-    (void)work_per_row;
     for (int64_t r = 0; r < n; ++r) fn(r);
 }
 
@@ -75,8 +78,10 @@ void for_rows(int64_t n, int64_t work_per_row, Fn&& fn) {
 
 class StreamingPipeline {
 public:
-    explicit StreamingPipeline(const ModelBundle& bundle) : bundle_(bundle) {
+    // streams: N independent streams stepped together (see the top of this file); >= 1.
+    explicit StreamingPipeline(const ModelBundle& bundle, int64_t streams = 1) : bundle_(bundle), N_(streams) {
         if (!bundle_.seq) fail("StreamingPipeline: the model bundle has no sequence model");
+        if (N_ < 1 || N_ > 4096) fail("StreamingPipeline: streams must be in 1 .. 4096, got ", N_);
         const model::SequenceModel<float>& seq = *bundle_.seq;
         emb_ = seq.uses_motion_embedding();
         if (emb_ && !bundle_.sparse) fail("StreamingPipeline: the sequence model uses motion embeddings but the bundle has no sparse encoder");
@@ -143,50 +148,56 @@ public:
                 enc_.push_back(std::move(e));
             }
             pe_ = nn::sinusoidal_table<float>(L_, D_);
-            hin_ring_ = Tensor<float>(Shape{W_, D_});
-            x_ = Tensor<float>(Shape{L_, D_});
-            x1_ = Tensor<float>(Shape{L_, D_});
-            qkv_ = Tensor<float>(Shape{L_, 3 * D_});
-            scores_ = Tensor<float>(Shape{nh_, L_, L_});
-            attn_ = Tensor<float>(Shape{L_, D_});
-            ff_ = Tensor<float>(Shape{L_, Ff_});
-            q0_ = Tensor<float>(Shape{D_});
-            latent_ = Tensor<float>(Shape{D_});
+            hin_ring_ = Tensor<float>(Shape{N_, W_, D_});
+            x_ = Tensor<float>(Shape{N_ * L_, D_});
+            x1_ = Tensor<float>(Shape{N_ * L_, D_});
+            qkv_ = Tensor<float>(Shape{N_ * L_, 3 * D_});
+            scores_ = Tensor<float>(Shape{N_ * nh_, L_, L_});
+            attn_ = Tensor<float>(Shape{N_ * L_, D_});
+            ff_ = Tensor<float>(Shape{N_ * L_, Ff_});
+            q0_ = Tensor<float>(Shape{N_, D_});
+            latent_ = Tensor<float>(Shape{N_, D_});
         }
-        in0_ = Tensor<float>(Shape{I0_});
-        gx0_ring_ = Tensor<float>(Shape{S_, G_});
-        gates_ = Tensor<float>(Shape{S_, G_});
-        rec_ = Tensor<float>(Shape{G_});
-        y_a_ = Tensor<float>(Shape{S_, H_});
-        y_b_ = Tensor<float>(Shape{S_, H_});
-        c_ = Tensor<float>(Shape{H_});
-        out_ = Tensor<float>(Shape{model::kPoseDim});
+        in0_ = Tensor<float>(Shape{N_, I0_});
+        gx0_ring_ = Tensor<float>(Shape{N_, S_, G_});
+        gates_ = Tensor<float>(Shape{N_ * S_, G_});
+        rec_ = Tensor<float>(Shape{N_, G_});
+        y_a_ = Tensor<float>(Shape{N_ * S_, H_});
+        y_b_ = Tensor<float>(Shape{N_ * S_, H_});
+        c_ = Tensor<float>(Shape{N_, H_});
+        out_ = Tensor<float>(Shape{N_, model::kPoseDim});
     }
 
-    // Forget history; the next step() is a cold start.
+    // Forget history (of every stream); the next step() is a cold start.
     void reset() { t_ = 0; }
 
-    // sparse_raw: the 54 raw sparse signals X_t of the newest 30 fps frame (paper layout, internal Y-up
-    // frame, as data::sparse_signal_frame gives). Returns the 132 raw 6D values (22 joints x 6, canonical
-    // columns layout) for this frame; valid until the next step() / reset(). Allocates nothing.
+    // sparse_raw: [N, 54], for each stream the 54 raw sparse signals X_t of its newest 30 fps frame (paper
+    // layout, internal Y-up frame, as data::sparse_signal_frame gives). Returns [N, 132]: per stream the raw
+    // 6D values (22 joints x 6, canonical columns layout) for this frame; valid until the next step() /
+    // reset(). Allocates nothing.
     const float* step(const float* sparse_raw) {
-        if (sparse_raw == nullptr) fail("StreamingPipeline::step: null input (need the 54 sparse signals of a frame)");
-        const int64_t t = t_;
+        if (sparse_raw == nullptr)
+            fail("StreamingPipeline::step: null input (need the 54 sparse signals of a frame for each of the ", N_,
+                 " streams)");
+        const int64_t t = t_, N = N_;
         float* in0 = in0_.data();
-        std::copy(sparse_raw, sparse_raw + F, in0);
+        for (int64_t n = 0; n < N; ++n) std::copy(sparse_raw + n * F, sparse_raw + (n + 1) * F, in0 + n * I0_);
         if (emb_) {
-            // h_in[t] = W_in X_t + b_in (raw signals)
-            kernels::gemm_packed(1, sparse_raw, F, in_.w, in_.b, false, hin_ring_.data() + (t % W_) * D_, D_);
-            encode_window(t);  // -> latent_ (M*_t)
-            // E_t = W_e M*_t + b_e, into in0[54 ..]
-            kernels::gemm_packed(1, latent_.data(), D_, emb_w_.w, emb_w_.b, false, in0 + F, E_);
+            // h_in[t] = W_in X_t + b_in (raw signals), into each stream's ring
+            kernels::gemm_packed(N, sparse_raw, F, in_.w, in_.b, false, hin_ring_.data() + (t % W_) * D_, W_ * D_);
+            encode_window(t);  // -> latent_ (M*_t) [N, D]
+            // E_t = W_e M*_t + b_e, into in0[:, 54 ..]
+            kernels::gemm_packed(N, latent_.data(), D_, emb_w_.w, emb_w_.b, false, in0 + F, I0_);
         }
-        data::normalize_global_positions(in0, 1, data::SignalLayout::paper);  // Eq. 4-7 (the first 54 values)
-        kernels::gemm_packed(1, in0, I0_, lstm_[0].w_ih, nullptr, false, gx0_ring_.data() + (t % S_) * G_, G_);
+        for (int64_t n = 0; n < N; ++n)
+            data::normalize_global_positions(in0 + n * I0_, 1, data::SignalLayout::paper);  // Eq. 4-7 (54 values)
+        kernels::gemm_packed(N, in0, I0_, lstm_[0].w_ih, nullptr, false, gx0_ring_.data() + (t % S_) * G_, S_ * G_);
         run_lstm(t);
         ++t_;
         return out_.data();
     }
+
+    int64_t streams() const { return N_; }
 
     int64_t frames_seen() const { return t_; }
     int64_t sequence_window() const { return S_; }
@@ -243,99 +254,111 @@ private:
         dst.b = w.bias;
     }
 
-    // The sparse encoder over frames t-W+1 .. t (padded by frame 0) -> latent_.
+    // The sparse encoder over frames t-W+1 .. t (padded by frame 0) of every stream -> latent_ [N, D].
     void encode_window(int64_t t) {
-        const int64_t L = L_, D = D_, D3 = 3 * D_;
+        const int64_t L = L_, D = D_, D3 = 3 * D_, N = N_, R = N_ * L_;  // R: token rows of all streams
         float* x = x_.data();
         const float* pe = pe_.data();
-        for (int64_t j = 0; j < D; ++j) x[j] = token_[j] + pe[j];
-        for (int64_t k = 0; k < W_; ++k) {
-            const int64_t f = std::max<int64_t>(t - W_ + 1 + k, 0);
-            const float* h = hin_ring_.data() + (f % W_) * D;
-            float* xr = x + (k + 1) * D;
-            const float* pr = pe + (k + 1) * D;
-            for (int64_t j = 0; j < D; ++j) xr[j] = h[j] + pr[j];
+        for (int64_t n = 0; n < N; ++n) {
+            float* xs = x + n * L * D;
+            for (int64_t j = 0; j < D; ++j) xs[j] = token_[j] + pe[j];
+            for (int64_t k = 0; k < W_; ++k) {
+                const int64_t f = std::max<int64_t>(t - W_ + 1 + k, 0);
+                const float* h = hin_ring_.data() + (n * W_ + f % W_) * D;
+                float* xr = xs + (k + 1) * D;
+                const float* pr = pe + (k + 1) * D;
+                for (int64_t j = 0; j < D; ++j) xr[j] = h[j] + pr[j];
+            }
         }
         const float scale = 1.0f / std::sqrt(static_cast<float>(dh_));
         const int64_t nl = static_cast<int64_t>(enc_.size());
         float* x1 = x1_.data();
         float* ff = ff_.data();
+        float* attn = attn_.data();
         for (int64_t l = 0; l + 1 < nl; ++l) {
             const EncLayer& e = enc_[static_cast<size_t>(l)];
             float* qkv = qkv_.data();
-            kernels::gemm_packed(L, x, D, e.qkv, e.b_qkv, false, qkv, D3);
-            // Self attention of all L tokens, one head per task.
-            float* attn = attn_.data();
-            detail::for_rows(nh_, 2 * L * L * dh_, [&](int64_t hd) {
-                kernels::attention_head(L, L, dh_, scale, qkv + hd * dh_, D3, qkv + D + hd * dh_, D3, qkv + 2 * D + hd * dh_,
-                                        D3, attn + hd * dh_, D, scores_.data() + hd * L * L);
+            kernels::gemm_packed(R, x, D, e.qkv, e.b_qkv, false, qkv, D3);
+            // Self attention of each stream's L tokens, one (stream, head) per task.
+            detail::for_rows(N * nh_, 2 * L * L * dh_, [&](int64_t i) {
+                const int64_t n = i / nh_, hd = i % nh_;
+                const float* qs = qkv + n * L * D3 + hd * dh_;
+                kernels::attention_head(L, L, dh_, scale, qs, D3, qs + D, D3, qs + 2 * D, D3, attn + n * L * D + hd * dh_, D,
+                                        scores_.data() + i * L * L);
             });
             // x1 = norm1(x + out_proj(attn))
-            kernels::gemm_packed(L, attn, D, e.out.w, e.out.b, false, x1, D);
-            detail::for_rows(L, 4 * D, [&](int64_t r) {
+            kernels::gemm_packed(R, attn, D, e.out.w, e.out.b, false, x1, D);
+            detail::for_rows(R, 4 * D, [&](int64_t r) {
                 kernels::layer_norm_row(D, x1 + r * D, x + r * D, e.norm1.weight, e.norm1.bias, e.norm1.eps, x1 + r * D);
             });
             // x = norm2(x1 + linear2(act(linear1(x1))))
-            kernels::gemm_packed(L, x1, D, e.ff1.w, nullptr, false, ff, Ff_);
-            detail::for_rows(L, 8 * Ff_, [&](int64_t r) { kernels::bias_activation(Ff_, ff + r * Ff_, e.ff1.b, e.act); });
-            kernels::gemm_packed(L, ff, Ff_, e.ff2.w, e.ff2.b, false, x, D);
-            detail::for_rows(L, 4 * D, [&](int64_t r) {
+            kernels::gemm_packed(R, x1, D, e.ff1.w, nullptr, false, ff, Ff_);
+            detail::for_rows(R, 8 * Ff_, [&](int64_t r) { kernels::bias_activation(Ff_, ff + r * Ff_, e.ff1.b, e.act); });
+            kernels::gemm_packed(R, ff, Ff_, e.ff2.w, e.ff2.b, false, x, D);
+            detail::for_rows(R, 4 * D, [&](int64_t r) {
                 kernels::layer_norm_row(D, x + r * D, x1 + r * D, e.norm2.weight, e.norm2.bias, e.norm2.eps, x + r * D);
             });
         }
-        // Last layer: only the latent token's output is used (one query over all L keys).
+        // Last layer: only each stream's latent token (row 0 of its L rows) is used: one query over L keys.
         const EncLayer& e = enc_.back();
-        float* kv = qkv_.data();  // [L, 2D] (k | v), row stride 2D
+        float* kv = qkv_.data();  // [R, 2D] (k | v), row stride 2D
         const int64_t D2 = 2 * D;
-        kernels::gemm_packed(L, x, D, e.kv, e.b_qkv + D, false, kv, D2);
-        float* q = q0_.data();
-        kernels::gemm_packed(1, x, D, e.qkv, e.b_qkv, false, q, D);
-        float* o = attn_.data();  // row 0: the latent token's attention output [D]
-        for (int64_t hd = 0; hd < nh_; ++hd)
-            kernels::attention_head(1, L, dh_, scale, q + hd * dh_, D, kv + hd * dh_, D2, kv + D + hd * dh_, D2, o + hd * dh_,
-                                    D, scores_.data() + hd * L * L);
+        kernels::gemm_packed(R, x, D, e.kv, e.b_qkv + D, false, kv, D2);
+        float* q = q0_.data();                                   // [N, D]
+        kernels::gemm_packed(N, x, L * D, e.qkv, e.b_qkv, false, q, D);  // the token rows: stride L D
+        float* o = attn;                                         // rows 0 .. N-1: the attention outputs [N, D]
+        detail::for_rows(N * nh_, 2 * L * dh_, [&](int64_t i) {
+            const int64_t n = i / nh_, hd = i % nh_;
+            const float* ks = kv + n * L * D2 + hd * dh_;
+            kernels::attention_head(1, L, dh_, scale, q + n * D + hd * dh_, D, ks, D2, ks + D, D2, o + n * D + hd * dh_, D,
+                                    scores_.data() + i * L * L);
+        });
         float* m = latent_.data();
-        kernels::gemm_packed(1, o, D, e.out.w, e.out.b, false, x1, D);
-        kernels::layer_norm_row(D, x1, x, e.norm1.weight, e.norm1.bias, e.norm1.eps, x1);
-        kernels::gemm_packed(1, x1, D, e.ff1.w, nullptr, false, ff, Ff_);
-        kernels::bias_activation(Ff_, ff, e.ff1.b, e.act);
-        kernels::gemm_packed(1, ff, Ff_, e.ff2.w, e.ff2.b, false, m, D);
-        kernels::layer_norm_row(D, m, x1, e.norm2.weight, e.norm2.bias, e.norm2.eps, m);
+        kernels::gemm_packed(N, o, D, e.out.w, e.out.b, false, x1, D);
+        for (int64_t n = 0; n < N; ++n)
+            kernels::layer_norm_row(D, x1 + n * D, x + n * L * D, e.norm1.weight, e.norm1.bias, e.norm1.eps, x1 + n * D);
+        kernels::gemm_packed(N, x1, D, e.ff1.w, nullptr, false, ff, Ff_);
+        for (int64_t n = 0; n < N; ++n) kernels::bias_activation(Ff_, ff + n * Ff_, e.ff1.b, e.act);
+        kernels::gemm_packed(N, ff, Ff_, e.ff2.w, e.ff2.b, false, m, D);
+        for (int64_t n = 0; n < N; ++n)
+            kernels::layer_norm_row(D, m + n * D, x1 + n * D, e.norm2.weight, e.norm2.bias, e.norm2.eps, m + n * D);
     }
 
-    // The LSTM stack over the S frames ending at t (zero state), then the head -> out_.
+    // The LSTM stack over the S frames ending at t (zero state) of every stream, then the head -> out_ [N, 132].
     void run_lstm(int64_t t) {
-        const int64_t S = S_, H = H_, G = G_;
-        float* gates = gates_.data();
-        float* y_in = y_a_.data();
+        const int64_t S = S_, H = H_, G = G_, N = N_;
+        float* gates = gates_.data();  // [N, S, G]
+        float* y_in = y_a_.data();     // [N, S, H]
         float* y_out = y_b_.data();
         for (int64_t l = 0; l < nls_; ++l) {
             const LstmLayer& w = lstm_[static_cast<size_t>(l)];
             if (l == 0) {
-                for (int64_t k = 0; k < S; ++k) {
-                    const int64_t f = std::max<int64_t>(t - S + 1 + k, 0);
-                    std::copy(gx0_ring_.data() + (f % S) * G, gx0_ring_.data() + (f % S + 1) * G, gates + k * G);
-                }
+                for (int64_t n = 0; n < N; ++n)
+                    for (int64_t k = 0; k < S; ++k) {
+                        const float* src = gx0_ring_.data() + (n * S + std::max<int64_t>(t - S + 1 + k, 0) % S) * G;
+                        std::copy(src, src + G, gates + (n * S + k) * G);
+                    }
             } else {
-                kernels::gemm_packed(S, y_in, H, w.w_ih, nullptr, false, gates, G);
+                kernels::gemm_packed(N * S, y_in, H, w.w_ih, nullptr, false, gates, G);
             }
             const float* bias = bias_.data() + l * G;
-            float* c = c_.data();
             for (int64_t k = 0; k < S; ++k) {
-                const float* rec = nullptr;
-                if (k > 0) {
-                    kernels::gemm_packed(1, y_out + (k - 1) * H, H, w.w_hh, nullptr, false, rec_.data(), G);
-                    rec = rec_.data();
+                // rec [N, G] = h_{k-1} W_hh^T of every stream (rows at stride S H)
+                if (k > 0) kernels::gemm_packed(N, y_out + (k - 1) * H, S * H, w.w_hh, nullptr, false, rec_.data(), G);
+                for (int64_t n = 0; n < N; ++n) {
+                    float* c = c_.data() + n * H;
+                    kernels::lstm_cell<float>(H, H, gates + (n * S + k) * G, bias, k > 0 ? rec_.data() + n * G : nullptr, H,
+                                              k > 0 ? c : nullptr, c, y_out + (n * S + k) * H);
                 }
-                kernels::lstm_cell<float>(H, H, gates + k * G, bias, rec, H, k > 0 ? c : nullptr, c, y_out + k * H);
             }
             std::swap(y_in, y_out);
         }
-        // y_in: the last layer's outputs [S, H]
-        kernels::gemm_packed(1, y_in + (S - 1) * H, H, head_.w, head_.b, false, out_.data(), model::kPoseDim);
+        // y_in: the last layer's outputs [N, S, H]; the head reads each stream's last step.
+        kernels::gemm_packed(N, y_in + (S - 1) * H, S * H, head_.w, head_.b, false, out_.data(), model::kPoseDim);
     }
 
     ModelBundle bundle_;
+    int64_t N_ = 1;  // streams
     bool emb_ = false;
     int64_t S_ = 0, H_ = 0, G_ = 0, nls_ = 0, E_ = 0, I0_ = 0;
     int64_t D_ = 0, W_ = 0, L_ = 0, nh_ = 1, dh_ = 1, Ff_ = 0;

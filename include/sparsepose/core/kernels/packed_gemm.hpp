@@ -21,9 +21,10 @@
 // K is walked in blocks of kDepthBlock (the panel block of a kDepthBlock x 64 tile, 64 KB, stays in L2 and
 // mostly L1 while all row blocks pass over it); C accumulates across depth blocks in memory.
 //
-// Threads: the column groups (64 columns each) are split in contiguous ranges across threads; every C
-// element is computed by the same microkernel over the same depth blocks in the same order whatever the
-// split, so results are bit-identical for any thread count (tests/test_core_kernels.cpp checks this).
+// Threads: each column group (64 columns) is one chunk of core/thread_pool.hpp's parallel_chunks, run by
+// whichever thread claims it; every C element is computed by the same microkernel over the same depth
+// blocks in the same order whoever runs it, so results are bit-identical for any thread count
+// (tests/test_core_kernels.cpp checks this).
 // Products below kPackedParallelMinWork multiply-adds run on the calling thread.
 #include <algorithm>
 #include <cstdint>
@@ -34,6 +35,7 @@
 #include "../error.hpp"
 #include "../gemm.hpp"
 #include "../parallel.hpp"
+#include "../thread_pool.hpp"
 #include "cpu.hpp"
 #include "gemv.hpp"
 
@@ -303,13 +305,10 @@ inline void gemm_packed(int64_t M, const float* A, int64_t lda, const PackedWeig
         detail::packed_groups(path, 0, groups, M, A, lda, W, bias, accumulate, C, ldc);
         return;
     }
-#ifdef _OPENMP
-#pragma omp parallel num_threads(threads)
-    {
-        const int64_t t = omp_get_thread_num(), nt = omp_get_num_threads();
-        detail::packed_groups(path, groups * t / nt, groups * (t + 1) / nt, M, A, lda, W, bias, accumulate, C, ldc);
-    }
-#endif
+    // One chunk per 64-column group, claimed by whichever thread is free (core/thread_pool.hpp).
+    parallel_chunks(groups, threads, [&](int64_t g) {
+        detail::packed_groups(path, g, g + 1, M, A, lda, W, bias, accumulate, C, ldc);
+    });
 }
 
 }  // namespace sparsepose::kernels

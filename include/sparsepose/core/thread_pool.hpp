@@ -1,0 +1,236 @@
+#pragma once
+// WorkerPool: the library's own threads for the per-frame kernels (kernels::gemm_packed, the runtime's
+// row and head passes), built so that a frame never waits for a worker that is not running.
+//
+// Why not an OpenMP region: a region ends in a barrier that waits for EVERY thread of the team, so when
+// the other core is busy (a game engine, a VR compositor) and the worker is descheduled, the frame waits a
+// whole scheduler slice for it, and libgomp's spinning workers burn the busy core's time between regions
+// (bench/README.md has the measurements: 2 threads became 1.2-5x SLOWER than 1 under such a load).
+//
+// How a job runs: run(n, threads, fn) publishes n chunks; the calling thread and the workers CLAIM chunks
+// one at a time from a shared counter and run fn(chunk). The caller does not wait for workers to show up:
+// if a worker is asleep or descheduled, the caller simply claims every chunk itself. It only waits for
+// chunks a worker has already claimed (one chunk: tens of microseconds of work). So 2 threads are never
+// much slower than 1, whatever the other core does.
+// Waiting: a worker spins for spin_microseconds() (default 100 us; SPARSEPOSE_SPIN_US or
+// set_spin_microseconds) after its last chunk, so the next region of the same frame finds it awake, then
+// sleeps on a condition variable (no CPU taken from other work between frames).
+// Determinism: which thread runs a chunk never changes what the chunk computes, so results are
+// independent of the thread count as long as each chunk's work is (the kernels' contract).
+// fn must not throw. Nested calls (from inside a chunk) and calls while another thread's job is running
+// run serially on the caller. Threads are started on first use (warm-up) and joined at exit.
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <cstdlib>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <type_traits>
+#include <vector>
+
+#include "error.hpp"
+#include "parallel.hpp"
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define SPARSEPOSE_CPU_RELAX() _mm_pause()
+#else
+#define SPARSEPOSE_CPU_RELAX() ((void)0)
+#endif
+
+namespace sparsepose {
+
+namespace detail {
+inline std::atomic<int>& pool_spin_setting() {
+    static std::atomic<int> us{-1};
+    return us;
+}
+inline int parse_spin_us(const char* v) {
+    char* end = nullptr;
+    const long n = std::strtol(v, &end, 10);
+    if (end == v || *end != '\0' || n < 0 || n > 1000000)
+        fail("environment variable SPARSEPOSE_SPIN_US='", v, "' is not a spin time (an integer 0..1000000, microseconds)");
+    return int(n);
+}
+}  // namespace detail
+
+// How long an idle worker spins before it sleeps (microseconds).
+inline int spin_microseconds() {
+    int us = detail::pool_spin_setting().load(std::memory_order_relaxed);
+    if (us < 0) {
+        const char* v = std::getenv("SPARSEPOSE_SPIN_US");
+        us = v != nullptr && *v != '\0' ? detail::parse_spin_us(v) : 100;
+        detail::pool_spin_setting().store(us, std::memory_order_relaxed);
+    }
+    return us;
+}
+inline void set_spin_microseconds(int us) {
+    if (us < 0 || us > 1000000) fail("set_spin_microseconds: ", us, " is not in 0..1000000");
+    detail::pool_spin_setting().store(us, std::memory_order_relaxed);
+}
+
+class WorkerPool {
+public:
+    static WorkerPool& instance() {
+        static WorkerPool pool;
+        return pool;
+    }
+
+    // fn(chunk) for every chunk in [0, n), on the calling thread and up to threads - 1 workers.
+    template <class Fn>
+    void run(int64_t n, int threads, Fn&& fn) {
+        if (n <= 0) return;
+        bool expected = false;
+        if (threads <= 1 || n == 1 || detail::in_pool_task() || !busy_.compare_exchange_strong(expected, true)) {
+            for (int64_t i = 0; i < n; ++i) fn(i);
+            return;
+        }
+        ensure_workers(threads - 1);
+        using F = std::remove_reference_t<Fn>;
+        ctx_ = const_cast<void*>(static_cast<const void*>(&fn));
+        call_ = [](void* c, int64_t i) { (*static_cast<F*>(c))(i); };
+        n_.store(n, std::memory_order_relaxed);
+        wanted_.store(threads - 1, std::memory_order_relaxed);
+        done_.store(0, std::memory_order_relaxed);
+        const uint32_t g = gen_.load(std::memory_order_relaxed) + 1;
+        word_.store(uint64_t(g) << 32, std::memory_order_release);  // open: chunk 0 is next
+        gen_.store(g, std::memory_order_release);
+        if (sleepers_.load(std::memory_order_acquire) > 0) {
+            std::lock_guard<std::mutex> lock(mutex_);
+            cv_.notify_all();
+        }
+        work(g);
+        // Wait for chunks claimed by workers (never for a worker that claimed none).
+        for (int spins = 0; done_.load(std::memory_order_acquire) < n; ++spins) {
+            if (spins < 4096)
+                SPARSEPOSE_CPU_RELAX();
+            else
+                std::this_thread::yield();
+        }
+        word_.store((uint64_t(g) << 32) | kClosed, std::memory_order_release);
+        busy_.store(false, std::memory_order_release);
+    }
+
+    int workers() const { return int(threads_.size()); }
+
+    ~WorkerPool() {
+        {
+            std::lock_guard<std::mutex> lock(mutex_);
+            stop_.store(true);
+            gen_.fetch_add(1, std::memory_order_release);
+            cv_.notify_all();
+        }
+        for (auto& t : threads_) t.join();
+    }
+
+private:
+    static constexpr uint64_t kClosed = 0xffffffffu;
+
+    WorkerPool() = default;
+
+    void ensure_workers(int count) {
+        while (int(threads_.size()) < count) {
+            const int index = int(threads_.size());
+            threads_.emplace_back([this, index] { worker_loop(index); });
+        }
+    }
+
+    // Claims and runs chunks of job g until none is left (or the job is no longer g).
+    void work(uint32_t g) {
+        for (;;) {
+            uint64_t w = word_.load(std::memory_order_acquire);
+            if (uint32_t(w >> 32) != g) return;
+            const uint64_t idx = w & 0xffffffffu;
+            if (idx == kClosed || idx >= uint64_t(n_.load(std::memory_order_relaxed))) return;
+            if (!word_.compare_exchange_weak(w, w + 1, std::memory_order_acq_rel)) continue;
+            // A successful claim of job g: the caller is still inside run() for g (it waits for this chunk),
+            // so ctx_ / call_ are g's.
+            detail::in_pool_task() = true;
+            call_(ctx_, int64_t(idx));
+            detail::in_pool_task() = false;
+            done_.fetch_add(1, std::memory_order_release);
+        }
+    }
+
+    void worker_loop(int index) {
+        uint32_t seen = gen_.load(std::memory_order_acquire);
+        for (;;) {
+            // Spin for a while for the next job, then sleep.
+            const auto spin_until = std::chrono::steady_clock::now() + std::chrono::microseconds(spin_microseconds());
+            uint32_t g = gen_.load(std::memory_order_acquire);
+            for (int i = 0; g == seen; ++i) {
+                SPARSEPOSE_CPU_RELAX();
+                if ((i & 63) == 0 && std::chrono::steady_clock::now() >= spin_until) break;
+                g = gen_.load(std::memory_order_acquire);
+            }
+            if (g == seen) {
+                std::unique_lock<std::mutex> lock(mutex_);
+                sleepers_.fetch_add(1, std::memory_order_acq_rel);
+                cv_.wait(lock, [&] { return stop_.load() || gen_.load(std::memory_order_acquire) != seen; });
+                sleepers_.fetch_sub(1, std::memory_order_acq_rel);
+                g = gen_.load(std::memory_order_acquire);
+            }
+            if (stop_.load()) return;
+            seen = g;
+            if (index < wanted_.load(std::memory_order_relaxed)) work(g);
+        }
+    }
+
+    std::vector<std::thread> threads_;
+    std::atomic<bool> busy_{false};
+    std::atomic<uint32_t> gen_{0};
+    std::atomic<uint64_t> word_{kClosed};
+    std::atomic<int64_t> done_{0};
+    std::atomic<int> sleepers_{0};
+    std::atomic<int64_t> n_{0};
+    std::atomic<int> wanted_{0};
+    void* ctx_ = nullptr;
+    void (*call_)(void*, int64_t) = nullptr;
+    std::mutex mutex_;
+    std::condition_variable cv_;
+    std::atomic<bool> stop_{false};
+};
+
+}  // namespace sparsepose
+
+namespace sparsepose {
+
+// Which threads run the per-frame kernels' chunks: the WorkerPool (default) or one OpenMP region per call
+// (kept for comparison: SPARSEPOSE_THREADING=openmp; bench/README.md has both measured).
+enum class Threading { pool, openmp };
+
+inline Threading threading() {
+    static const Threading t = [] {
+        const char* v = std::getenv("SPARSEPOSE_THREADING");
+        if (v == nullptr || *v == '\0' || std::string(v) == "pool") return Threading::pool;
+        if (std::string(v) == "openmp") return Threading::openmp;
+        fail("environment variable SPARSEPOSE_THREADING='", v, "' is not a threading mode (use pool or openmp)");
+    }();
+    return t;
+}
+
+// fn(chunk) for chunk in [0, n) on up to `threads` threads (the caller included); serial inside a parallel
+// region or a pool chunk. With OpenMP, thread t runs the contiguous range [n t / T, n (t + 1) / T).
+template <class Fn>
+void parallel_chunks(int64_t n, int threads, Fn&& fn) {
+    if (threads <= 1 || n <= 1 || in_parallel_region()) {
+        for (int64_t i = 0; i < n; ++i) fn(i);
+        return;
+    }
+#ifdef _OPENMP
+    if (threading() == Threading::openmp) {
+#pragma omp parallel num_threads(threads)
+        {
+            const int64_t t = omp_get_thread_num(), nt = omp_get_num_threads();
+            for (int64_t i = n * t / nt; i < n * (t + 1) / nt; ++i) fn(i);
+        }
+        return;
+    }
+#endif
+    WorkerPool::instance().run(n, threads, fn);
+}
+
+}  // namespace sparsepose
