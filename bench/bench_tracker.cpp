@@ -33,8 +33,10 @@
 #include <memory>
 #include <new>
 #include <thread>
+#if defined(__linux__)
 #include <pthread.h>
 #include <sched.h>
+#endif
 #include <string>
 #include <vector>
 
@@ -184,16 +186,20 @@ Stats run_tracker(runtime::Tracker& tr, int64_t warm, int64_t frames) {
 class BusyLoop {
 public:
     BusyLoop() {
+#if defined(__linux__)
         cpu_set_t mask;
         CPU_ZERO(&mask);
         if (sched_getaffinity(0, sizeof mask, &mask) == 0)
             for (int c = 0; c < CPU_SETSIZE; ++c)
                 if (CPU_ISSET(c, &mask)) cpu_ = c;
+#endif
         thread_ = std::thread([this] {
+#if defined(__linux__)
             cpu_set_t one;
             CPU_ZERO(&one);
             CPU_SET(cpu_, &one);
             pinned_ = pthread_setaffinity_np(pthread_self(), sizeof one, &one) == 0;
+#endif
             ready_ = true;
             volatile double x = 1.0;
             while (!stop_.load(std::memory_order_relaxed)) x = x * 1.0000001 + 1e-9;

@@ -7,9 +7,16 @@
 //   relu(v)      = max(v, 0)
 //   gelu(v)      = 0.5 v (1 + erf(v / sqrt 2))
 //   gelu_tanh(v) = 0.5 v (1 + tanh(sqrt(2/pi) (v + 0.044715 v^3)))
-// bias_activation_ref is the same in double precision (the test oracle).
+// erf: Eigen's (numext::erf / Array::erf from its SpecialFunctions module): for float a rational
+// approximation accurate to a few ulp that vectorises (libm's erff is a scalar call per element, which
+// was 7 % of the paper-size frame); for double std::erf. The row kernel evaluates whole rows as Eigen
+// arrays, so GELU and tanh run on the SIMD units of the translation unit's ISA.
+// bias_activation_ref is the same in double precision with std::erf / std::tanh (the test oracle).
 #include <cmath>
 #include <cstdint>
+
+#include <Eigen/Core>
+#include <unsupported/Eigen/SpecialFunctions>
 
 namespace sparsepose::kernels {
 
@@ -28,7 +35,7 @@ T relu(T v) {
 }
 template <class T>
 T gelu(T v) {
-    return T(0.5) * v * (T(1) + std::erf(v * kSqrt1_2<T>));
+    return T(0.5) * v * (T(1) + Eigen::numext::erf(v * kSqrt1_2<T>));
 }
 template <class T>
 T gelu_tanh(T v) {
@@ -45,19 +52,18 @@ T activate(Activation a, T v) {
     return v;
 }
 
-// x = act(x + bias), one switch per row (not per element).
+// x = act(x + bias) over a whole row, as Eigen array expressions (vectorised).
 template <class T>
 void bias_activation(int64_t n, T* x, const T* bias, Activation a) {
-    auto run = [&](auto f) {
-        if (bias)
-            for (int64_t j = 0; j < n; ++j) x[j] = f(x[j] + bias[j]);
-        else
-            for (int64_t j = 0; j < n; ++j) x[j] = f(x[j]);
-    };
+    using A = Eigen::Array<T, Eigen::Dynamic, 1>;
+    Eigen::Map<A> v(x, n);
+    if (bias) v += Eigen::Map<const A>(bias, n);
     switch (a) {
-        case Activation::relu: run([](T v) { return relu(v); }); break;
-        case Activation::gelu: run([](T v) { return gelu(v); }); break;
-        case Activation::gelu_tanh: run([](T v) { return gelu_tanh(v); }); break;
+        case Activation::relu: v = v.max(T(0)); break;
+        case Activation::gelu: v = T(0.5) * v * (T(1) + (v * kSqrt1_2<T>).erf()); break;
+        case Activation::gelu_tanh:
+            v = T(0.5) * v * (T(1) + (kSqrt2OverPi<T> * (v + kGeluTanhCoef<T> * v * v * v)).tanh());
+            break;
     }
 }
 
