@@ -5,7 +5,8 @@
 // Why not an OpenMP region: a region ends in a barrier that waits for EVERY thread of the team, so when
 // the other core is busy (a game engine, a VR compositor) and the worker is descheduled, the frame waits a
 // whole scheduler slice for it, and libgomp's spinning workers burn the busy core's time between regions
-// (bench/README.md has the measurements: 2 threads became 1.2-5x SLOWER than 1 under such a load).
+// (bench/README.md, the 2026-12-13 table: on a loaded machine the paper model's p50 went from 44 ms at
+// 1 thread to 119 ms at 2, p90 from 49 to 528 ms).
 //
 // How a job runs: run(n, threads, fn) publishes n chunks; the calling thread and the workers CLAIM chunks
 // one at a time from a shared counter and run fn(chunk). The caller does not wait for workers to show up:

@@ -32,9 +32,10 @@
 // panel layout (kernels::PackedWeights); every product of a weight is kernels::gemm_packed, on the kernel
 // path chosen at run time (kernels/cpu.hpp). The packed copies follow the weights as they were when the
 // pipeline was built (build a new pipeline after changing a model's weights).
-// Threads: gemm_packed's column groups, the attention heads and the row passes split across OpenMP
-// threads; every value is computed by the same serial code whatever the thread count, so results do not
-// depend on it.
+// Threads: gemm_packed's column groups, the attention heads and the row passes are chunks of
+// core/thread_pool.hpp's parallel_chunks (the library's WorkerPool by default): the calling thread never
+// waits for a worker that has not started, and every value is computed by the same serial code whoever
+// runs it, so results do not depend on the thread count.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
