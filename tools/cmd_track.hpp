@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "cli.hpp"
+#include "cmd_devices.hpp"  // its inverse, registered beside it (tools/sparsepose.cpp)
 
 namespace sparsepose::cli {
 
@@ -29,7 +30,7 @@ inline Command track_command() {
     c.name = "track";
     c.summary = "run the streaming tracker over a recorded device stream (CSV or AMASS .npz) to BVH / JSON lines";
     c.help =
-        "usage: sparsepose track --model MODEL.safetensors --input SIGNALS.csv|AMASS.npz --out OUT.bvh|OUT.jsonl\n"
+        "usage: sparsepose track --model MODEL.safetensors --input SIGNALS.csv|AMASS.npz|PACK.npz:SEQ --out OUT.bvh|OUT.jsonl\n"
         "                        [--frame openxr|unity|amass|internal] [--offsets none|vr] [--floor M]\n"
         "                        [--user-height M] [--threads N] [--quiet]\n"
         "\n"
@@ -37,8 +38,9 @@ inline Command track_command() {
         "recorded, resampled to the model's 30 fps) and writes the body of every 30 fps tick.\n"
         "\n"
         "  --model FILE      a tracker model (`sparsepose export`)\n"
-        "  --input FILE      a CSV of device poses (docs/track_input.md), or an AMASS .npz: its head and\n"
-        "                    wrist joints from FK (model body, AMASS Z-up frame, 30 fps) are the devices\n"
+        "  --input FILE      a CSV of device poses (docs/track_input.md), an AMASS .npz, or PACK.npz:SEQ (one\n"
+        "                    sequence of a MoSh pack): the devices a headset and controllers on the head and\n"
+        "                    wrist joints would report (model body, amass frame, 30 fps; as eval's inputs)\n"
         "  --frame F         the input's coordinate frame; required for a CSV; an .npz is always amass\n"
         "  --offsets O       device-to-joint offsets: none, or vr (the documented headset / controller\n"
         "                    estimates, docs/tracker.md); default vr for openxr and unity, none otherwise\n"
@@ -59,7 +61,7 @@ inline Command track_command() {
         const bool bvh = detail::ends_with(out, ".bvh");
         if (!bvh && !detail::ends_with(out, ".jsonl"))
             throw UsageError("--out must end in .bvh or .jsonl, got '" + out + "'");
-        const bool npz = detail::ends_with(input, ".npz");
+        const bool npz = runtime::is_motion_input(input);
         runtime::TrackerOptions o;
         if (npz) {
             if (args.value("frame") && *args.value("frame") != "amass")
@@ -114,16 +116,19 @@ inline Command track_command() {
             }
         });
         int64_t rejected_times = 0, held[3] = {0, 0, 0};
+        runtime::WarningTally warnings;
         std::vector<double> ms;
         ms.reserve(samples.size());
         for (const runtime::DeviceSample& s : samples) {
             const auto t0 = std::chrono::steady_clock::now();
             const runtime::BodyPose& p = tracker.push(s.t, s.device[0], s.device[1], s.device[2]);
             ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+            warnings.add(p.warnings, s.t);
             if (p.time_rejected) ++rejected_times;
             else
                 for (int k = 0; k < 3; ++k) held[k] += p.inputs[k].status != runtime::InputStatus::used;
         }
+        std::cerr << runtime::tracker_warning_report(warnings, "track " + input + ": ");
         const int64_t n = tracker.pose().frames_seen;
         if (n == 0) fail("track ", input, ": no pose was produced (the head was never tracked, or every timestamp was rejected)");
         if (bvh) {

@@ -31,6 +31,7 @@ std::vector<sparsepose::cli::Command> commands() {
         train_command(),
         view_command(),
         track_command(),
+        devices_command(),
     };
 }
 

@@ -32,7 +32,9 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <string>
 
+#include "../body/forward_kinematics.hpp"
 #include "../body/rotations.hpp"
 #include "../body/skeleton.hpp"
 #include "../core/error.hpp"
@@ -85,6 +87,13 @@ struct DeviceOffsets {
     }
 };
 
+// The presets by name: "none" or "vr" (`sparsepose track / devices --offsets`).
+inline DeviceOffsets parse_device_offsets(const std::string& name) {
+    if (name == "none") return DeviceOffsets::none();
+    if (name == "vr") return DeviceOffsets::vr_estimates();
+    fail("offsets: unknown preset '", name, "' (expected none or vr)");
+}
+
 // A joint (or device) pose in the internal frame.
 struct RigidPose {
     body::Vec3<double> p = body::Vec3<double>::Zero();
@@ -129,6 +138,58 @@ inline double user_height_from_standing(double headset_up, double floor_height) 
 inline double floor_from_standing(double headset_up, double user_height) {
     return headset_up - (user_height - kHeadJointToTop + kEyesAboveHeadJoint);
 }
+
+// ---- The calibration pose (Tracker::calibrate, docs/tracker.md) ----
+// Standing upright, looking straight ahead, arms hanging straight down at the sides, palms facing the thighs,
+// each controller held in the fist as in use. As a body pose: the rest pose (every local rotation identity)
+// with the shoulders (joints 16, 17) turned 90 degrees about the body's forward axis, so the left arm points
+// down instead of to the left: left Rz(-90 deg), right Rz(+90 deg). The wrists' world rotations are then
+// Rz(-90) and Rz(+90) in the body's heading frame.
+inline constexpr int kLeftShoulder = 16, kRightShoulder = 17;
+
+inline body::Mat3<double> rot_z_deg(double deg) {
+    const double a = deg * 3.14159265358979323846 / 180.0;
+    body::Mat3<double> R;
+    R << std::cos(a), -std::sin(a), 0, std::sin(a), std::cos(a), 0, 0, 0, 1;
+    return R;
+}
+
+// Wrist world rotation in the calibration pose (heading frame), k = 1 left, 2 right.
+inline body::Mat3<double> calibration_wrist_rotation(int k) { return rot_z_deg(k == 1 ? -90.0 : 90.0); }
+
+// Joint positions [22 * 3] of skeleton `s` (unscaled) in the calibration pose, heading +Z, with the floor at
+// y = 0 (the feet kFootJointToFloor above it).
+inline std::array<double, 3 * body::kNumJoints> calibration_pose_joints(const body::Skeleton& s) {
+    double local[9 * body::kNumJoints], joints[3 * body::kNumJoints];
+    for (int j = 0; j < body::kNumJoints; ++j) Eigen::Map<body::Mat3<double>>(local + 9 * j).setIdentity();
+    Eigen::Map<body::Mat3<double>>(local + 9 * kLeftShoulder) = rot_z_deg(-90.0);
+    Eigen::Map<body::Mat3<double>>(local + 9 * kRightShoulder) = rot_z_deg(90.0);
+    const std::array<double, 3 * body::kNumJoints> rest = s.rest_joints();
+    body::forward_kinematics_frame<double>(local, nullptr, rest.data(), nullptr, joints);
+    const double floor = std::min(s.joint(body::kLeftFoot, 1), s.joint(body::kRightFoot, 1)) - kFootJointToFloor;
+    std::array<double, 3 * body::kNumJoints> out{};
+    for (int j = 0; j < body::kNumJoints; ++j)
+        for (int a = 0; a < 3; ++a) out[static_cast<size_t>(3 * j + a)] = joints[3 * j + a] - (a == 1 ? floor : 0.0);
+    return out;
+}
+
+// What Tracker::calibrate estimates and how strict it is about the user standing still.
+struct CalibrationOptions {
+    bool floor_known = false;       // true: floor_height is the floor (e.g. OpenXR STAGE space): only the height is
+                                    // estimated (from the head). false: floor and height both (head and wrists).
+    double floor_height = 0.0;      // the floor's up-coordinate in the caller's frame, when floor_known
+    double min_seconds = 1.0;       // the samples must span at least this long
+    double max_position_spread_m = 0.04;     // any device farther than this from its mean position: the user moved
+    double max_rotation_spread_deg = 8.0;    // any device rotated more than this from its mean rotation: moved
+};
+
+// The estimate (already applied to the tracker by Tracker::calibrate).
+struct CalibrationResult {
+    Calibration calibration;  // floor_height (caller's up-coordinate) and user_height (m)
+    DeviceOffsets offsets;    // head: as configured; hands: configured translation, estimated rotation
+    double seconds = 0;       // the span of the samples used
+    double position_spread_m = 0, rotation_spread_deg = 0;  // the largest over the three devices
+};
 
 // Rest joints scaled by s: [22 * 3].
 inline std::array<double, 3 * body::kNumJoints> scaled_rest_joints(const body::Skeleton& s, double scale) {

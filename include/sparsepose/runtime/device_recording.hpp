@@ -12,9 +12,20 @@
 // "nan" / "inf" are accepted as numbers (the tracker rejects and holds such samples). Errors name the file,
 // the line and the column.
 //
-// AMASS: the file resampled to 30 fps (data/resample.hpp), FK with the given skeleton in the file's own Z-up
-// frame (world joints = FK(J, poses) + trans), and the head / wrist joints taken as the devices (frame amass,
-// zero device offsets): exactly what eval feeds the model, expressed in the AMASS frame.
+// Motions (an AMASS .npz, or one sequence of a MoSh pack named PACK.npz:SEQUENCE): the device stream a
+// headset and two controllers would have reported for that motion, in any caller frame, with any device
+// offsets applied inversely (motion_device_samples). The joints are computed exactly as `sparsepose prepare`
+// computes them (data/y_up.hpp's whole-body Z-up -> Y-up change about the skeleton's rest pelvis, then
+// data/resample.hpp, then FK), so the default adapter (frame amass, zero offsets, 30 fps) feeds the tracker
+// what eval feeds the model.
+//
+// Why the rotations are not simply the AMASS joint rotations: a joint's world rotation G has the body's
+// local axes (x = the body's left, y = up, z = forward), in the AMASS world as in the internal one (the
+// internal world rotation is M G, data/y_up.hpp). A device in a caller frame has local axes that follow
+// that frame's convention, and the tracker maps it by conjugation, R_internal = C R C^T
+// (runtime/coordinates.hpp). The device that sits on the joint therefore reports R = C^T (M G) C; for the
+// amass frame (C = M) that is G M, not G. (Feeding G itself, as this adapter once did, rotates every
+// device's local axes by M^T: the tracker saw heads looking at the sky.)
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -26,14 +37,12 @@
 #include "../core/error.hpp"
 #include "../data/amass.hpp"
 #include "../data/resample.hpp"
+#include "../data/y_up.hpp"
+#include "calibration.hpp"
+#include "coordinates.hpp"
 #include "tracker.hpp"
 
 namespace sparsepose::runtime {
-
-struct DeviceSample {
-    double t = 0;
-    DevicePose device[3];  // head, left, right
-};
 
 inline constexpr const char* kDeviceNames[3] = {"head", "left", "right"};
 inline constexpr const char* kDeviceFields[8] = {"px", "py", "pz", "qx", "qy", "qz", "qw", "tracked"};
@@ -167,24 +176,111 @@ inline void write_device_csv(std::ostream& os, const std::vector<DeviceSample>& 
     }
 }
 
-// Device samples of an AMASS file (see the header comment), AMASS Z-up frame, 30 fps, t = k / 30.
-inline std::vector<DeviceSample> amass_device_samples(const std::string& path, const body::Skeleton& skeleton) {
-    const data::Motion m = data::resample_interpolate(data::load_amass(path), kModelFps);
+// ---- Motions as device streams ----
+
+// True for a motion input: "FILE.npz" or "PACK.npz:SEQUENCE" (anything else is a device CSV).
+inline bool is_motion_input(const std::string& spec) {
+    auto ends_npz = [](const std::string& s) { return s.size() >= 4 && s.compare(s.size() - 4, 4, ".npz") == 0; };
+    if (ends_npz(spec)) return true;
+    const size_t c = spec.rfind(':');
+    return c != std::string::npos && ends_npz(spec.substr(0, c));
+}
+
+// Loads "FILE.npz" (an AMASS SMPL+H / SMPL file) or "PACK.npz:SEQUENCE" (one sequence of a MoSh pack, by its
+// seq_name). Errors name the file and, for a pack, list a few of its sequence names.
+inline data::Motion load_motion_input(const std::string& spec) {
+    const size_t c = spec.rfind(':');
+    if (c != std::string::npos && c + 1 < spec.size() && spec.compare(spec.size() - 4, 4, ".npz") != 0) {
+        const std::string path = spec.substr(0, c), seq = spec.substr(c + 1);
+        const data::MoshPack pack(path, path);
+        const int64_t i = pack.find(seq);
+        if (i < 0) {
+            std::string some;
+            const auto& names = pack.sequence_names();
+            for (size_t k = 0; k < names.size() && k < 3; ++k) some += (k ? ", " : "") + names[k];
+            fail("track input ", path, ": the pack has no sequence '", seq, "' (", names.size(), " sequences, e.g. ", some, ")");
+        }
+        return pack.sequence(i);
+    }
+    if (c != std::string::npos && c + 1 == spec.size())
+        fail("track input ", spec, ": empty sequence name after ':' (expected PACK.npz:SEQUENCE)");
+    const data::AmassFileInfo info = data::inspect_amass(spec);
+    if (info.kind == data::AmassFileKind::mosh_pack) {
+        std::string some;
+        for (size_t k = 0; k < info.sequences.size() && k < 3; ++k) some += (k ? ", " : "") + info.sequences[k];
+        fail("track input ", spec, ": a MoSh pack of ", info.sequences.size(), " sequences; name one as ", spec,
+             ":SEQUENCE (e.g. ", some, ")");
+    }
+    return data::load_amass(spec);
+}
+
+struct MotionDeviceOptions {
+    Frame frame = Frame::amass;                    // the caller frame the devices report in
+    DeviceOffsets offsets = DeviceOffsets::none(); // applied inversely: the devices sit where a headset / grip would
+    double floor_height = 0;                       // the floor's up-coordinate in that frame
+    double fps = kModelFps;                        // output rate; 0 = the motion's own rate (no resampling)
+};
+
+// The device stream of a motion (see the header comment): sample k at t = k / fps. For joint pose
+// (p_j, R_j) in the internal frame and offset (t_o, R_o) (calibration.hpp: R_j = R_d R_o, p_j = p_d + R_d t_o):
+//   R_d = R_j R_o^T,  p_d = p_j - R_d t_o,  then p_d.y += floor_height and p = C^T p_d, R = C^T R_d C.
+inline std::vector<DeviceSample> motion_device_samples(data::Motion m, const body::Skeleton& skeleton,
+                                                       const MotionDeviceOptions& o = {}) {
+    if (!std::isfinite(o.floor_height)) fail("motion_device_samples: floor_height is not finite");
+    if (!(o.fps >= 0) || !std::isfinite(o.fps)) fail("motion_device_samples: fps ", o.fps, " is not >= 0");
+    const double J0[3] = {skeleton.joint(0, 0), skeleton.joint(0, 1), skeleton.joint(0, 2)};
+    if (m.frame != data::WorldFrame::y_up) data::to_y_up(m, J0);  // first, as `sparsepose prepare` does
+    if (o.fps > 0) m = data::resample_interpolate(m, o.fps);
+    const double rate = m.fps;
     const int64_t n = m.frames();
     std::vector<double> G(static_cast<size_t>(n * body::kNumJoints * 9)), P(static_cast<size_t>(n * body::kNumJoints * 3));
     body::forward_kinematics_axis_angle<double>(m.poses.data(), data::kPoseWidth, m.trans.data(), n, skeleton.data(), G.data(),
                                                 P.data());
+    const FrameMap map(o.frame);
+    RigidPose offset[3];
+    for (int k = 0; k < 3; ++k) {
+        const DeviceOffset& d = o.offsets[k];
+        offset[k].p = body::Vec3<double>(d.translation[0], d.translation[1], d.translation[2]);
+        offset[k].R = xyzw_to_matrix(d.rotation_xyzw);
+    }
     std::vector<DeviceSample> out(static_cast<size_t>(n));
     for (int64_t f = 0; f < n; ++f) {
         DeviceSample& s = out[static_cast<size_t>(f)];
-        s.t = static_cast<double>(f) / kModelFps;
+        s.t = static_cast<double>(f) / rate;
         for (int k = 0; k < 3; ++k) {
-            const int j = body::kTrackedJoints[k];
-            s.device[k] = DevicePose::from_matrix(&P[static_cast<size_t>((f * body::kNumJoints + j) * 3)],
-                                                  &G[static_cast<size_t>((f * body::kNumJoints + j) * 9)]);
+            const size_t j = static_cast<size_t>(f * body::kNumJoints + body::kTrackedJoints[k]);
+            const body::Mat3<double> Rj = Eigen::Map<const body::Mat3<double>>(&G[9 * j]);
+            const body::Vec3<double> pj = Eigen::Map<const body::Vec3<double>>(&P[3 * j]);
+            const body::Mat3<double> Rd = Rj * offset[k].R.transpose();
+            body::Vec3<double> pd = pj - Rd * offset[k].p;
+            pd.y() += o.floor_height;
+            const body::Mat3<double> R = map.rotation_from_internal(Rd);
+            s.device[k] = DevicePose::from_matrix(map.position_from_internal(pd).data(), R.data());
         }
     }
     return out;
+}
+
+// `sparsepose devices`: the device stream of a motion input (FILE.npz or PACK.npz:SEQUENCE) written as a device
+// CSV (a '#' comment line naming the source, then write_device_csv). Returns the samples written.
+inline std::vector<DeviceSample> write_motion_devices_csv(const std::string& spec, const std::string& out_path,
+                                                          const body::Skeleton& skeleton, const MotionDeviceOptions& o,
+                                                          const std::string& offsets_name) {
+    const std::vector<DeviceSample> s = motion_device_samples(load_motion_input(spec), skeleton, o);
+    std::ofstream f(out_path, std::ios::binary | std::ios::trunc);
+    if (!f) fail("devices: cannot open ", out_path, " for writing");
+    const double rate = s.size() > 1 ? 1.0 / (s[1].t - s[0].t) : 0.0;
+    f << "# sparsepose devices " << spec << ": frame " << frame_name(o.frame) << ", offsets " << offsets_name << ", floor "
+      << o.floor_height << ", " << s.size() << " samples at " << rate << " Hz\n";
+    write_device_csv(f, s);
+    f.flush();
+    if (!f) fail("devices: writing ", out_path, " failed");
+    return s;
+}
+
+// The default adapter of `sparsepose track FILE.npz` / `PACK.npz:SEQUENCE`: frame amass, zero offsets, 30 fps.
+inline std::vector<DeviceSample> amass_device_samples(const std::string& spec, const body::Skeleton& skeleton) {
+    return motion_device_samples(load_motion_input(spec), skeleton);
 }
 
 }  // namespace sparsepose::runtime

@@ -37,6 +37,9 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <vector>
+
+#include <Eigen/SVD>
 
 #include "../body/forward_kinematics.hpp"
 #include "../body/rotations.hpp"
@@ -51,6 +54,7 @@
 namespace sparsepose::runtime {
 
 inline constexpr double kModelFps = 30.0;
+inline constexpr const char* kCalibrationDeviceNames[3] = {"headset", "left controller", "right controller"};
 inline constexpr int kPoseJoints = body::kNumJoints;  // 22
 
 enum class RotationInput { quaternion = 0, matrix = 1 };
@@ -78,6 +82,12 @@ struct DevicePose {
         d.tracked = tracked;
         return d;
     }
+};
+
+// One timestamped sample of the three devices (recordings: runtime/device_recording.hpp; calibration).
+struct DeviceSample {
+    double t = 0;
+    DevicePose device[3];  // head, left, right
 };
 
 // What became of one device's sample in a push.
@@ -115,10 +125,65 @@ struct InputReport {
 struct TrackingLimits {
     double quaternion_tolerance = 0.05;  // | |q| - 1 | beyond this rejects; below it q is normalized
     double matrix_tolerance = 1e-3;      // max |R^T R - I| beyond this (or det <= 0) rejects
-    double max_jump_m = 0.5;             // per push; checked only while the last good sample is recent
+    double max_jump_m = 0.5;             // per 1/30 s: a sample dt after the last good one may move max_jump_m * 30 dt
+                                         // (15 m/s by default; checked only while that sample is recent)
     double hold_seconds = 0.5;           // world hold, then hands follow the head
     double max_gap_seconds = 0.5;        // a longer gap between pushes restarts the 30 fps clock
+    double min_push_rate_hz = 10.0;      // pushes further apart than 1 / this (and not a gap) raise kWarningLowPushRate
 };
+
+// Warnings of a push (bit flags, BodyPose::warnings): the input looks wrong, though it is used.
+enum TrackerWarning : uint32_t {
+    kWarningNone = 0,
+    kWarningLowPushRate = 1u << 0,    // this push came more than 1 / limits.min_push_rate_hz after the previous one
+    kWarningHeadBelowFloor = 1u << 1, // the head joint has been below the floor for over kHeadBelowFloorSeconds
+    kWarningHeadTilted = 1u << 2,     // the head's up axis has been over kHeadTiltDegrees from vertical for over
+                                      // kHeadTiltSeconds (a wrong --frame or device axes: Z-up data read as Y-up, ...)
+};
+// Counts the warnings of a stream of pushes (recorders, `sparsepose track`): how many pushes raised each
+// bit and the time of the first one.
+struct WarningTally {
+    static constexpr int kBits = 3;
+    int64_t count[kBits] = {0, 0, 0};
+    double first_time[kBits] = {0, 0, 0};
+    void add(uint32_t warnings, double t) {
+        for (int b = 0; b < kBits; ++b)
+            if (warnings & (1u << b)) {
+                if (count[b]++ == 0) first_time[b] = t;
+            }
+    }
+    bool any() const { return count[0] + count[1] + count[2] > 0; }
+};
+
+inline constexpr double kHeadBelowFloorSeconds = 0.25;
+inline constexpr double kHeadTiltDegrees = 60.0;
+inline constexpr double kHeadTiltSeconds = 2.0;
+
+// One line per warning bit set in `w`.
+inline std::string tracker_warning_text(uint32_t w) {
+    std::string s;
+    auto add = [&](const std::string& t) { s += (s.empty() ? "" : "\n") + t; };
+    if (w & kWarningLowPushRate)
+        add("pushes arrive below 10 Hz (more than 0.1 s apart): the tracker interpolates across long intervals; push "
+            "every frame (30 Hz or faster)");
+    if (w & kWarningHeadBelowFloor)
+        add("the head has been below the floor for over 0.25 s: check the floor height and that the input's frame "
+            "(--frame / TrackerOptions::frame) matches the data (its up axis)");
+    if (w & kWarningHeadTilted)
+        add("the head has been tilted more than 60 degrees from upright for over 2 s: unless the user is lying down or on "
+            "all fours, the input's frame (--frame / TrackerOptions::frame) or the headset's axes do not match the data "
+            "(e.g. Z-up data read as Y-up)");
+    return s;
+}
+// "warning: <text> (N pushes, the first at t = T s)" lines for a tally, each prefixed by `prefix`.
+inline std::string tracker_warning_report(const WarningTally& w, const std::string& prefix) {
+    std::string s;
+    for (int b = 0; b < WarningTally::kBits; ++b)
+        if (w.count[b] > 0)
+            s += prefix + "warning: " + tracker_warning_text(1u << b) + " (" + std::to_string(w.count[b]) +
+                 " pushes, the first at t = " + std::to_string(w.first_time[b]) + " s)\n";
+    return s;
+}
 
 struct TrackerOptions {
     Frame frame = Frame::internal;
@@ -142,6 +207,7 @@ struct BodyPose {
     bool gap_restart = false;                  // this push restarted the 30 fps clock after a long gap
     int model_frames_run = 0;                  // model frames run by this push (0, 1 or more)
     int64_t frames_seen = 0;                   // model frames since the start / reset()
+    uint32_t warnings = 0;                     // TrackerWarning bits of this push (tracker_warning_text)
     InputReport inputs[3];                     // head, left hand, right hand
 };
 
@@ -163,6 +229,7 @@ public:
         check("max_jump_m", L.max_jump_m, false);
         check("hold_seconds", L.hold_seconds, true);
         check("max_gap_seconds", L.max_gap_seconds, false);
+        check("min_push_rate_hz", L.min_push_rate_hz, false);
         for (int k = 0; k < 3; ++k) {
             const DeviceOffset& o = options.offsets[k];
             for (double v : o.translation)
@@ -186,6 +253,7 @@ public:
         have_sample_ = false;
         have_prev_frame_ = false;
         frames_seen_ = 0;
+        below_floor_since_ = tilted_since_ = -1;
         for (auto& d : dev_) d = DeviceState{};
         init_pose_identity();
     }
@@ -194,6 +262,7 @@ public:
         pose_.model_frames_run = 0;
         pose_.time_rejected = false;
         pose_.gap_restart = false;
+        pose_.warnings = kWarningNone;
         if (!std::isfinite(t) || (have_sample_ && !(t > t_prev_))) {
             pose_.time_rejected = true;
             return pose_;
@@ -205,6 +274,7 @@ public:
             return pose_;  // no head yet: nothing to anchor the body to
         }
         for (int k = 1; k < 3; ++k) resolve(k, *in[k], t, &cur[0], cur[k], pose_.inputs[k]);
+        check_plausibility(t, cur[0]);
 
         if (!have_sample_ || t - t_prev_ > options_.limits.max_gap_seconds) {
             if (have_sample_) {
@@ -236,6 +306,124 @@ public:
         t_prev_ = t;
         if (pose_.model_frames_run > 0 && !on_tick_) finish_pose(at[0].p);
         return pose_;
+    }
+
+    // Estimates the floor height, the user height and the controllers' rotation offsets from samples of the user
+    // standing still in the calibration pose (calibration.hpp, docs/tracker.md), applies them (options().calibration,
+    // options().offsets) and resets the tracker. The samples are in the tracker's frame; the head offset and the
+    // controllers' translation offsets are the configured ones. Errors (nothing changed) when the samples span less
+    // than o.min_seconds, a device is untracked or not finite, the user moves, or the pose is not the calibration pose.
+    //   floor unknown: head joint height above the floor h = s a, wrist height w = s b (a, b: the rest skeleton in
+    //     the calibration pose) -> s = (h - w) / (a - b), floor = head_y - s a;  floor known: s = (head_y - floor) / a.
+    //   user_height = s model_height;  R_offset(hand) = R_controller^T H W_hand (H: the head's heading, W: the
+    //     wrist rotation of the calibration pose), all from the mean poses over the samples.
+    CalibrationResult calibrate(const std::vector<DeviceSample>& samples, const CalibrationOptions& o = {}) {
+        const size_t n = samples.size();
+        if (n < 2) fail("calibrate: ", n, " samples; need a few seconds of the user standing in the calibration pose");
+        const double span = samples.back().t - samples.front().t;
+        if (!(span >= o.min_seconds))
+            fail("calibrate: the samples span ", span, " s; need at least ", o.min_seconds,
+                 " s of the user standing still in the calibration pose");
+        if (o.floor_known && !std::isfinite(o.floor_height)) fail("calibrate: floor_height is not finite");
+        // Device poses in the internal frame, joints through the configured offsets (hands: translation only).
+        std::vector<RigidPose> pose[3];
+        for (int k = 0; k < 3; ++k) pose[k].resize(n);
+        for (size_t i = 0; i < n; ++i) {
+            for (int k = 0; k < 3; ++k) {
+                const DevicePose& d = samples[i].device[k];
+                bool finite = true;
+                for (double v : d.position) finite = finite && std::isfinite(v);
+                const double* r = d.rotation == RotationInput::quaternion ? d.quaternion : d.matrix;
+                for (int a = 0; a < (d.rotation == RotationInput::quaternion ? 4 : 9); ++a) finite = finite && std::isfinite(r[a]);
+                if (!d.tracked || !finite)
+                    fail("calibrate: sample ", i, " (t = ", samples[i].t, " s): the ", kCalibrationDeviceNames[k], " is ",
+                         d.tracked ? "not finite" : "not tracked", "; calibrate on a stream with all three devices tracked");
+                const body::Mat3<double> R = d.rotation == RotationInput::quaternion
+                                                 ? xyzw_to_matrix(d.quaternion)
+                                                 : body::quaternion_to_matrix<double>(body::matrix_to_quaternion<double>(
+                                                       Eigen::Map<const body::Mat3<double>>(d.matrix)));
+                RigidPose& p = pose[k][i];
+                p.R = map_.rotation_to_internal(R);
+                p.p = map_.position_to_internal(Eigen::Map<const body::Vec3<double>>(d.position)) + p.R * offset_[k].p;
+                if (k == 0) p.R = p.R * offset_[0].R;  // the head joint's rotation; controllers stay device rotations
+            }
+        }
+        // Mean poses and the spread: a moving user is an error.
+        RigidPose mean[3];
+        CalibrationResult res;
+        res.seconds = span;
+        for (int k = 0; k < 3; ++k) {
+            body::Vec3<double> ps = body::Vec3<double>::Zero();
+            body::Mat3<double> Rs = body::Mat3<double>::Zero();
+            for (const RigidPose& p : pose[k]) {
+                ps += p.p;
+                Rs += p.R;
+            }
+            mean[k].p = ps / static_cast<double>(n);
+            Eigen::JacobiSVD<body::Mat3<double>> svd(Rs, Eigen::ComputeFullU | Eigen::ComputeFullV);
+            mean[k].R = svd.matrixU() * svd.matrixV().transpose();  // the rotation nearest the mean matrix
+            double dp = 0, dr = 0;
+            for (const RigidPose& p : pose[k]) {
+                dp = std::max(dp, (p.p - mean[k].p).norm());
+                const double c = std::clamp(((mean[k].R.transpose() * p.R).trace() - 1) / 2, -1.0, 1.0);
+                dr = std::max(dr, std::acos(c) * 180.0 / 3.14159265358979323846);
+            }
+            if (dp > o.max_position_spread_m || dr > o.max_rotation_spread_deg)
+                fail("calibrate: the user is moving: the ", kCalibrationDeviceNames[k], " moved ", dp, " m and turned ", dr,
+                     " degrees over the ", span, " s (limits ", o.max_position_spread_m, " m, ", o.max_rotation_spread_deg,
+                     " degrees); stand still in the calibration pose (docs/tracker.md) and calibrate again");
+            res.position_spread_m = std::max(res.position_spread_m, dp);
+            res.rotation_spread_deg = std::max(res.rotation_spread_deg, dr);
+        }
+        // The pose: head upright, wrists at the sides and below the head.
+        const body::Vec3<double> up = mean[0].R.col(1);
+        const double tilt = std::acos(std::clamp(up.y(), -1.0, 1.0)) * 180.0 / 3.14159265358979323846;
+        if (tilt > 20.0)
+            fail("calibrate: the head is tilted ", tilt, " degrees from upright (limit 20); stand upright and look straight "
+                 "ahead (if the user did, the tracker's frame may not match the data)");
+        body::Vec3<double> fwd = mean[0].R.col(2);
+        fwd.y() = 0;
+        if (fwd.norm() < 1e-6) fail("calibrate: the head's heading is undefined (looking straight up or down)");
+        fwd.normalize();
+        body::Mat3<double> H;  // rotation about +Y taking +Z to fwd; its columns: left, up, forward
+        H.col(0) = body::Vec3<double>(fwd.z(), 0, -fwd.x());
+        H.col(1) = body::Vec3<double>(0, 1, 0);
+        H.col(2) = fwd;
+        const auto cal = calibration_pose_joints(bundle_.skeleton);
+        const double a = cal[3 * body::kHead + 1];
+        const double b = 0.5 * (cal[3 * body::kLeftWrist + 1] + cal[3 * body::kRightWrist + 1]);
+        for (int k = 1; k < 3; ++k) {
+            const body::Vec3<double> rel = H.transpose() * (mean[k].p - mean[0].p);  // x: the user's left
+            const double side = k == 1 ? rel.x() : -rel.x();
+            if (!(side > 0.05) || !(rel.y() < -0.25))
+                fail("calibrate: not the calibration pose: the ", kCalibrationDeviceNames[k], " wrist is ", rel.y(),
+                     " m below and ", side, " m to the ", k == 1 ? "left" : "right",
+                     " of the head (expected the arms hanging at the sides: below by about 0.7 m, beside by 0.1-0.3 m)");
+        }
+        double s, floor;
+        if (o.floor_known) {
+            floor = o.floor_height;
+            s = (mean[0].p.y() - floor) / a;
+        } else {
+            s = (mean[0].p.y() - 0.5 * (mean[1].p.y() + mean[2].p.y())) / (a - b);
+            floor = mean[0].p.y() - s * a;
+        }
+        Calibration c;
+        c.floor_height = floor;
+        c.user_height = s * model_height(bundle_.skeleton);
+        c.scale(bundle_.skeleton);  // the plausibility check (0.5 - 2.6 m)
+        DeviceOffsets off = options_.offsets;
+        for (int k = 1; k < 3; ++k) matrix_to_xyzw(mean[k].R.transpose() * H * calibration_wrist_rotation(k), off[k].rotation_xyzw);
+        res.calibration = c;
+        res.offsets = off;
+        // Apply.
+        options_.calibration = c;
+        options_.offsets = off;
+        for (int k = 1; k < 3; ++k) offset_[k].R = xyzw_to_matrix(off[k].rotation_xyzw);
+        scale_ = c.scale(bundle_.skeleton);
+        rest_ = scaled_rest_joints(bundle_.skeleton, scale_);
+        reset();
+        return res;
     }
 
     // Called with the pose of every 30 fps tick as it is computed (a push may run several ticks; push()
@@ -308,8 +496,10 @@ private:
                 dev.R = map_.rotation_to_internal(R);
                 joint.p = dev.p + dev.R * offset_[k].p;
                 joint.R = dev.R * offset_[k].R;
+                // The jump limit scales with the time since the last good sample: the same speed bound at
+                // any push rate (a fixed per-push limit would be loose at 120 Hz and strict at 10 Hz).
                 if (s.has_good && t - s.good_time <= options_.limits.hold_seconds &&
-                    (joint.p - s.good.p).norm() > options_.limits.max_jump_m)
+                    (joint.p - s.good.p).norm() > options_.limits.max_jump_m * kModelFps * (t - s.good_time))
                     reasons |= kReasonJump;
             }
         }
@@ -351,6 +541,25 @@ private:
         out = s.good;
         report.status = InputStatus::held;
         return true;
+    }
+
+    // The warnings about the input (see TrackerWarning); head: this push's head joint (internal, floor removed).
+    void check_plausibility(double t, const RigidPose& head) {
+        if (have_sample_ && t - t_prev_ > 1.0 / options_.limits.min_push_rate_hz && t - t_prev_ <= options_.limits.max_gap_seconds)
+            pose_.warnings |= kWarningLowPushRate;
+        if (pose_.inputs[0].status != InputStatus::used) return;  // judge only fresh head samples
+        auto sustained = [t](bool cond, double& since, double seconds) {
+            if (!cond) {
+                since = -1;
+                return false;
+            }
+            if (since < 0) since = t;
+            return t - since > seconds;
+        };
+        if (sustained(head.p.y() < 0, below_floor_since_, kHeadBelowFloorSeconds)) pose_.warnings |= kWarningHeadBelowFloor;
+        const double up_y = head.R(1, 1);  // the head's up axis (R e_y), its vertical component
+        if (sustained(up_y < std::cos(kHeadTiltDegrees * 3.14159265358979323846 / 180.0), tilted_since_, kHeadTiltSeconds))
+            pose_.warnings |= kWarningHeadTilted;
     }
 
     static void interpolate(const RigidPose& a, const RigidPose& b, double w, RigidPose& out) {
@@ -425,6 +634,7 @@ private:
     data::TrackedFrame<double> prev_frame_{};
     bool have_prev_frame_ = false;
     int64_t frames_seen_ = 0;
+    double below_floor_since_ = -1, tilted_since_ = -1;  // when the head went below the floor / tilted (-1: it is not)
     float x32_[data::kSparseSignalSize] = {};
     float raw6d_[6 * kPoseJoints] = {};
     std::function<void(const BodyPose&)> on_tick_;
