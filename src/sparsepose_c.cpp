@@ -7,6 +7,7 @@
 #include <memory>
 #include <new>
 #include <string>
+#include <vector>
 
 #include "sparsepose/runtime/tracker.hpp"
 #include "sparsepose/version.hpp"
@@ -152,6 +153,69 @@ SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_get_pose(const sp_tracke
         if (global_positions) std::copy(&p.global_positions[0][0], &p.global_positions[0][0] + 3 * J, global_positions);
         if (global_xyzw) std::copy(&p.global_quaternions[0][0], &p.global_quaternions[0][0] + 4 * J, global_xyzw);
         if (root_translation) std::copy(p.root_translation, p.root_translation + 3, root_translation);
+        return SP_OK;
+    });
+}
+
+SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_get_warnings(const sp_tracker* tracker, uint32_t* warnings) {
+    return guarded("sp_tracker_get_warnings", SP_ERROR_INTERNAL, [&]() -> sp_status {
+        if (!tracker || !warnings)
+            return set_error(SP_ERROR_INVALID_ARGUMENT, std::string("sp_tracker_get_warnings: ") + (!tracker ? "tracker" : "warnings") + " is NULL");
+        *warnings = tracker->tracker->pose().warnings;
+        return SP_OK;
+    });
+}
+
+SPARSEPOSE_C_API void SPARSEPOSE_C_CALL sp_calibration_options_default(sp_calibration_options* o) {
+    if (!o) return;
+    const sparsepose::runtime::CalibrationOptions d;
+    *o = sp_calibration_options{};
+    o->struct_size = static_cast<int32_t>(sizeof(sp_calibration_options));
+    o->floor_known = d.floor_known ? 1 : 0;
+    o->floor_height = d.floor_height;
+    o->min_seconds = d.min_seconds;
+}
+
+SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_calibrate(sp_tracker* tracker, int32_t count, const double* times,
+                                                                  const sp_device_pose* heads, const sp_device_pose* lefts,
+                                                                  const sp_device_pose* rights,
+                                                                  const sp_calibration_options* options,
+                                                                  sp_calibration_result* result) {
+    // A bad stream (moving user, wrong pose, too short) is the caller's input: SP_ERROR_INVALID_ARGUMENT.
+    return guarded("sp_tracker_calibrate", SP_ERROR_INVALID_ARGUMENT, [&]() -> sp_status {
+        if (!tracker) return set_error(SP_ERROR_INVALID_ARGUMENT, "sp_tracker_calibrate: tracker is NULL");
+        if (count < 0) return set_error(SP_ERROR_INVALID_ARGUMENT, "sp_tracker_calibrate: count is negative");
+        if (count > 0 && (!times || !heads || !lefts || !rights))
+            return set_error(SP_ERROR_INVALID_ARGUMENT, std::string("sp_tracker_calibrate: ") +
+                                                            (!times ? "times" : !heads ? "heads" : !lefts ? "lefts" : "rights") + " is NULL");
+        sparsepose::runtime::CalibrationOptions co;
+        if (options) {
+            if (options->struct_size != static_cast<int32_t>(sizeof(sp_calibration_options)))
+                return set_error(SP_ERROR_INVALID_ARGUMENT, "sp_tracker_calibrate: options.struct_size is " +
+                                                                std::to_string(options->struct_size) + ", expected " +
+                                                                std::to_string(sizeof(sp_calibration_options)) +
+                                                                " (call sp_calibration_options_default first)");
+            co.floor_known = options->floor_known != 0;
+            co.floor_height = options->floor_height;
+            co.min_seconds = options->min_seconds;
+        }
+        std::vector<sparsepose::runtime::DeviceSample> s(static_cast<size_t>(count));
+        for (int32_t i = 0; i < count; ++i) {
+            auto& x = s[static_cast<size_t>(i)];
+            x.t = times[i];
+            x.device[0] = device(heads[i]);
+            x.device[1] = device(lefts[i]);
+            x.device[2] = device(rights[i]);
+        }
+        const sparsepose::runtime::CalibrationResult r = tracker->tracker->calibrate(s, co);
+        if (result) {
+            *result = sp_calibration_result{};
+            result->floor_height = r.calibration.floor_height;
+            result->user_height = r.calibration.user_height;
+            std::copy(r.offsets.left.rotation_xyzw, r.offsets.left.rotation_xyzw + 4, result->left_rotation_xyzw);
+            std::copy(r.offsets.right.rotation_xyzw, r.offsets.right.rotation_xyzw + 4, result->right_rotation_xyzw);
+            result->position_spread_m = r.position_spread_m;
+        }
         return SP_OK;
     });
 }

@@ -69,3 +69,5 @@ if(SPARSEPOSE_BUILD_TOOLS)  # runs the real tool (prepare, train, export, eval, 
   target_compile_definitions(test_cmd_track_eval PRIVATE SPARSEPOSE_TOOL_PATH="$<TARGET_FILE:sparsepose_tool>")
   add_dependencies(test_cmd_track_eval sparsepose_tool)
 endif()
+sparsepose_add_test(test_cmd_devices SOURCES test_cmd_devices.cpp)
+sparsepose_add_test(test_runtime_tracker_timing SOURCES test_runtime_tracker_timing.cpp)

@@ -8,7 +8,7 @@
 // Compared per frame, in the internal frame (the tracker's amass-frame output mapped by C = M): the
 // pelvis-relative joint positions and the root (pelvis position and orientation) within 1 mm / 1e-3, and every
 // local rotation. Before the AMASS adapter fix (runtime/device_recording.hpp) the pelvis-relative joints
-// differed by up to 0.4-0.7 m here.
+// differed by 0.29-0.53 m here (measured on the four AMASS files with the old adapter).
 #include <doctest/doctest.h>
 
 #if defined(SPARSEPOSE_TOOL_PATH) && !defined(_WIN32)

@@ -121,3 +121,102 @@ TEST_CASE("C API: errors are statuses and messages") {
     sp_tracker_destroy(t);
     sp_tracker_destroy(nullptr);
 }
+
+namespace test_runtime_c_api_calibrate {
+// 2 s at 60 Hz of a still user of scale 1.1 in the calibration pose on a floor at 0.4 m (OpenXR frame, zero
+// offsets: the devices are the joints), the controllers turned by known rotations; `walk` m/s moves the user.
+inline std::vector<sparsepose::runtime::DeviceSample> still_user(double walk) {
+    using namespace sparsepose;
+    using namespace sparsepose::runtime;
+    const body::Skeleton sk = body::Skeleton::make(body::BodyModel::neutral);
+    const auto cal = calibration_pose_joints(sk);
+    const FrameMap xr(Frame::openxr);
+    const body::Mat3<double> hidden[3] = {body::Mat3<double>::Identity(),
+                                          body::axis_angle_to_matrix<double>(body::Vec3<double>(0.2, 0.3, -0.1)),
+                                          body::axis_angle_to_matrix<double>(body::Vec3<double>(-0.3, 0.1, 0.4))};
+    std::vector<DeviceSample> out;
+    for (int i = 0; i <= 120; ++i) {
+        DeviceSample s;
+        s.t = i / 60.0;
+        for (int k = 0; k < 3; ++k) {
+            const int j = body::kTrackedJoints[k];
+            body::Vec3<double> p(1.1 * cal[3 * j] + walk * s.t, 1.1 * cal[3 * j + 1] + 0.4, 1.1 * cal[3 * j + 2]);
+            const body::Mat3<double> R = (k == 0 ? body::Mat3<double>::Identity() : calibration_wrist_rotation(k)) * hidden[k].transpose();
+            const body::Mat3<double> Rc = xr.rotation_from_internal(R);
+            s.device[k] = DevicePose::from_matrix(xr.position_from_internal(p).data(), Rc.data());
+        }
+        out.push_back(s);
+    }
+    return out;
+}
+}  // namespace test_runtime_c_api_calibrate
+
+TEST_CASE("C API: sp_tracker_calibrate equals Tracker::calibrate; a moving user is an error; warnings") {
+    using namespace sparsepose;
+    CHECK(sizeof(sp_calibration_options) == 24);
+    CHECK(offsetof(sp_calibration_options, floor_height) == 8);
+    CHECK(offsetof(sp_calibration_options, min_seconds) == 16);
+    CHECK(sizeof(sp_calibration_result) == 88);
+    CHECK(offsetof(sp_calibration_result, left_rotation_xyzw) == 16);
+    CHECK(offsetof(sp_calibration_result, right_rotation_xyzw) == 48);
+    CHECK(offsetof(sp_calibration_result, position_spread_m) == 80);
+    sp_tracker_options o;
+    sp_tracker_options_default(&o);
+    o.frame = SP_FRAME_OPENXR;
+    sp_tracker* t = sp_tracker_create(tiny_model().c_str(), &o);
+    REQUIRE(t != nullptr);
+    runtime::TrackerOptions to;
+    to.frame = runtime::Frame::openxr;
+    runtime::Tracker ref(tiny_model(), to);
+    auto as_c = [](const std::vector<runtime::DeviceSample>& s, std::vector<double>& times, std::vector<sp_device_pose> (&d)[3]) {
+        for (const auto& x : s) {
+            times.push_back(x.t);
+            for (int k = 0; k < 3; ++k) d[k].push_back(c_pose(x.device[k]));
+        }
+    };
+    std::vector<double> times;
+    std::vector<sp_device_pose> d[3];
+    const std::vector<runtime::DeviceSample> still = test_runtime_c_api_calibrate::still_user(0);
+    as_c(still, times, d);
+    sp_calibration_options co;
+    sp_calibration_options_default(&co);
+    CHECK(co.struct_size == 24);
+    CHECK(co.min_seconds == 1.0);
+    sp_calibration_result r;
+    REQUIRE_MESSAGE(sp_tracker_calibrate(t, static_cast<int32_t>(times.size()), times.data(), d[0].data(), d[1].data(), d[2].data(), &co, &r) == SP_OK,
+                    sp_last_error());
+    // The C++ path on the same samples, converted to quaternions as the C API receives them.
+    std::vector<runtime::DeviceSample> q = still;
+    for (size_t i = 0; i < q.size(); ++i)
+        for (int k = 0; k < 3; ++k) q[i].device[k] = runtime::DevicePose::from_quaternion(d[k][i].position, d[k][i].rotation_xyzw);
+    const runtime::CalibrationResult want = ref.calibrate(q);
+    CHECK(r.floor_height == want.calibration.floor_height);
+    CHECK(r.user_height == want.calibration.user_height);
+    for (int a = 0; a < 4; ++a) {
+        CHECK(r.left_rotation_xyzw[a] == want.offsets.left.rotation_xyzw[a]);
+        CHECK(r.right_rotation_xyzw[a] == want.offsets.right.rotation_xyzw[a]);
+    }
+    CHECK(r.floor_height == doctest::Approx(0.4).epsilon(1e-9));
+    CHECK(r.user_height == doctest::Approx(1.1 * runtime::model_height(ref.bundle().skeleton)).epsilon(1e-9));
+    // A walking user: an error naming the problem.
+    std::vector<double> t2;
+    std::vector<sp_device_pose> d2[3];
+    as_c(test_runtime_c_api_calibrate::still_user(0.3), t2, d2);
+    CHECK(sp_tracker_calibrate(t, static_cast<int32_t>(t2.size()), t2.data(), d2[0].data(), d2[1].data(), d2[2].data(), nullptr, nullptr) ==
+          SP_ERROR_INVALID_ARGUMENT);
+    CHECK(std::string(sp_last_error()).find("sp_tracker_calibrate: calibrate: the user is moving") == 0);
+    CHECK(sp_tracker_calibrate(t, 5, nullptr, d2[0].data(), d2[1].data(), d2[2].data(), nullptr, nullptr) == SP_ERROR_INVALID_ARGUMENT);
+    CHECK(std::string(sp_last_error()) == "sp_tracker_calibrate: times is NULL");
+    co.struct_size = 3;
+    CHECK(sp_tracker_calibrate(t, 0, nullptr, nullptr, nullptr, nullptr, &co, nullptr) == SP_ERROR_INVALID_ARGUMENT);
+    // Warnings: two pushes 0.2 s apart (5 Hz).
+    uint32_t w = 99;
+    CHECK(sp_tracker_push(t, 0.0, &d[0][0], &d[1][0], &d[2][0]) == SP_OK);
+    CHECK(sp_tracker_get_warnings(t, &w) == SP_OK);
+    CHECK(w == 0u);
+    CHECK(sp_tracker_push(t, 0.2, &d[0][1], &d[1][1], &d[2][1]) == SP_OK);
+    CHECK(sp_tracker_get_warnings(t, &w) == SP_OK);
+    CHECK(w == SP_WARNING_LOW_PUSH_RATE);
+    CHECK(sp_tracker_get_warnings(nullptr, &w) == SP_ERROR_INVALID_ARGUMENT);
+    sp_tracker_destroy(t);
+}

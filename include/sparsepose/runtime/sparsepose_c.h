@@ -84,7 +84,7 @@ typedef struct sp_tracker_options {
     int32_t reserved;             /* offset 12: set to 0 */
     double floor_height;          /* offset 16: up-coordinate of the floor in the caller's frame (m) */
     double user_height;           /* offset 24: m; 0 = the model's body (no scaling) */
-    double max_jump_m;            /* offset 32 */
+    double max_jump_m;            /* offset 32: m per 1/30 s (the limit scales with the time since the last good sample) */
     double hold_seconds;          /* offset 40 */
     double quaternion_tolerance;  /* offset 48 */
     double max_gap_seconds;       /* offset 56 */
@@ -128,6 +128,44 @@ SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_get_pose(const sp_tracke
                                                                  double* local_matrices, double* global_positions,
                                                                  double* global_xyzw, double* root_translation,
                                                                  sp_pose_info* info);
+
+/* Warning bits of the last push (runtime::TrackerWarning; the input looks wrong though it is used). */
+#define SP_WARNING_LOW_PUSH_RATE 1u   /* pushes more than 0.1 s apart (below 10 Hz) */
+#define SP_WARNING_HEAD_BELOW_FLOOR 2u /* the head below the floor for over 0.25 s: floor height or frame wrong */
+#define SP_WARNING_HEAD_TILTED 4u      /* the head over 60 degrees from upright for over 2 s: frame / axes wrong? */
+
+/* The warnings of the last push (SP_WARNING_* bits; 0 = none) into *warnings. */
+SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_get_warnings(const sp_tracker* tracker, uint32_t* warnings);
+
+/* 24 bytes. Fill with sp_calibration_options_default first. */
+typedef struct sp_calibration_options {
+    int32_t struct_size;  /* offset 0: sizeof(sp_calibration_options), checked */
+    int32_t floor_known;  /* offset 4: 1 = floor_height is the floor (only the height is estimated); 0 = estimate both */
+    double floor_height;  /* offset 8: the floor's up-coordinate in the tracker's frame, when floor_known */
+    double min_seconds;   /* offset 16: the samples must span at least this long (default 1) */
+} sp_calibration_options;
+
+/* 88 bytes. */
+typedef struct sp_calibration_result {
+    double floor_height;              /* offset 0: the floor's up-coordinate in the tracker's frame (m) */
+    double user_height;               /* offset 8: m */
+    double left_rotation_xyzw[4];     /* offset 16: the left controller's rotation offset (device -> wrist) */
+    double right_rotation_xyzw[4];    /* offset 48: the right controller's */
+    double position_spread_m;         /* offset 80: the largest device distance from its mean pose */
+} sp_calibration_result;
+
+SPARSEPOSE_C_API void SPARSEPOSE_C_CALL sp_calibration_options_default(sp_calibration_options* options);
+
+/* Calibrates from `count` samples of the user standing still in the calibration pose (docs/tracker.md):
+ * times[count] (s), heads / lefts / rights[count] (the tracker's frame). Estimates the floor height, the user
+ * height and the controllers' rotation offsets, applies them and resets the tracker. options may be NULL
+ * (defaults), result may be NULL. A moving user, a pose that is not the calibration pose, too short a span or
+ * an untracked sample: SP_ERROR_INVALID_ARGUMENT, sp_last_error() says what was wrong, nothing is changed. */
+SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_calibrate(sp_tracker* tracker, int32_t count, const double* times,
+                                                                  const sp_device_pose* heads, const sp_device_pose* lefts,
+                                                                  const sp_device_pose* rights,
+                                                                  const sp_calibration_options* options,
+                                                                  sp_calibration_result* result);
 
 #ifdef __cplusplus
 }
