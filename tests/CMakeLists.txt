@@ -71,3 +71,4 @@ if(SPARSEPOSE_BUILD_TOOLS)  # runs the real tool (prepare, train, export, eval, 
 endif()
 sparsepose_add_test(test_cmd_devices SOURCES test_cmd_devices.cpp)
 sparsepose_add_test(test_runtime_tracker_timing SOURCES test_runtime_tracker_timing.cpp)
+sparsepose_add_test(test_runtime_calibrate SOURCES test_runtime_calibrate.cpp)
