@@ -19,6 +19,7 @@
 #include <sparsepose/body/forward_kinematics.hpp>
 #include <sparsepose/core/parallel.hpp>
 #include <sparsepose/data/amass.hpp>
+#include <sparsepose/runtime/device_recording.hpp>
 #include <sparsepose/data/resample.hpp>
 #include <sparsepose/model/config.hpp>
 #include <sparsepose/runtime/tracker.hpp>
@@ -55,22 +56,17 @@ int main(int argc, char** argv) {
             bundle = runtime::load_model_bundle(model_arg);
         }
         runtime::Tracker tracker(bundle, options);
-        const data::Motion m = data::resample_interpolate(data::load_amass(argv[2]), runtime::kModelFps);
-        const int64_t n = m.frames();
-        std::vector<double> G(static_cast<size_t>(n * 22 * 9)), P(static_cast<size_t>(n * 22 * 3));
-        body::forward_kinematics_axis_angle<double>(m.poses.data(), 66, m.trans.data(), n, tracker.bundle().skeleton.data(),
-                                                    G.data(), P.data());
+        // The devices a headset and controllers on the head and wrists would report in the amass frame
+        // (runtime/device_recording.hpp: not the raw joint rotations, whose local axes are the body's).
+        const std::vector<runtime::DeviceSample> samples = runtime::amass_device_samples(argv[2], tracker.bundle().skeleton);
+        const auto n = static_cast<int64_t>(samples.size());
         std::vector<double> ms;
         ms.reserve(static_cast<size_t>(n * repeat));
         double sink = 0;
         for (int r = 0; r < repeat; ++r) {
             for (int64_t i = 0; i < n; ++i) {
                 const int64_t f = r % 2 == 0 ? i : n - 1 - i;  // forwards, then backwards
-                runtime::DevicePose d[3];
-                for (int k = 0; k < 3; ++k) {
-                    const int j = body::kTrackedJoints[k];
-                    d[k] = runtime::DevicePose::from_matrix(&P[static_cast<size_t>((f * 22 + j) * 3)], &G[static_cast<size_t>((f * 22 + j) * 9)]);
-                }
+                const runtime::DevicePose* d = samples[static_cast<size_t>(f)].device;
                 const double t = static_cast<double>(r * n + i) / runtime::kModelFps;
                 const auto t0 = std::chrono::steady_clock::now();
                 const runtime::BodyPose& p = tracker.push(t, d[0], d[1], d[2]);
