@@ -84,16 +84,17 @@ sparsepose_add_test(tests_data AREA HALF a SOURCES test_data_amass.cpp test_data
 sparsepose_add_test(tests_model AREA HALF b SOURCES test_model.cpp test_eval.cpp test_eval_evaluate.cpp test_train.cpp
                     test_train_run_safety.cpp)
 sparsepose_add_test(tests_runtime AREA HALF a SOURCES test_runtime_pipeline.cpp test_runtime_tracker.cpp
-                    test_runtime_c_api.cpp)
+                    test_runtime_c_api.cpp test_runtime_tracker_timing.cpp test_runtime_calibrate.cpp)
 if(TARGET tests_runtime)
   target_link_libraries(tests_runtime PRIVATE sparsepose_c)  # the C API test
 endif()
-sparsepose_add_test(tests_tools AREA HALF b SOURCES test_cmd_fk.cpp test_cmd_track.cpp test_fixtures_tool.cpp
-                    test_repo_citations.cpp)
+sparsepose_add_test(tests_tools AREA HALF b SOURCES test_cmd_fk.cpp test_cmd_track.cpp test_cmd_devices.cpp
+                    test_fixtures_tool.cpp test_repo_citations.cpp)
 # Training runs and the full copies beside the repository: Release builds only.
-sparsepose_add_test(tests_long SOURCES test_train_long.cpp test_model_paper.cpp test_data_amass_shared.cpp LABELS long)
+sparsepose_add_test(tests_long SOURCES test_train_long.cpp test_model_paper.cpp test_data_amass_shared.cpp
+                    test_cmd_track_eval.cpp LABELS long)
 if(SPARSEPOSE_BUILD_TOOLS)
-  # The SIGKILL test runs the real tool.
+  # The SIGKILL test and track == eval run the real tool.
   target_compile_definitions(tests_long PRIVATE SPARSEPOSE_TOOL_PATH="$<TARGET_FILE:sparsepose_tool>")
   add_dependencies(tests_long sparsepose_tool)
 endif()

@@ -6,7 +6,7 @@
 set(_sp_tool_groups
   training  cmd_demo.cpp cmd_train.cpp cmd_eval.cpp
   checks    cmd_gradcheck.cpp cmd_fixtures.cpp
-  data      sparsepose.cpp cmd_prepare.cpp cmd_fk.cpp cmd_export.cpp cmd_track.cpp cmd_view.cpp)
+  data      sparsepose.cpp cmd_prepare.cpp cmd_fk.cpp cmd_export.cpp cmd_track.cpp cmd_devices.cpp cmd_view.cpp)
 set(_sp_tool_sources)
 foreach(_item ${_sp_tool_groups})
   if(_item MATCHES "\\.cpp$")

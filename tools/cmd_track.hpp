@@ -25,7 +25,7 @@ inline Command track_command() {
     c.name = "track";
     c.summary = "run the streaming tracker over a recorded device stream (CSV or AMASS .npz) to BVH / JSON lines";
     c.help =
-        "usage: sparsepose track --model MODEL.safetensors --input SIGNALS.csv|AMASS.npz --out OUT.bvh|OUT.jsonl\n"
+        "usage: sparsepose track --model MODEL.safetensors --input SIGNALS.csv|AMASS.npz|PACK.npz:SEQ --out OUT.bvh|OUT.jsonl\n"
         "                        [--frame openxr|unity|amass|internal] [--offsets none|vr] [--floor M]\n"
         "                        [--user-height M] [--threads N] [--quiet]\n"
         "\n"
@@ -33,8 +33,9 @@ inline Command track_command() {
         "recorded, resampled to the model's 30 fps) and writes the body of every 30 fps tick.\n"
         "\n"
         "  --model FILE      a tracker model (`sparsepose export`)\n"
-        "  --input FILE      a CSV of device poses (docs/track_input.md), or an AMASS .npz: its head and\n"
-        "                    wrist joints from FK (model body, AMASS Z-up frame, 30 fps) are the devices\n"
+        "  --input FILE      a CSV of device poses (docs/track_input.md), an AMASS .npz, or PACK.npz:SEQ (one\n"
+        "                    sequence of a MoSh pack): the devices a headset and controllers on the head and\n"
+        "                    wrist joints would report (model body, amass frame, 30 fps; as eval's inputs)\n"
         "  --frame F         the input's coordinate frame; required for a CSV; an .npz is always amass\n"
         "  --offsets O       device-to-joint offsets: none, or vr (the documented headset / controller\n"
         "                    estimates, docs/tracker.md); default vr for openxr and unity, none otherwise\n"
@@ -55,7 +56,7 @@ inline Command track_command() {
         const bool bvh = detail::ends_with(out, ".bvh");
         if (!bvh && !detail::ends_with(out, ".jsonl"))
             throw UsageError("--out must end in .bvh or .jsonl, got '" + out + "'");
-        const bool npz = detail::ends_with(input, ".npz");
+        const bool npz = runtime::is_motion_input(input);
         runtime::TrackerOptions o;
         if (npz) {
             if (args.value("frame") && *args.value("frame") != "amass")
@@ -87,6 +88,7 @@ inline Command track_command() {
         runtime::PoseRecorder recorder(o.frame);
         recorder.attach(tracker);
         const runtime::ReplayReport r = runtime::replay_recording(tracker, samples, input);
+        std::cerr << runtime::tracker_warning_report(r.warnings, "track " + input + ": ");
         if (bvh) recorder.write_bvh(out, tracker.bundle().skeleton, tracker.scale());
         else recorder.write_pose_stream(out);
         if (!args.flag("quiet"))

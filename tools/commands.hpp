@@ -18,12 +18,13 @@ Command make_demo_command();
 Command make_train_command();
 Command make_view_command();
 Command make_track_command();
+Command make_devices_command();
 
 // In the order `sparsepose --help` lists them.
 inline std::vector<Command> all_commands() {
     return {make_gradcheck_command(), make_prepare_command(), make_fk_command(),   make_fixtures_command(),
             make_eval_command(),      make_export_command(),  make_demo_command(), make_train_command(),
-            make_view_command(),      make_track_command()};
+            make_view_command(),      make_track_command(),   make_devices_command()};
 }
 
 }  // namespace sparsepose::cli

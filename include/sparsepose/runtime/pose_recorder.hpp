@@ -90,6 +90,7 @@ struct ReplayReport {
     int64_t rejected_times = 0;      // pushes whose timestamp was rejected
     int64_t held[3] = {0, 0, 0};     // head, left, right: pushes where that input was held or replaced
     int64_t frames = 0;              // model frames produced
+    WarningTally warnings;           // what looked wrong in the stream (tracker_warning_report)
     std::vector<double> push_ms;     // wall time of every push, sorted
 
     double push_ms_quantile(double q) const {
@@ -108,6 +109,7 @@ inline ReplayReport replay_recording(Tracker& tracker, const std::vector<DeviceS
         const auto t0 = std::chrono::steady_clock::now();
         const BodyPose& p = tracker.push(s.t, s.device[0], s.device[1], s.device[2]);
         r.push_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        r.warnings.add(p.warnings, s.t);
         if (p.time_rejected) ++r.rejected_times;
         else
             for (int k = 0; k < 3; ++k) r.held[k] += p.inputs[k].status != InputStatus::used;
