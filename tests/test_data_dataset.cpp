@@ -86,11 +86,11 @@ TEST_CASE("split: parse, duplicates, unknown lists, assignment errors") {
           std::vector<std::string>{"validation", "train", "train"});
     // Unlisted sequence: an error naming it, or train with Unlisted::train.
     auto e = error_of([&] { assign_split(s, {"a.npz", "b.npz", "p.npz:s1", "c.npz"}, Unlisted::error, "t.json"); });
-    CHECK(has(e, "1 sequence(s) of the input are not in the split t.json (add them, or pass --unlisted train): c.npz"));
+    CHECK(has(e, "1 sequence(s) of the input are not in the split t.json (add them, or pass --unlisted train or --unlisted skip): c.npz"));
     CHECK(assign_split(s, {"a.npz", "b.npz", "p.npz:s1", "c.npz"}, Unlisted::train, "t.json")[3] == "train");
     // A split name absent from the input is always an error.
     e = error_of([&] { assign_split(s, {"a.npz", "b.npz"}, Unlisted::train, "t.json"); });
-    CHECK(has(e, "1 name(s) of the split t.json were not found in the input (check --input and --root): p.npz:s1"));
+    CHECK(has(e, "1 name(s) of the split t.json were not found in the input (check --input and --root, or pass --missing warn): p.npz:s1"));
     CHECK(has(error_of([&] { parse_split({{"train", {"a", "b"}}, {"validation", {"a"}}, {"test", nlohmann::json::array()}}, "d.json"); }),
               "'a' appears in 'train' and again in 'validation'"));
     CHECK(has(error_of([&] { parse_split({{"train", nlohmann::json::array()}, {"test", nlohmann::json::array()}}, "m.json"); }), "missing list 'validation'"));

@@ -121,14 +121,14 @@ TEST_CASE("prepare errors: unlisted sequence, missing split name, --unlisted tra
     const std::vector<std::string> in = {kData + "/" + kClap, kData + "/" + kPunch};
     std::string split = write_split(dir, {kClap}, nlohmann::json::array(), nlohmann::json::array());
     CHECK(has(error_of([&] { prepare_dataset(in, split, dir + "/out", opt); }),
-              "1 sequence(s) of the input are not in the split " + split + " (add them, or pass --unlisted train): " + kPunch));
+              "1 sequence(s) of the input are not in the split " + split + " (add them, or pass --unlisted train or --unlisted skip): " + kPunch));
     CHECK_FALSE(fs::exists(dir + "/out/dataset.json"));
     opt.unlisted = Unlisted::train;
     PrepareReport r = prepare_dataset(in, split, dir + "/out", opt);
     CHECK(r.per_split["train"] == 2);
     split = write_split(dir, {kClap, "amass_smplh/not_there.npz"}, nlohmann::json::array(), {kPunch});
     CHECK(has(error_of([&] { prepare_dataset(in, split, dir + "/out2", opt); }),
-              "were not found in the input (check --input and --root): amass_smplh/not_there.npz"));
+              "were not found in the input (check --input and --root, or pass --missing warn): amass_smplh/not_there.npz"));
     // Without --root the names are relative to the inputs' common directory (amass_smplh/).
     opt.root.clear();
     split = write_split(dir, {"sup__clap_sync_poses__16594dd0.npz"}, nlohmann::json::array(), {"sup__punching_poses__f0464c73.npz"});

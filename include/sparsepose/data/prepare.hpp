@@ -156,7 +156,8 @@ inline SequenceArrays sequence_arrays(const Motion& m, const body::Skeleton& sk)
 struct PrepareOptions {
     double fps = 30.0;
     ResampleMethod resample = ResampleMethod::interpolate;
-    Unlisted unlisted = Unlisted::error;
+    Unlisted unlisted = Unlisted::error;  // a sequence no split entry matches: error, train or skip
+    Missing missing = Missing::error;     // a split entry matching nothing: error or warn (listed in the report)
     body::BodyModel body = body::BodyModel::neutral;
     std::string root;  // data root for names (empty: deepest common directory of the inputs)
     // Called after each sequence: (done, total, name). May be empty.
@@ -168,15 +169,20 @@ struct PrepareReport {
     double seconds = 0;
     std::map<std::string, int64_t> per_split;
     std::vector<std::string> skipped;  // files without poses
+    std::vector<std::string> unlisted;  // sequences no split entry matched (left out with Unlisted::skip)
+    std::vector<std::string> missing;   // split entries that matched nothing (Missing::warn)
+    int64_t moved_to_validation = 0;    // by the split's validation_from_train
     uint64_t bytes = 0;                // sequences.bin + dataset.json
     double elapsed_seconds = 0;
 };
 
-inline PrepareReport prepare_dataset(const std::vector<std::string>& inputs, const std::string& split_path,
-                                     const std::string& out_dir, const PrepareOptions& opt) {
+// `split_label` names the split in messages (its file, or the list directory it was made from).
+inline PrepareReport prepare_dataset(const std::vector<std::string>& inputs, const Split& split,
+                                     const std::string& split_label, const std::string& out_dir,
+                                     const PrepareOptions& opt) {
     const auto t0 = std::chrono::steady_clock::now();
     if (!(opt.fps > 0) || !std::isfinite(opt.fps)) fail("prepare: --fps ", opt.fps, " is not positive");
-    const Split split = read_split(split_path);
+    const std::string& split_path = split_label;
     const std::vector<InputFile> files = find_inputs(inputs, opt.root);
     PrepareReport report;
     // Pass 1: names only (directories, array headers, pack seq_name lists).
@@ -204,7 +210,21 @@ inline PrepareReport prepare_dataset(const std::vector<std::string>& inputs, con
         }
     }
     if (items.empty()) fail("prepare: no motion files (.npz with 'poses') found in the input");
-    const std::vector<std::string> splits = assign_split(split, names, opt.unlisted, split_path);
+    const SplitAssignment assignment = assign_split_detailed(split, names, opt.unlisted, split_path, opt.missing);
+    report.unlisted = assignment.unlisted;
+    report.missing = assignment.missing;
+    report.moved_to_validation = assignment.moved_to_validation;
+    std::vector<std::string> splits;
+    {  // Unlisted::skip: drop the sequences without a split (items stay grouped by file).
+        std::vector<Item> kept;
+        for (size_t k = 0; k < items.size(); ++k)
+            if (!assignment.split[k].empty()) {
+                kept.push_back(items[k]);
+                splits.push_back(assignment.split[k]);
+            }
+        items.swap(kept);
+    }
+    if (items.empty()) fail("prepare: no sequence of the input is in the split ", split_path);
 
     // Pass 2: one file at a time.
     const body::Skeleton sk = body::Skeleton::make(opt.body);
@@ -262,6 +282,11 @@ inline PrepareReport prepare_dataset(const std::vector<std::string>& inputs, con
                    std::filesystem::file_size(out_dir + "/" + kDatasetIndexFile);
     report.elapsed_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return report;
+}
+
+inline PrepareReport prepare_dataset(const std::vector<std::string>& inputs, const std::string& split_path,
+                                     const std::string& out_dir, const PrepareOptions& opt) {
+    return prepare_dataset(inputs, read_split(split_path), split_path, out_dir, opt);
 }
 
 }  // namespace sparsepose::data
