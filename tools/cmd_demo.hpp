@@ -3,7 +3,8 @@
 // `sparsepose prepare`, `sparsepose train` and `sparsepose eval` use:
 //   1. prepare data/ with data/splits/default.json               -> OUT/dataset/
 //   2. train (configs/small.json): prior, a second prior (seed + 1, for Motion Distance / FID), the sparse
-//      encoder, the sequence model, and the No Motion Prior ablation   -> OUT/runs/<name>/
+//      encoder, the sequence model, and the No Motion Prior ablation (model/ablations.hpp: no motion
+//      embedding and no motion loss, as configs/small_no_motion_prior.json)   -> OUT/runs/<name>/
 //   3. evaluate sequence, no_motion_prior and the mean-pose baseline on the test split
 //      -> the Table-1-style comparison on stdout, OUT/metrics.json, OUT/predictions/<model>/
 // --quick: the same files from 1 epoch of every stage over every 30th window (a smoke test).
@@ -16,6 +17,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sparsepose/data/prepare.hpp>
+#include <sparsepose/model/ablations.hpp>
 #include <sparsepose/train/train.hpp>
 
 #include "cli.hpp"
@@ -48,10 +50,8 @@ inline nlohmann::json demo_config_json(const std::string& path, bool quick, bool
             fail("demo: ", path, " is not valid JSON (", e.what(), ")");
         }
     }
-    if (no_motion_prior) {
-        j["model"]["sequence"]["motion_embedding"] = false;
-        j["name"] = j.value("name", std::string("config")) + "-no-motion-prior";
-    }
+    // Table 4's No Motion Prior row exactly as configs/<size>_no_motion_prior.json: no embedding, no motion loss.
+    if (no_motion_prior) j = model::ablation_config(j, "no_motion_prior");
     if (quick) {
         for (const char* s : {"prior", "sparse", "sequence"}) {
             nlohmann::json& st = j["train"][s];
@@ -135,7 +135,7 @@ inline int run_demo(const DemoRequest& q) {
         {"prior_md", train::Stage::prior, cfg, "", "", base.seed + 1},
         {"sparse", train::Stage::sparse, cfg, R + "prior", "", std::nullopt},
         {"sequence", train::Stage::sequence, cfg, R + "prior", R + "sparse", std::nullopt},
-        {"no_motion_prior", train::Stage::sequence, cfg_nomp, R + "prior", "", std::nullopt},
+        {"no_motion_prior", train::Stage::sequence, cfg_nomp, "", "", std::nullopt},
     };
     nlohmann::json timings = nlohmann::json::object();
     int k = 0;

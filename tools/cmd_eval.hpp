@@ -66,6 +66,9 @@ struct EvalRequest {
     std::string sparse_dir;         // overrides every run's sparse encoder run ("" = from run.json)
     std::string md_encoder;         // a prior run for Motion Distance / FID ("" = n/a)
     int motion_stride = 1;          // Motion Distance / FID windows end at every motion_stride-th frame
+    eval::LegsJointSet legs = eval::LegsJointSet::KneesAnkles;  // --legs-set
+    eval::Averaging averaging = eval::Averaging::Frames;        // --average
+    int min_history = eval::kMotionWindow;                       // --min-history
     std::string json_out, predictions_dir;
     bool progress = true;
     std::ostream* out = &std::cout;
@@ -144,7 +147,7 @@ inline std::string eval_json(const std::vector<eval::ModelResult>& results, cons
         const auto& r = results[i];
         os << (i ? ",\n  " : "\n  ") << "{\"name\": " << nlohmann::json(r.name).dump() << ", \"frames\": " << r.all.frames
            << ", \"full_history_frames\": " << r.full_history.frames << ",\n   \"metrics\": " << r.all.to_json()
-           << ",\n   \"full_history\": " << r.full_history.to_json() << "}";
+           << ",\n   \"full_history\": " << r.full_history.to_json() << ",\n   \"kinetic\": " << eval::to_json(r.kinetic) << "}";
     }
     os << "\n]}\n";
     return os.str();
@@ -203,6 +206,10 @@ inline std::vector<eval::ModelResult> run_eval(const EvalRequest& q) {
     eval::EvalOptions opt;
     opt.keep_predictions = !q.predictions_dir.empty();
     opt.metrics.motion_stride = q.motion_stride;
+    opt.metrics.legs = q.legs;
+    opt.averaging = q.averaging;
+    opt.full_history = q.min_history;
+    opt.feature_stride = q.motion_stride;
     std::unique_ptr<model::MotionPrior<float>> md;
     if (!q.md_encoder.empty()) {
         const train::RunModel pm = train::open_run(q.md_encoder, train::Stage::prior, "--md-encoder");
@@ -245,6 +252,8 @@ inline std::vector<eval::ModelResult> run_eval(const EvalRequest& q) {
     print_eval_table(out, results, false);
     out << "\n";
     print_eval_table(out, results, true);
+    out << "\n";
+    eval::print_feature_distributions(out, results);
     if (!q.json_out.empty()) {
         const std::filesystem::path jp(q.json_out);
         if (jp.has_parent_path()) std::filesystem::create_directories(jp.parent_path());
@@ -266,6 +275,8 @@ inline Command eval_command() {
         "usage: sparsepose eval --run RUN_DIR [--run RUN_DIR ...] --data DIR [--split test]\n"
         "                       [--md-encoder PRIOR_RUN] [--md-stride 1] [--sparse SPARSE_RUN]\n"
         "                       [--json OUT.json] [--save-predictions DIR] [--threads N] [--quiet]\n"
+        "                       [--legs-set knees-ankles|paper-code] [--average per-frame|per-sequence]\n"
+        "                       [--min-history 60]\n"
         "\n"
         "Predicts every frame of every sequence of the split causally, the way the tracker runs (frame t from\n"
         "frames <= t: the sequence model over the last S frames from a zero state, the sparse latents over\n"
@@ -286,12 +297,20 @@ inline Command eval_command() {
         "                   (null where a metric is not available)\n"
         "  --save-predictions DIR   per model DIR/<model>/<i>_<sequence>.npz with the predicted and true local\n"
         "                   rotations and joint positions (docs/predictions_format.md)\n"
+        "  --legs-set S     Legs MPJPE joints: knees-ankles (default, 4 5 7 8) or paper-code (the paper's\n"
+        "                   code: 4 5 6 7, i.e. Spine2 instead of the left ankle; for comparison only)\n"
+        "  --average A      per-frame (default: every frame weighs the same) or per-sequence (mean of the\n"
+        "                   per-sequence means, as AvatarPoser / AGRoL / the paper's code)\n"
+        "  --min-history N  the second table counts the frames with at least N frames of history (default 60)\n"
+        "  FID_k / Div_k (kinetic features of the 60-frame windows, no network) are printed after the tables\n"
         "  --threads N      threads (default: all)\n"
         "  --quiet          no progress lines\n"
         "\n"
         "exit: 0 evaluated, 2 bad usage or bad input\n";
     c.run = [](const std::vector<std::string>& argv) -> int {
-        Args args(argv, {"run", "data", "split", "md-encoder", "md-stride", "sparse", "json", "save-predictions", "threads"},
+        Args args(argv,
+                  {"run", "data", "split", "md-encoder", "md-stride", "sparse", "json", "save-predictions", "threads",
+                   "legs-set", "average", "min-history"},
                   {"quiet"});
         if (!args.positional().empty()) throw UsageError("unexpected argument '" + args.positional()[0] + "'");
         EvalRequest q;
@@ -306,6 +325,17 @@ inline Command eval_command() {
         const long long stride = args.integer("md-stride", 1);
         if (stride < 1) throw UsageError("--md-stride must be >= 1");
         q.motion_stride = static_cast<int>(stride);
+        const std::string legs = args.value_or("legs-set", "knees-ankles");
+        if (legs != "knees-ankles" && legs != "paper-code")
+            throw UsageError("--legs-set must be knees-ankles or paper-code, got '" + legs + "'");
+        q.legs = legs == "paper-code" ? eval::LegsJointSet::PaperCode : eval::LegsJointSet::KneesAnkles;
+        const std::string avg = args.value_or("average", "per-frame");
+        if (avg != "per-frame" && avg != "per-sequence")
+            throw UsageError("--average must be per-frame or per-sequence, got '" + avg + "'");
+        q.averaging = avg == "per-sequence" ? eval::Averaging::Sequences : eval::Averaging::Frames;
+        const long long hist = args.integer("min-history", eval::kMotionWindow);
+        if (hist < 1) throw UsageError("--min-history must be >= 1 frame");
+        q.min_history = static_cast<int>(hist);
         const long long threads = args.integer("threads", 0);
         if (threads < 0) throw UsageError("--threads must be >= 1");
         if (threads > 0) set_num_threads(static_cast<int>(threads));

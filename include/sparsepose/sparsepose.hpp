@@ -41,6 +41,7 @@
 #include "model/losses.hpp"
 #include "model/clip_targets.hpp"
 #include "model/model_io.hpp"
+#include "model/ablations.hpp"
 #include "runtime/coordinates.hpp"
 #include "runtime/calibration.hpp"
 #include "runtime/tracker.hpp"

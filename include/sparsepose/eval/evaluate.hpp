@@ -19,6 +19,8 @@
 //       the dataset body, head-aligned (root placed so that the head joint sits at the tracked head).
 #include <Eigen/Core>
 #include <algorithm>
+#include <cstdio>
+#include <ostream>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -36,6 +38,7 @@
 #include "../model/motion_prior.hpp"
 #include "../model/sequence_model.hpp"
 #include "../model/sparse_encoder.hpp"
+#include "kinetic_features.hpp"
 #include "metrics.hpp"
 
 namespace sparsepose::eval {
@@ -194,7 +197,11 @@ BatchMotionEncoder prior_batch_encoder(const model::MotionPrior<T>& prior, int64
 
 struct EvalOptions {
     MetricsOptions metrics;              // fps is taken from each sequence
-    int full_history = kMotionWindow;    // frames of history of the "full_history" column (60)
+    int full_history = kMotionWindow;    // frames of history of the "full_history" column (60; --min-history)
+    Averaging averaging = Averaging::Frames;  // --average per-frame | per-sequence
+    // FID_k / Div_k (kinetic_features.hpp): the kMotionWindow-frame windows ending at frames t >= 59 with
+    // t % feature_stride == 0, of the head-aligned predicted and the true world positions; 0 = off.
+    int feature_stride = 1;
     bool keep_predictions = false;       // keep every sequence's predicted motion in the result
     // Called after each sequence (done, total, name); may be empty.
     std::function<void(size_t, size_t, const std::string&)> progress;
@@ -208,7 +215,8 @@ struct SequencePrediction {
 struct ModelResult {
     std::string name;
     MetricsReport all;           // every frame
-    MetricsReport full_history;  // frames with a full 60-frame history
+    MetricsReport full_history;  // frames with a full history (EvalOptions::full_history frames)
+    FeatureDistribution kinetic; // FID_k and Div_k over the 60-frame windows
     std::vector<SequencePrediction> predictions;  // when keep_predictions
 };
 
@@ -216,7 +224,10 @@ inline ModelResult evaluate(const std::string& name, const Predictor& predictor,
                             const body::Skeleton& skeleton, const EvalOptions& options = {}) {
     if (!predictor) fail("eval: model '", name, "' has no predictor");
     if (seqs.empty()) fail("eval: model '", name, "': no sequences to evaluate");
-    MetricsAccumulator all, full;
+    if (options.full_history < 1) fail("eval: the full-history length must be >= 1 frame, got ", options.full_history);
+    if (options.feature_stride < 0) fail("eval: feature_stride must be >= 0, got ", options.feature_stride);
+    MetricsAccumulator all(options.averaging), full(options.averaging);
+    std::vector<Eigen::VectorXd> kin_pred, kin_true;
     ModelResult r;
     r.name = name;
     for (size_t i = 0; i < seqs.size(); ++i) {
@@ -238,12 +249,35 @@ inline ModelResult evaluate(const std::string& name, const Predictor& predictor,
         }
         all.add(fm);
         full.add(fm, full_history_mask(s.frames(), options.full_history));
+        if (options.feature_stride > 0) {
+            const int64_t W = kMotionWindow, frame = kNumJoints * 3;
+            for (int64_t t = W - 1; t < s.frames(); ++t)
+                if (t % options.feature_stride == 0) {
+                    kin_pred.push_back(kinetic_features(pred.positions.data() + (t - W + 1) * frame, W, s.fps));
+                    kin_true.push_back(kinetic_features(s.truth.positions.data() + (t - W + 1) * frame, W, s.fps));
+                }
+        }
         if (options.keep_predictions) r.predictions.push_back({s.name, std::move(pred)});
         if (options.progress) options.progress(i + 1, seqs.size(), s.name);
     }
     r.all = all.report();
     r.full_history = full.report();
+    r.kinetic = feature_distribution(kin_pred, kin_true);
     return r;
+}
+
+// One line per model: FID_k and Div_k over the 60-frame windows (and the true motion's Div_k).
+inline void print_feature_distributions(std::ostream& os, const std::vector<ModelResult>& results) {
+    auto num = [](const std::optional<double>& v, int prec) {
+        if (!v) return std::string("n/a");
+        char b[32];
+        std::snprintf(b, sizeof b, "%.*f", prec, *v);
+        return std::string(b);
+    };
+    os << "Kinetic features (no network; docs/metrics.md): FID_k, Div_k (predicted / true), 60-frame windows\n";
+    for (const auto& r : results)
+        os << "  " << r.name << ": FID_k " << num(r.kinetic.fid, 3) << ", Div_k " << num(r.kinetic.diversity, 3) << " / "
+           << num(r.kinetic.diversity_true, 3) << " (" << r.kinetic.windows << " windows)\n";
 }
 
 }  // namespace sparsepose::eval

@@ -6,12 +6,13 @@
 //
 //   { "format": "sparsepose-config", "version": 1, "name": "small", "seed": 1, "body": "neutral",
 //     "window": 60,
-//     "model": { "prior":  {"d_model", "layers", "heads", "feedforward", "dropout", "activation"},
+//     "model": { "prior_type": "motionclip" | "actor_vae",
+//                "prior":  {"d_model", "layers", "heads", "feedforward", "dropout", "activation"},
 //                "sparse": {the same keys},
 //                "embedding_dim": 64,
 //                "sequence": {"hidden", "layers", "dropout", "motion_embedding"} },
 //     "loss":  { "rot", "pos", "vel", "motion", "prior_rot", "prior_pos", "prior_vel", "clip_text",
-//                "clip_image", "sparse_latent", "sparse_recon", "warmup" },
+//                "clip_image", "sparse_latent", "sparse_recon", "kl", "warmup" },
 //     "train": { ... } }
 //
 // Strictness: "format" and "version" are required; every other field is optional and defaults to the
@@ -66,7 +67,14 @@ struct SequenceConfig {
     bool motion_embedding = true;  // false: the "No Motion Prior" ablation (input X_t only, 54 wide)
 };
 
+// The motion prior's kind: MotionCLIP's auto-encoder (one latent token; the paper's prior) or, for
+// Table 4's "With a Different Motion Prior", an ACTOR-style VAE (mu and sigma tokens, z = mu + sigma eps
+// while training the prior, mu everywhere else; loss.kl weighs its KL term).
+enum class PriorType { motionclip, actor_vae };
+inline const char* prior_type_name(PriorType t) { return t == PriorType::actor_vae ? "actor_vae" : "motionclip"; }
+
 struct ModelConfig {
+    PriorType prior_type = PriorType::motionclip;
     TransformerConfig prior;
     TransformerConfig sparse;
     int64_t embedding_dim = 64;  // E_t = Linear(d_model -> embedding_dim)(M*_t)
@@ -91,6 +99,7 @@ struct LossConfig {
     double clip_image = 0.01;
     double sparse_latent = 1.0;
     double sparse_recon = 0.0;
+    double kl = 0.0;  // prior stage, prior_type actor_vae: weight of the KL term (ACTOR: 1e-5)
     int64_t warmup = 8;
 };
 
@@ -152,6 +161,10 @@ inline SequenceConfig parse_sequence(JsonObjectReader r) {
 
 inline ModelConfig parse_model(JsonObjectReader r) {
     ModelConfig m;
+    const std::string type = r.text("prior_type", prior_type_name(m.prior_type));
+    if (type != "motionclip" && type != "actor_vae")
+        r.fail_at("prior_type", "unknown prior type '", type, "' (expected motionclip or actor_vae)");
+    m.prior_type = type == "actor_vae" ? PriorType::actor_vae : PriorType::motionclip;
     m.prior = parse_transformer(r.object("prior"));
     m.sparse = parse_transformer(r.object("sparse"));
     if (m.sparse.d_model != m.prior.d_model)
@@ -181,6 +194,7 @@ inline LossConfig parse_loss(JsonObjectReader r, int64_t window) {
     coef("clip_image", c.clip_image);
     coef("sparse_latent", c.sparse_latent);
     coef("sparse_recon", c.sparse_recon);
+    coef("kl", c.kl);
     c.warmup = r.integer("warmup", c.warmup);
     if (c.warmup < 0 || c.warmup >= window)
         r.fail_at("warmup", c.warmup, " must be in [0, window) = [0, ", window, ") (some frames must count)");
@@ -224,6 +238,8 @@ inline Config parse_config(const nlohmann::json& j, const std::string& file) {
     if (c.window < 2 || c.window > kMaxWindow) r.fail_at("window", c.window, " must be in [2, ", kMaxWindow, "]");
     c.model = detail::parse_model(r.object("model"));
     c.loss = detail::parse_loss(r.object("loss"), c.window);
+    if (c.loss.kl > 0 && c.model.prior_type != PriorType::actor_vae)
+        fail(file, ": loss.kl: ", c.loss.kl, " needs model.prior_type \"actor_vae\" (the MotionCLIP prior has no KL term)");
     if (const nlohmann::json* t = r.raw("train")) {
         if (!t->is_object()) r.fail_at("train", "must be a JSON object, got ", JsonObjectReader::describe(*t));
         c.train = *t;
@@ -255,7 +271,8 @@ inline nlohmann::json to_json(const SequenceConfig& c) {
     return {{"hidden", c.hidden}, {"layers", c.layers}, {"dropout", c.dropout}, {"motion_embedding", c.motion_embedding}};
 }
 inline nlohmann::json to_json(const ModelConfig& m) {
-    return {{"prior", to_json(m.prior)},
+    return {{"prior_type", prior_type_name(m.prior_type)},
+            {"prior", to_json(m.prior)},
             {"sparse", to_json(m.sparse)},
             {"embedding_dim", m.embedding_dim},
             {"sequence", to_json(m.sequence)}};
@@ -272,6 +289,7 @@ inline nlohmann::json to_json(const LossConfig& c) {
             {"clip_image", c.clip_image},
             {"sparse_latent", c.sparse_latent},
             {"sparse_recon", c.sparse_recon},
+            {"kl", c.kl},
             {"warmup", c.warmup}};
 }
 // The whole config (train part included, as it was read).

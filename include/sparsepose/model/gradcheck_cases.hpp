@@ -225,6 +225,40 @@ inline void add_model_gradcheck_cases(std::vector<GradcheckCase>& table) {
     prior_forward("encode + decode, 2 layers each, d 8, T 6", 2, 0.0, false);
     prior_forward("1 layer, dropout 0.2 (training)", 1, 0.2, true);
 
+    // ---- the ACTOR-style VAE prior (Table 4): KL term, mu / sigma tokens, reparameterized z ----
+    table.push_back(model_case("kl_loss", "mu, logvar [3, 5]",
+                               [](Rng& r) { return GcInputs{{"mu", random_tensor(r, Shape{3, 5})}, {"logvar", random_tensor(r, Shape{3, 5})}}; },
+                               [](const GcVars& v) { return kl_loss(v[0], v[1]); }, 15, 3));
+    auto vae_prior = [&table, sk](const char* label, bool training, bool objective) {
+        auto h = std::make_shared<PriorH>();
+        auto make = [h, training](Rng& r) {
+            ModelConfig m = detail::tiny_model(1, training ? 0.1 : 0.0);
+            m.prior_type = PriorType::actor_vae;
+            h->model = std::make_unique<MotionPrior<double>>(m, 6, 3);
+            h->model->set_training(training);
+            GcInputs in{{"motion", detail::random_poses(r, Shape{2, 6, kPoseDim})}};
+            detail::randomize_parameters(h->model->store(), r, &in);
+            return in;
+        };
+        auto fn = [h, sk, objective](const GcVars& v) {
+            h->model->store().rng().reseed(99);  // the same dropout masks and eps in every evaluation
+            if (objective) {
+                LossConfig l;
+                l.kl = 0.3;  // large enough to matter in the check
+                return prior_objective(*h->model, v[0], detail::some_frames(2, 6), sk, l).total;
+            }
+            const PriorOutput<double> o = h->model->forward(v[0]);
+            return concat(std::vector<Var<double>>{reshape(o.latent, Shape{o.latent.numel()}),
+                                                   reshape(o.logvar, Shape{o.logvar.numel()}),
+                                                   reshape(o.recon, Shape{o.recon.numel()})},
+                          0);
+        };
+        table.push_back(model_case(objective ? "prior_objective" : "model.MotionPrior", label, make, fn, 3, 4, kWholeModelAtol));
+    };
+    vae_prior("actor_vae: mu + sigma tokens, z = mu + sigma eps (training, dropout 0.1), d 8, T 6", true, false);
+    vae_prior("actor_vae eval mode (decodes mu)", false, false);
+    vae_prior("actor_vae + KL 0.3 (training), B 2, T 6", true, true);
+
     using SparseH = detail::Holder<SparseMotionEncoder<double>>;
     {
         auto h = std::make_shared<SparseH>();

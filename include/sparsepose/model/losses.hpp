@@ -23,6 +23,7 @@
 //   clip_loss            Eq. 9-10, 12-13: 1 - cos(c, M) for CLIP targets c (constants) and latents M
 //   latent_matching_loss 1 - cos(M*, M) with M the frozen full encoder's latent (a constant): the sparse
 //                        encoder's loss when no CLIP targets exist
+//   kl_loss              KL(N(mu, sigma^2) || N(0, I)) of the VAE prior's latent (Table 4's ACTOR prior)
 //   motion_loss          Eq. 14: 1 - cos(E(GS(pred)), E(GS(true))) with E the frozen full motion encoder and
 //                        GS the Gram-Schmidt normalisation of the 6D (rot6d -> matrix -> rot6d); gradients
 //                        flow through E to pred, E's parameters must be frozen and its store in eval mode
@@ -32,7 +33,8 @@
 // the CLIP terms, when the batch carries targets of that kind):
 //   prior_objective     Eq. 8: prior_rot L_rot + prior_pos L_pos + prior_vel L_vel (recon of the input
 //                       window through encoder and decoder) + clip_text L_text + clip_image L_image
-//                       terms: rot, pos, vel, clip_text, clip_image
+//                       (+ kl kl_loss for the VAE prior, prior_type actor_vae)
+//                       terms: rot, pos, vel, clip_text, clip_image, kl
 //   sparse_objective    sparse_latent (1 - cos(M*, M_full)) over the windows WITHOUT CLIP targets (M_full:
 //                       the frozen prior's encoder on the true motion of the window)
 //                       + sparse_recon (prior_rot L_rot + prior_pos L_pos + prior_vel L_vel) of the frozen
@@ -250,6 +252,20 @@ Var<T> motion_loss(const MotionEncoder<T>& encoder, const Var<T>& pred, const Va
     return cosine_loss(encoder.forward(normalize_rot6d(pred)), encoder.forward(normalize_rot6d(truth)), weight);
 }
 
+// op: kl_loss
+// mu, logvar: [B, D]  ->  []   KL(N(mu, exp(logvar)) || N(0, I)) of a VAE latent (ACTOR's prior, Table 4):
+//   mean over b of -1/2 sum_d (1 + logvar_bd - mu_bd^2 - exp(logvar_bd))
+// (summed over the latent dimensions, averaged over the windows, so its weight loss.kl does not depend on
+// the batch size)
+template <class T>
+Var<T> kl_loss(const Var<T>& mu, const Var<T>& logvar) {
+    if (mu.rank() != 2 || mu.shape() != logvar.shape() || mu.dim(0) < 1)
+        fail("kl_loss: needs mu and logvar [B, D] of one shape, got ", detail::shapes_str(mu.shape(), logvar.shape()));
+    const Var<T> one = Var<T>::constant(Tensor<T>::full(mu.shape(), T(1)));
+    const Var<T> inner = sub(add(one, logvar), add(mul(mu, mu), exp(logvar)));  // [B, D]
+    return scale(mean(sum(inner, 1), 0), T(-0.5));
+}
+
 // ---- objectives ----------------------------------------------------------------------------------------
 
 template <class T>
@@ -338,6 +354,7 @@ LossTerms<T> prior_objective(const MotionPrior<T>& prior, const Var<T>& motion, 
     detail::add_reconstruction_terms(out, "", o.recon, motion, mask, skeleton, loss.prior_rot, loss.prior_pos,
                                      loss.prior_vel);
     detail::add_clip_terms(out, o.latent, clip, loss);
+    if (o.logvar.defined() && loss.kl > 0) out.push("kl", loss.kl, kl_loss(o.latent, o.logvar));
     detail::finish_terms(out, "prior_objective");
     return out;
 }
@@ -394,8 +411,9 @@ LossTerms<T> sparse_objective(const SparseMotionEncoder<T>& encoder, const Motio
 // x: [B, S, 54] normalized sparse signals  latents: [B, S, D] (undefined for No Motion Prior)
 // truth: [B, S, 132] true local 6D  real: [B, S] (1 = real frame, 0 = padding)
 // motion_encoder: the frozen full motion encoder (needed when loss.motion > 0; nullptr otherwise)
-template <class T>
-LossTerms<T> sequence_objective(const SequenceModel<T>& model,
+// Model: SequenceModel<T>, or anything with its forward(x, latents) (the finetuning run's layers).
+template <class T, class Model>
+LossTerms<T> sequence_objective(const Model& model,
                                 const typename std::common_type<MotionEncoder<T>>::type* motion_encoder, const Var<T>& x,
                                 const Var<T>& latents, const Tensor<T>& truth, const Tensor<T>& real,
                                 const body::Skeleton& skeleton, const LossConfig& loss) {

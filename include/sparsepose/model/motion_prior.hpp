@@ -11,7 +11,14 @@
 //   encoder.input.weight, encoder.latent_token, encoder.encoder.layers.0.self_attn.in_proj_weight,
 //   decoder.decoder.layers.0.multihead_attn.in_proj_weight, decoder.output.weight.
 // Construction: MotionPrior(cfg) seeds the init with cfg.seed; (model, window, seed) for other seeds.
+//
+// prior_type actor_vae (Table 4 "With a Different Motion Prior", ACTOR's VAE): the encoder has mu and
+// sigma tokens (MotionEncoder with 2 latent tokens, parameter encoder.sigma_token added); forward() in
+// training mode decodes the reparameterized z = mu + exp(logvar / 2) * eps, eps ~ N(0, I) drawn from the
+// store's generator, and returns mu and logvar for the KL term (model::kl_loss); in eval mode it decodes
+// mu. encode() is mu in both modes: the sparse encoder, the motion loss and Motion Distance read mu.
 #include <memory>
+#include <tuple>
 
 #include "config.hpp"
 #include "model_base.hpp"
@@ -24,6 +31,7 @@ template <class T>
 struct PriorOutput {
     Var<T> latent;  // [B, D]
     Var<T> recon;   // [B, T, 132]
+    Var<T> logvar;  // [B, D], the VAE prior only (undefined otherwise)
 };
 
 template <class T>
@@ -32,7 +40,8 @@ public:
     static constexpr const char* kKind = "motion_prior";
 
     MotionPrior(const ModelConfig& m, int64_t window, uint64_t seed) : ModelBase<T>(kKind, seed), cfg_(m.prior) {
-        encoder_ = std::make_unique<MotionEncoder<T>>(this->store(), "encoder.", kPoseDim, m.prior, window);
+        vae_ = m.prior_type == PriorType::actor_vae;
+        encoder_ = std::make_unique<MotionEncoder<T>>(this->store(), "encoder.", kPoseDim, m.prior, window, vae_ ? 2 : 1);
         decoder_ = std::make_unique<MotionDecoder<T>>(this->store(), "decoder.", m.prior, window, kPoseDim);
         this->finish_construction();
     }
@@ -42,10 +51,22 @@ public:
     Var<T> decode(const Var<T>& latent, int64_t frames) const { return decoder_->forward(latent, frames); }
     PriorOutput<T> forward(const Var<T>& motion) const {
         PriorOutput<T> out;
-        out.latent = encode(motion);
-        out.recon = decode(out.latent, motion.dim(1));
+        if (!vae_) {
+            out.latent = encode(motion);
+            out.recon = decode(out.latent, motion.dim(1));
+            return out;
+        }
+        std::tie(out.latent, out.logvar) = encoder_->forward_stats(motion);
+        Var<T> z = out.latent;
+        if (this->training()) {  // reparameterization: z = mu + sigma * eps
+            Tensor<T> eps(out.latent.shape());
+            for (int64_t i = 0; i < eps.numel(); ++i) eps.data()[i] = static_cast<T>(this->store().rng().normal());
+            z = add(out.latent, mul(exp(scale(out.logvar, T(0.5))), Var<T>::constant(eps)));
+        }
+        out.recon = decode(z, motion.dim(1));
         return out;
     }
+    bool is_vae() const { return vae_; }
 
     // Inference (no recording, eval mode for the call): motion [B, T, 132] -> M [B, D].
     Tensor<T> encode_inference(const Tensor<T>& motion) const {
@@ -62,6 +83,7 @@ public:
 
 private:
     TransformerConfig cfg_;
+    bool vae_ = false;
     std::unique_ptr<MotionEncoder<T>> encoder_;
     std::unique_ptr<MotionDecoder<T>> decoder_;
 };

@@ -29,26 +29,23 @@
 
 namespace sparsepose::model {
 
+// The sequence model's layers on any store under a prefix: SequenceModel (prefix "") and the finetuning
+// run of Table 4 (train/train_finetune.hpp, prefix "sequence.", beside the sparse encoder it trains).
 template <class T>
-class SequenceModel : public ModelBase<T> {
+class SequenceLayers {
 public:
-    static constexpr const char* kKind = "sequence_model";
-
-    // latent_dim: D of the sparse encoder (ModelConfig::sparse.d_model).
-    SequenceModel(const ModelConfig& m, uint64_t seed)
-        : ModelBase<T>(kKind, seed), cfg_(m.sequence), latent_dim_(m.sparse.d_model), emb_dim_(m.embedding_dim) {
+    SequenceLayers(nn::ParameterStore<T>& store, const std::string& prefix, const ModelConfig& m)
+        : cfg_(m.sequence), latent_dim_(m.sparse.d_model), emb_dim_(m.embedding_dim) {
         if (cfg_.motion_embedding)
-            embedding_ = std::make_unique<nn::Linear<T>>(this->store(), "embedding.", latent_dim_, emb_dim_);
+            embedding_ = std::make_unique<nn::Linear<T>>(store, prefix + "embedding.", latent_dim_, emb_dim_);
         nn::LstmConfig lc;
         lc.input_size = kSparseDim + (cfg_.motion_embedding ? emb_dim_ : 0);
         lc.hidden_size = cfg_.hidden;
         lc.num_layers = cfg_.layers;
         lc.dropout = cfg_.dropout;
-        lstm_ = std::make_unique<nn::LSTM<T>>(this->store(), "lstm.", lc);
-        head_ = std::make_unique<nn::Linear<T>>(this->store(), "head.", cfg_.hidden, kPoseDim);
-        this->finish_construction();
+        lstm_ = std::make_unique<nn::LSTM<T>>(store, prefix + "lstm.", lc);
+        head_ = std::make_unique<nn::Linear<T>>(store, prefix + "head.", cfg_.hidden, kPoseDim);
     }
-    explicit SequenceModel(const Config& c) : SequenceModel(c.model, c.seed) {}
 
     // x: [B, S, 54]; latents: [B, S, D] (undefined for the ablation) -> [B, S, 132]
     Var<T> forward(const Var<T>& x, const Var<T>& latents = Var<T>()) const {
@@ -70,14 +67,6 @@ public:
         return head_->forward(lstm_->forward(input).y);
     }
 
-    // Inference (no recording, eval mode for the call): x [B, S, 54], latents [B, S, D] (undefined for the
-    // ablation) -> [B, S, 132]. The causal prediction of a window's last frame is row S - 1.
-    Tensor<T> infer(const Tensor<T>& x, const Tensor<T>& latents = Tensor<T>()) const {
-        NoGradGuard no_grad;
-        TrainingModeGuard<T> eval(this->store(), false);
-        return forward(Var<T>::constant(x), latents.defined() ? Var<T>::constant(latents) : Var<T>()).value();
-    }
-
     bool uses_motion_embedding() const { return cfg_.motion_embedding; }
     int64_t latent_dim() const { return latent_dim_; }
     int64_t embedding_dim() const { return emb_dim_; }
@@ -89,6 +78,37 @@ private:
     std::unique_ptr<nn::Linear<T>> embedding_;
     std::unique_ptr<nn::LSTM<T>> lstm_;
     std::unique_ptr<nn::Linear<T>> head_;
+};
+
+template <class T>
+class SequenceModel : public ModelBase<T> {
+public:
+    static constexpr const char* kKind = "sequence_model";
+
+    // latent_dim: D of the sparse encoder (ModelConfig::sparse.d_model).
+    SequenceModel(const ModelConfig& m, uint64_t seed) : ModelBase<T>(kKind, seed), layers_(this->store(), "", m) {
+        this->finish_construction();
+    }
+    explicit SequenceModel(const Config& c) : SequenceModel(c.model, c.seed) {}
+
+    // x: [B, S, 54]; latents: [B, S, D] (undefined for the ablation) -> [B, S, 132]
+    Var<T> forward(const Var<T>& x, const Var<T>& latents = Var<T>()) const { return layers_.forward(x, latents); }
+
+    // Inference (no recording, eval mode for the call): x [B, S, 54], latents [B, S, D] (undefined for the
+    // ablation) -> [B, S, 132]. The causal prediction of a window's last frame is row S - 1.
+    Tensor<T> infer(const Tensor<T>& x, const Tensor<T>& latents = Tensor<T>()) const {
+        NoGradGuard no_grad;
+        TrainingModeGuard<T> eval(this->store(), false);
+        return forward(Var<T>::constant(x), latents.defined() ? Var<T>::constant(latents) : Var<T>()).value();
+    }
+
+    bool uses_motion_embedding() const { return layers_.uses_motion_embedding(); }
+    int64_t latent_dim() const { return layers_.latent_dim(); }
+    int64_t embedding_dim() const { return layers_.embedding_dim(); }
+    const SequenceConfig& config() const { return layers_.config(); }
+
+private:
+    SequenceLayers<T> layers_;
 };
 
 }  // namespace sparsepose::model

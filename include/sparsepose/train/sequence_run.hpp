@@ -2,8 +2,8 @@
 // Opening a finished sequence-stage run together with the sparse encoder run it was trained with; shared by
 // `sparsepose eval` and `sparsepose export` (one resolution and CRC check, not two copies).
 //
-// The sparse encoder run (unless it is the No Motion Prior ablation) is the "inputs.sparse" path of
-// RUN_DIR/run.json (as given to `sparsepose train seq --sparse`; tried as given, then relative to RUN_DIR's
+// The sparse encoder run (unless it is the No Motion Prior ablation) is RUN_DIR/<"finetuned_sparse"> for a
+// finetuned-encoder run (train_finetune.hpp), else the "inputs.sparse" path of RUN_DIR/run.json (as given to `sparsepose train seq --sparse`; tried as given, then relative to RUN_DIR's
 // parent), checked against the "sparse_model_crc32" of the run's weights; or an explicit override (then the
 // CRC is not checked: the caller chose the encoder). `who` starts every message ("eval", "export").
 #include <filesystem>
@@ -25,6 +25,13 @@ inline std::string resolve_sparse_run(const std::string& run_dir, const std::str
     if (!std::filesystem::exists(run_json))
         fail(who, ": run ", run_dir, " has no ", kRunFile, " naming its sparse encoder run; give --sparse RUN_DIR");
     const nlohmann::json j = read_json_file(run_json);
+    // A finetuned-encoder run (train_finetune.hpp) carries its own trained sparse encoder.
+    if (j.contains("finetuned_sparse") && j["finetuned_sparse"].is_string()) {
+        const std::string own = run_dir + "/" + j["finetuned_sparse"].get<std::string>();
+        if (!std::filesystem::exists(own + "/" + kModelFile))
+            fail(who, ": ", run_json, " names its finetuned sparse encoder ", own, ", which has no ", kModelFile);
+        return own;
+    }
     std::string s;
     if (j.contains("inputs") && j["inputs"].is_object() && j["inputs"].value("sparse", std::string()) != "")
         s = j["inputs"]["sparse"].get<std::string>();

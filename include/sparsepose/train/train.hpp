@@ -13,6 +13,7 @@
 //   5. the stage task (sequence stage: the latent cache) and the loop (trainer.hpp)
 // Stages and what they need: prior: nothing; sparse: --prior; seq: --prior when loss.motion > 0,
 // --sparse when model.sequence.motion_embedding is true (a run given but not needed is ignored, noted).
+// train.sequence.finetune_sparse: the sequence stage trains the sparse encoder too (train_finetune.hpp).
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -26,6 +27,7 @@
 #include "stage_data.hpp"
 #include "train_config.hpp"
 #include "train_prior.hpp"
+#include "train_finetune.hpp"
 #include "train_sequence.hpp"
 #include "train_sparse.hpp"
 #include "trainer.hpp"
@@ -134,6 +136,8 @@ inline TrainResult run(const TrainOptions& o) {
     std::unique_ptr<StageTask> task;
     if (o.stage == Stage::prior) task = std::make_unique<PriorTask>(config, sc, data, clip.get());
     else if (o.stage == Stage::sparse) task = std::make_unique<SparseTask>(config, sc, data, *prior_run, clip.get());
+    else if (sc.finetune_sparse)
+        task = std::make_unique<FinetuneTask>(config, sc, data, prior_run ? &*prior_run : nullptr, *sparse_run);
     else
         task = std::make_unique<SequenceTask>(config, sc, data, prior_run ? &*prior_run : nullptr,
                                               sparse_run ? &*sparse_run : nullptr,
@@ -155,6 +159,16 @@ inline TrainResult run(const TrainOptions& o) {
     r.run_dir = o.out_dir;
     r.threads = threads;
     r.loop = run_training_loop(*task, lo);
+    if (r.loop.finished && sc.finetune_sparse && o.stage == Stage::sequence) {
+        // The combined model -> a plain sequence model and the finetuned sparse encoder (train_finetune.hpp).
+        std::map<std::string, std::string> meta = lo.model_metadata;
+        meta["stage"] = stage_name(o.stage);
+        meta["steps"] = std::to_string(r.loop.steps);
+        meta["epochs"] = std::to_string(sc.epochs);
+        meta["sparse_start_crc32"] = meta["sparse_model_crc32"];
+        static_cast<const FinetuneTask&>(*task).write_split_models(o.out_dir, meta);
+        out << "finetuned sparse encoder -> " << o.out_dir << "/" << kFinetunedSparseDir << "/" << kModelFile << "\n";
+    }
     return r;
 }
 

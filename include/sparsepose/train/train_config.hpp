@@ -6,7 +6,7 @@
 //     "prior":    {"epochs", "batch", "lr", "optimizer", "weight_decay", "schedule", "clip_grad_norm",
 //                  "window_stride", "checkpoint_every", "validate", "augment": {"yaw", "offset_m"}},
 //     "sparse":   {the same keys},
-//     "sequence": {the same keys except augment.offset_m, plus "latent_yaw_copies"} }
+//     "sequence": {the same keys except augment.offset_m, plus "latent_yaw_copies", "finetune_sparse"} }
 //
 // Every key is optional and defaults to the paper's setting of that stage (the *_defaults() below;
 // shared/reference/mpsspe_code.md section 5 for the sequence model, MotionCLIP's paper_model for the
@@ -72,6 +72,9 @@ struct StageConfig {
     bool validate = true;           // a validation loss at the end of every epoch
     AugmentConfig augment;
     int64_t latent_yaw_copies = 8;  // sequence stage: yaw angles the sparse latents are cached at
+    // sequence stage, Table 4 "With Finetuned Motion Prior": the sparse encoder (initialized from --sparse)
+    // is trained with the sequence model, its latents computed per window (no cache; train_finetune.hpp)
+    bool finetune_sparse = false;
 
     // The learning rate of epoch e (0-based).
     double lr_at(int64_t epoch) const {
@@ -201,6 +204,7 @@ inline StageConfig parse_stage_config(JsonObjectReader r, const StageConfig& def
     if (stage == Stage::sequence) {
         c.latent_yaw_copies = positive_int(r, "latent_yaw_copies", def.latent_yaw_copies);
         if (c.latent_yaw_copies > 360) r.fail_at("latent_yaw_copies", c.latent_yaw_copies, " is more than 360 copies");
+        c.finetune_sparse = r.boolean("finetune_sparse", def.finetune_sparse);
     }
     r.finish();
     return c;

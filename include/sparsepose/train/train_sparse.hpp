@@ -41,6 +41,10 @@ inline void check_run_matches(const RunModel& run, const std::string& option, co
 // Throws unless a finished prior run fits the config (window, body, model.prior sizes).
 inline void check_prior_run(const RunModel& run, const std::string& option, const model::Config& config) {
     check_run_matches(run, option, config);
+    if (run.config.model.prior_type != config.model.prior_type)
+        fail(option, " ", run.dir, " is a ", model::prior_type_name(run.config.model.prior_type), " prior but ",
+             config.file.empty() ? std::string("the config") : config.file, " says model.prior_type ",
+             model::prior_type_name(config.model.prior_type));
     if (model::to_json(run.config.model.prior) != model::to_json(config.model.prior))
         fail(option, " ", run.dir, " was trained with model.prior ", model::to_json(run.config.model.prior).dump(), " but ",
              config.file.empty() ? std::string("the config") : config.file, " says model.prior ",
