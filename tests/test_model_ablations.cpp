@@ -176,3 +176,79 @@ TEST_CASE("Table 4 training paths on the tiny dataset: VAE prior chain, finetune
     REQUIRE(res.size() == 4);
     fs::remove_all(dir);
 }
+
+TEST_CASE("keep = best_validation: the lowest-validation epoch's weights become model.safetensors, best.json says which") {
+    using namespace train_test;
+    const std::string dir = tmp_dir("keep_best");
+    const std::string data = tiny_dataset(dir);
+    std::ostringstream log;
+    const std::string cfg = tiny_config(dir, "best", [](nlohmann::json& j) {
+        j["train"]["prior"]["epochs"] = 4;
+        j["train"]["prior"]["lr"] = 0.05;  // large steps: the validation loss moves (not necessarily down)
+        j["train"]["prior"]["keep"] = "best_validation";
+    });
+    const train::TrainResult r = train::run(options(train::Stage::prior, cfg, data, dir + "/prior", log));
+    REQUIRE(r.loop.finished);
+    REQUIRE(fs::exists(dir + "/prior/best.json"));
+    const nlohmann::json best = test_model_ablations::read_json(dir + "/prior/best.json");
+    // The kept epoch has the lowest validation total of the log.
+    double lowest = 1e300;
+    int64_t lowest_epoch = -1;
+    for (const auto& rec : train::read_log(dir + "/prior/log.jsonl"))
+        if (rec["kind"] == "validation" && rec["loss"]["total"].get<double>() < lowest) {
+            lowest = rec["loss"]["total"].get<double>();
+            lowest_epoch = rec["epoch"].get<int64_t>() + 1;
+        }
+    CHECK(best["epoch"].get<int64_t>() == lowest_epoch);
+    CHECK(best["validation_total"].get<double>() == doctest::Approx(lowest));
+    CHECK(read_bytes(dir + "/prior/model.safetensors") == read_bytes(dir + "/prior/best.safetensors"));
+    CHECK(has(log.str(), "kept the weights of epoch " + std::to_string(lowest_epoch)));
+    // Errors: an unknown choice, and best_validation without validation.
+    const std::string bad = tiny_config(dir, "bad", [](nlohmann::json& j) { j["train"]["sequence"]["keep"] = "best"; });
+    CHECK(has(error_of([&] { train::run(options(train::Stage::prior, bad, data, dir + "/x", log)); }),
+              "train.sequence.keep: unknown choice 'best' (expected last or best_validation)"));
+    const std::string bad2 = tiny_config(dir, "bad2", [](nlohmann::json& j) {
+        j["train"]["sparse"]["keep"] = "best_validation";
+        j["train"]["sparse"]["validate"] = false;
+    });
+    CHECK(has(error_of([&] { train::run(options(train::Stage::prior, bad2, data, dir + "/y", log)); }),
+              "train.sparse.keep: best_validation needs validate = true"));
+    fs::remove_all(dir);
+}
+
+TEST_CASE("eval options on the command line: --legs-set, --average, --min-history, kinetic JSON") {
+    using namespace train_test;
+    const std::string dir = tmp_dir("eval_options");
+    const std::string data = tiny_dataset(dir);
+    std::ostringstream log;
+    const std::string cfg = dir + "/nomp.json";
+    write_json(cfg, model::ablation_config(test_model_ablations::read_json(kRepo + "/configs/tiny.json"), "no_motion_prior"));
+    REQUIRE(train::run(options(train::Stage::sequence, cfg, data, dir + "/seq", log)).loop.finished);
+    auto eval_json = [&](const std::vector<std::string>& extra, const std::string& name) {
+        std::vector<std::string> a = {"--run", dir + "/seq", "--data", data, "--split", "validation", "--quiet",
+                                      "--json", dir + "/" + name + ".json"};
+        a.insert(a.end(), extra.begin(), extra.end());
+        REQUIRE(cli::eval_command().run(a) == 0);
+        return test_model_ablations::read_json(dir + "/" + name + ".json")["models"][0];
+    };
+    const nlohmann::json base = eval_json({}, "base");
+    const nlohmann::json paper = eval_json({"--legs-set", "paper-code", "--min-history", "30"}, "paper");
+    CHECK(base["metrics"]["mpjpe_cm"] == paper["metrics"]["mpjpe_cm"]);
+    CHECK(base["metrics"]["legs_mpjpe_cm"] != paper["metrics"]["legs_mpjpe_cm"]);  // another joint set
+    // The validation sequence has 58 frames: no frame has 60 frames of history, 28 have 30.
+    CHECK(base["full_history_frames"] == 0);
+    CHECK(paper["full_history_frames"] == 58 - 29);
+    // One validation sequence: per-sequence and per-frame averages agree.
+    const nlohmann::json seqavg = eval_json({"--average", "per-sequence"}, "seq");
+    CHECK(seqavg["metrics"]["mpjpe_cm"].get<double>() == doctest::Approx(base["metrics"]["mpjpe_cm"].get<double>()));
+    // Kinetic features: no 60-frame window in a 58-frame sequence.
+    CHECK(base["kinetic"]["windows"] == 0);
+    CHECK(base["kinetic"]["fid_k"].is_null());
+    CHECK(has(error_of([&] { cli::eval_command().run({"--run", dir + "/seq", "--data", data, "--legs-set", "hips"}); }),
+              "--legs-set must be knees-ankles or paper-code, got 'hips'"));
+    CHECK(has(error_of([&] { cli::eval_command().run({"--run", dir + "/seq", "--data", data, "--average", "mean"}); }),
+              "--average must be per-frame or per-sequence"));
+    CHECK(has(error_of([&] { cli::eval_command().run({"--run", dir + "/seq", "--data", data, "--min-history", "0"}); }),
+              "--min-history must be >= 1 frame"));
+    fs::remove_all(dir);
+}

@@ -58,6 +58,7 @@ inline nlohmann::json demo_config_json(const std::string& path, bool quick, bool
             st["epochs"] = 1;
             st["window_stride"] = 30;
             st["validate"] = false;
+            st["keep"] = "last";  // no validation to choose by
             if (std::string(s) == "sequence") st["latent_yaw_copies"] = 1;
         }
         j["name"] = j.value("name", std::string("config")) + "-quick";

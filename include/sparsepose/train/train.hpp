@@ -166,6 +166,8 @@ inline TrainResult run(const TrainOptions& o) {
         meta["steps"] = std::to_string(r.loop.steps);
         meta["epochs"] = std::to_string(sc.epochs);
         meta["sparse_start_crc32"] = meta["sparse_model_crc32"];
+        if (sc.keep_best && std::filesystem::exists(o.out_dir + "/" + kBestModelFile))
+            model::load_model(o.out_dir + "/" + kBestModelFile, task->model());  // the kept weights, then split
         static_cast<const FinetuneTask&>(*task).write_split_models(o.out_dir, meta);
         out << "finetuned sparse encoder -> " << o.out_dir << "/" << kFinetunedSparseDir << "/" << kModelFile << "\n";
     }

@@ -4,7 +4,7 @@
 //
 //   "train": {
 //     "prior":    {"epochs", "batch", "lr", "optimizer", "weight_decay", "schedule", "clip_grad_norm",
-//                  "window_stride", "checkpoint_every", "validate", "augment": {"yaw", "offset_m"}},
+//                  "window_stride", "checkpoint_every", "validate", "keep", "augment": {"yaw", "offset_m"}},
 //     "sparse":   {the same keys},
 //     "sequence": {the same keys except augment.offset_m, plus "latent_yaw_copies", "finetune_sparse"} }
 //
@@ -70,6 +70,9 @@ struct StageConfig {
     int64_t window_stride = 1;      // training windows end every `window_stride` frames
     int64_t checkpoint_every = 1000;  // steps; 0 = only the final checkpoint
     bool validate = true;           // a validation loss at the end of every epoch
+    // Which weights become RUN_DIR/model.safetensors: the last step's ("last") or those of the epoch with
+    // the lowest validation total ("best_validation"; RUN_DIR/best.json says which epoch; needs validate).
+    bool keep_best = false;
     AugmentConfig augment;
     int64_t latent_yaw_copies = 8;  // sequence stage: yaw angles the sparse latents are cached at
     // sequence stage, Table 4 "With Finetuned Motion Prior": the sparse encoder (initialized from --sparse)
@@ -185,6 +188,13 @@ inline StageConfig parse_stage_config(JsonObjectReader r, const StageConfig& def
     c.checkpoint_every = r.integer("checkpoint_every", def.checkpoint_every);
     if (c.checkpoint_every < 0) r.fail_at("checkpoint_every", "must be >= 0 (0 = only at the end), got ", c.checkpoint_every);
     c.validate = r.boolean("validate", def.validate);
+    {
+        const std::string keep = r.text("keep", def.keep_best ? "best_validation" : "last");
+        if (keep != "last" && keep != "best_validation")
+            r.fail_at("keep", "unknown choice '", keep, "' (expected last or best_validation)");
+        c.keep_best = keep == "best_validation";
+        if (c.keep_best && !c.validate) r.fail_at("keep", "best_validation needs validate = true");
+    }
     {
         JsonObjectReader a = r.object("augment");
         c.augment.yaw = a.boolean("yaw", def.augment.yaw);

@@ -14,7 +14,9 @@
 //       --max-steps: stop here as if killed (no checkpoint, no model: for tests of --resume)
 //     validation loss (eval mode, NoGradGuard, the same batch size, windows in order); log line
 //     curves.svg rewritten
-//   final checkpoint (done) and RUN_DIR/model.safetensors
+//     keep = best_validation: when the validation total is the lowest so far, the weights go to
+//     RUN_DIR/best.safetensors and RUN_DIR/best.json ({"epoch", "step", "validation_total"})
+//   final checkpoint (done) and RUN_DIR/model.safetensors (the last weights, or a copy of the best ones)
 //
 // Reproducibility: every random draw comes from the trained model's store generator (dropout, seeded by
 // its init) or the run's augmentation generator, both saved in checkpoints, and the epoch order is a pure
@@ -23,6 +25,7 @@
 // The last batch of an epoch may be smaller than `batch` (no window is dropped).
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <filesystem>
 #include <iostream>
 #include <map>
@@ -44,6 +47,9 @@
 #include "train_config.hpp"
 
 namespace sparsepose::train {
+
+inline constexpr const char* kBestModelFile = "best.safetensors";
+inline constexpr const char* kBestFile = "best.json";
 
 using Real = float;  // training runs in float
 
@@ -150,6 +156,10 @@ inline LoopResult run_training_loop(StageTask& task, const LoopOptions& o) {
         return res;
     }
 
+    const std::string best_path = o.run_dir + "/" + kBestModelFile, best_json = o.run_dir + "/" + kBestFile;
+    double best_total = std::numeric_limits<double>::infinity();
+    if (sc.keep_best && o.resume && std::filesystem::exists(best_json))
+        best_total = read_json_file(best_json).at("validation_total").get<double>();
     TrainLog log(o.run_dir + "/" + kLogFile, st.log_bytes);
     const int64_t n = task.num_windows(false);
     const int64_t B = sc.batch;
@@ -243,13 +253,27 @@ inline LoopResult run_training_loop(StageTask& task, const LoopOptions& o) {
             log.write({{"kind", "validation"}, {"epoch", epoch}, {"step", st.step}, {"windows", task.num_windows(true)},
                        {"loss", loss}, {"seconds", elapsed()}});
             res.last_validation = loss;
+            if (sc.keep_best && v.count("total") && v.at("total") < best_total) {
+                best_total = v.at("total");
+                model::save_model(best_path, m, *o.config, model_meta());
+                write_text_atomic(best_json, nlohmann::json{{"epoch", epoch + 1}, {"step", st.step},
+                                                            {"validation_total", best_total}}.dump() + "\n");
+                text += " (best so far: kept)";
+            }
             progress.message(text);
         }
         write_curves();
     }
     progress.finish();
     checkpoint(sc.epochs, 0, true);
-    model::save_model(res.model_path, m, *o.config, model_meta());
+    if (sc.keep_best && std::filesystem::exists(best_path)) {
+        std::filesystem::copy_file(best_path, res.model_path, std::filesystem::copy_options::overwrite_existing);
+        const nlohmann::json b = read_json_file(best_json);
+        out << o.run_dir << ": kept the weights of epoch " << b.at("epoch").get<int64_t>() << " (lowest validation total "
+            << b.at("validation_total").get<double>() << ", " << kBestFile << ")\n";
+    } else {
+        model::save_model(res.model_path, m, *o.config, model_meta());
+    }
     res.finished = true;
     finish_counts();
     return res;
