@@ -40,6 +40,9 @@ struct EvalRequest {
     std::string sparse_dir;         // overrides every run's sparse encoder run ("" = from run.json)
     std::string md_encoder;         // a prior run for Motion Distance / FID ("" = n/a)
     int motion_stride = 1;          // Motion Distance / FID windows end at every motion_stride-th frame
+    LegsJointSet legs = LegsJointSet::KneesAnkles;  // --legs-set
+    Averaging averaging = Averaging::Frames;        // --average
+    int min_history = kMotionWindow;                 // --min-history
     std::string json_out, predictions_dir;
     bool progress = true;
     std::ostream* out = &std::cout;
@@ -87,7 +90,7 @@ inline std::string eval_json(const std::vector<ModelResult>& results, const std:
         const auto& r = results[i];
         os << (i ? ",\n  " : "\n  ") << "{\"name\": " << nlohmann::json(r.name).dump() << ", \"frames\": " << r.all.frames
            << ", \"full_history_frames\": " << r.full_history.frames << ",\n   \"metrics\": " << r.all.to_json()
-           << ",\n   \"full_history\": " << r.full_history.to_json() << "}";
+           << ",\n   \"full_history\": " << r.full_history.to_json() << ",\n   \"kinetic\": " << to_json(r.kinetic) << "}";
     }
     os << "\n]}\n";
     return os.str();
@@ -146,6 +149,10 @@ inline std::vector<ModelResult> run_eval(const EvalRequest& q) {
     EvalOptions opt;
     opt.keep_predictions = !q.predictions_dir.empty();
     opt.metrics.motion_stride = q.motion_stride;
+    opt.metrics.legs = q.legs;
+    opt.averaging = q.averaging;
+    opt.full_history = q.min_history;
+    opt.feature_stride = q.motion_stride;
     std::unique_ptr<model::MotionPrior<float>> md;
     if (!q.md_encoder.empty()) {
         const train::RunModel pm = train::open_run(q.md_encoder, train::Stage::prior, "--md-encoder");
@@ -188,6 +195,8 @@ inline std::vector<ModelResult> run_eval(const EvalRequest& q) {
     print_eval_table(out, results, false);
     out << "\n";
     print_eval_table(out, results, true);
+    out << "\n";
+    print_feature_distributions(out, results);
     if (!q.json_out.empty()) {
         const std::filesystem::path jp(q.json_out);
         if (jp.has_parent_path()) std::filesystem::create_directories(jp.parent_path());

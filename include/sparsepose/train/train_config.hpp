@@ -4,9 +4,9 @@
 //
 //   "train": {
 //     "prior":    {"epochs", "batch", "lr", "optimizer", "weight_decay", "schedule", "clip_grad_norm",
-//                  "window_stride", "checkpoint_every", "validate", "augment": {"yaw", "offset_m"}},
+//                  "window_stride", "checkpoint_every", "validate", "keep", "augment": {"yaw", "offset_m"}},
 //     "sparse":   {the same keys},
-//     "sequence": {the same keys except augment.offset_m, plus "latent_yaw_copies"} }
+//     "sequence": {the same keys except augment.offset_m, plus "latent_yaw_copies", "finetune_sparse"} }
 //
 // Every key is optional and defaults to the paper's setting of that stage (the *_defaults() below;
 // the authors' released code for the sequence model, MotionCLIP's paper_model for the
@@ -70,8 +70,14 @@ struct StageConfig {
     int64_t window_stride = 1;      // training windows end every `window_stride` frames
     int64_t checkpoint_every = 1000;  // steps; 0 = only the final checkpoint
     bool validate = true;           // a validation loss at the end of every epoch
+    // Which weights become RUN_DIR/model.safetensors: the last step's ("last") or those of the epoch with
+    // the lowest validation total ("best_validation"; RUN_DIR/best.json says which epoch; needs validate).
+    bool keep_best = false;
     AugmentConfig augment;
     int64_t latent_yaw_copies = 8;  // sequence stage: yaw angles the sparse latents are cached at
+    // sequence stage, Table 4 "With Finetuned Motion Prior": the sparse encoder (initialized from --sparse)
+    // is trained with the sequence model, its latents computed per window (no cache; train_finetune.hpp)
+    bool finetune_sparse = false;
 
     // The learning rate of epoch e (0-based).
     double lr_at(int64_t epoch) const {
@@ -186,6 +192,13 @@ inline StageConfig parse_stage_config(JsonObjectReader r, const StageConfig& def
     if (c.checkpoint_every < 0) r.fail_at("checkpoint_every", "must be >= 0 (0 = only at the end), got ", c.checkpoint_every);
     c.validate = r.boolean("validate", def.validate);
     {
+        const std::string keep = r.text("keep", def.keep_best ? "best_validation" : "last");
+        if (keep != "last" && keep != "best_validation")
+            r.fail_at("keep", "unknown choice '", keep, "' (expected last or best_validation)");
+        c.keep_best = keep == "best_validation";
+        if (c.keep_best && !c.validate) r.fail_at("keep", "best_validation needs validate = true");
+    }
+    {
         JsonObjectReader a = r.object("augment");
         c.augment.yaw = a.boolean("yaw", def.augment.yaw);
         if (stage == Stage::sequence) {
@@ -204,6 +217,7 @@ inline StageConfig parse_stage_config(JsonObjectReader r, const StageConfig& def
     if (stage == Stage::sequence) {
         c.latent_yaw_copies = positive_int(r, "latent_yaw_copies", def.latent_yaw_copies);
         if (c.latent_yaw_copies > 360) r.fail_at("latent_yaw_copies", c.latent_yaw_copies, " is more than 360 copies");
+        c.finetune_sparse = r.boolean("finetune_sparse", def.finetune_sparse);
     }
     r.finish();
     return c;
