@@ -101,7 +101,7 @@ TEST_CASE("amass: every bundled SMPL+H file loads") {
         }
         CHECK(seconds == doctest::Approx(137.7).epsilon(0.001));  // data/README.md: 137.7 s in 32 files
     }
-    // Per-file facts from SOURCES.md.
+    // Per-file facts from data/README.md.
     Motion cmu = load_amass(kData + "/amass_smplh/skel__CMU_01_01.npz", "amass_smplh/skel__CMU_01_01.npz");
     CHECK(cmu.name == "amass_smplh/skel__CMU_01_01.npz");
     CHECK(cmu.frames() == 2751);
@@ -140,7 +140,7 @@ TEST_CASE("amass: every MoSh pack sequence loads") {
             seconds += static_cast<double>(m.frames()) / m.fps;
             male += m.gender == body::BodyModel::male;
         }
-        CHECK(rows == 107839);                                      // SOURCES.md: poses (107839, 72)
+        CHECK(rows == 107839);                                      // data/README.md: poses (107839, 72)
         CHECK(seconds == doctest::Approx(902.06).epsilon(0.0001));  // 902.06 s
         CHECK(male == 313);  // 313 male / 53 female (counted from seq_gender with Python zipfile + struct)
         const int64_t k = pack.find("female_1912_DropJump_qpose");

@@ -247,25 +247,25 @@ TEST_CASE("eval: identical motion gives 0 for every error metric") {
     MotionSequence pred{truth.rotations.clone(), truth.positions.clone()};
     MetricsOptions o;
     o.encoder = toy_encoder;
-    for (MpjreDefinition def : {MpjreDefinition::Geodesic, MpjreDefinition::GeodesicCapped90, MpjreDefinition::AgrolAxisAngle}) {
+    for (MpjreDefinition def : {MpjreDefinition::geodesic, MpjreDefinition::geodesic_capped90, MpjreDefinition::agrol_axis_angle}) {
         o.mpjre = def;
         MetricsReport r = evaluate_one(pred, truth, head_track(truth.positions), o);
         CHECK(r.frames == 70);
-        for (Metric m : {Metric::Mpjpe, Metric::LegsMpjpe, Metric::GlobalMpjpe, Metric::Mpjve, Metric::Mpjre, Metric::HandPe,
-                         Metric::UpperPe, Metric::LowerPe, Metric::RootPe}) {
+        for (Metric m : {Metric::mpjpe, Metric::legs_mpjpe, Metric::global_mpjpe, Metric::mpjve, Metric::mpjre, Metric::hand_pe,
+                         Metric::upper_pe, Metric::lower_pe, Metric::root_pe}) {
             REQUIRE(r[m].has_value());
             CHECK(std::abs(*r[m]) < 1e-9);
         }
-        REQUIRE(r[Metric::MotionDistance].has_value());
-        CHECK(std::abs(*r[Metric::MotionDistance]) < 1e-12);
-        REQUIRE(r[Metric::Fid].has_value());  // 70 windows > 3 latent dims
-        CHECK(std::abs(*r[Metric::Fid]) < 1e-9);
+        REQUIRE(r[Metric::motion_distance].has_value());
+        CHECK(std::abs(*r[Metric::motion_distance]) < 1e-12);
+        REQUIRE(r[Metric::fid].has_value());  // 70 windows > 3 latent dims
+        CHECK(std::abs(*r[Metric::fid]) < 1e-9);
         // Jitter and foot sliding describe the prediction itself: equal to the truth's values, not 0.
-        REQUIRE(r[Metric::Jitter].has_value());
-        CHECK(*r[Metric::Jitter] > 0.0);
-        CHECK(*r[Metric::Jitter] == doctest::Approx(*r.jitter_gt));
-        REQUIRE(r[Metric::FootSliding].has_value());
-        CHECK(*r[Metric::FootSliding] == doctest::Approx(*r.foot_sliding_gt_cm));
+        REQUIRE(r[Metric::jitter].has_value());
+        CHECK(*r[Metric::jitter] > 0.0);
+        CHECK(*r[Metric::jitter] == doctest::Approx(*r.jitter_gt));
+        REQUIRE(r[Metric::foot_sliding].has_value());
+        CHECK(*r[Metric::foot_sliding] == doctest::Approx(*r.foot_sliding_gt_cm));
     }
 }
 
@@ -280,20 +280,20 @@ TEST_CASE("eval: a constant offset gives that offset") {
                 if (j != 0 && j != 15)
                     for (int k = 0; k < 3; ++k) pos(pred.positions, t, j, k) += c[k];
         MetricsReport r = evaluate_one(pred, truth, head_track(truth.positions));
-        CHECK(*r[Metric::Mpjpe] == doctest::Approx(5.0 * 20 / 22));        // pelvis-relative: 20 of 22 moved
-        CHECK(*r[Metric::GlobalMpjpe] == doctest::Approx(5.0 * 20 / 22));  // head unchanged: no realignment
-        CHECK(*r[Metric::LegsMpjpe] == doctest::Approx(5.0));
-        CHECK(*r[Metric::HandPe] == doctest::Approx(5.0));
-        CHECK(*r[Metric::UpperPe] == doctest::Approx(5.0 * 12 / 13));  // AGRoL upper has the head (15)
-        CHECK(*r[Metric::LowerPe] == doctest::Approx(5.0 * 8 / 9));    // AGRoL lower has the root (0)
-        CHECK(*r[Metric::RootPe] == doctest::Approx(0.0));
-        CHECK(*r[Metric::Mpjve] == doctest::Approx(0.0));
-        CHECK(*r[Metric::Mpjre] == doctest::Approx(0.0));
+        CHECK(*r[Metric::mpjpe] == doctest::Approx(5.0 * 20 / 22));        // pelvis-relative: 20 of 22 moved
+        CHECK(*r[Metric::global_mpjpe] == doctest::Approx(5.0 * 20 / 22));  // head unchanged: no realignment
+        CHECK(*r[Metric::legs_mpjpe] == doctest::Approx(5.0));
+        CHECK(*r[Metric::hand_pe] == doctest::Approx(5.0));
+        CHECK(*r[Metric::upper_pe] == doctest::Approx(5.0 * 12 / 13));  // AGRoL upper has the head (15)
+        CHECK(*r[Metric::lower_pe] == doctest::Approx(5.0 * 8 / 9));    // AGRoL lower has the root (0)
+        CHECK(*r[Metric::root_pe] == doctest::Approx(0.0));
+        CHECK(*r[Metric::mpjve] == doctest::Approx(0.0));
+        CHECK(*r[Metric::mpjre] == doctest::Approx(0.0));
         MetricsOptions jlm;
-        jlm.body_split = BodySplit::AvatarJlm;  // root moves to the upper body
+        jlm.body_split = BodySplit::avatar_jlm;  // root moves to the upper body
         MetricsReport rj = evaluate_one(pred, truth, head_track(truth.positions), jlm);
-        CHECK(*rj[Metric::UpperPe] == doctest::Approx(5.0 * 12 / 14));
-        CHECK(*rj[Metric::LowerPe] == doctest::Approx(5.0));
+        CHECK(*rj[Metric::upper_pe] == doctest::Approx(5.0 * 12 / 14));
+        CHECK(*rj[Metric::lower_pe] == doctest::Approx(5.0));
     }
     SUBCASE("head track offset: pelvis-relative error 0, head-aligned error |c| at every joint") {
         Tensor<double> head = head_track(truth.positions);
@@ -303,34 +303,34 @@ TEST_CASE("eval: a constant offset gives that offset") {
         for (int64_t t = 0; t < n; ++t)  // a prediction translated far away: translation never counts
             for (int j = 0; j < kNumJoints; ++j) pos(pred.positions, t, j, 2) += 7.0;
         MetricsReport r = evaluate_one(pred, truth, head);
-        CHECK(*r[Metric::Mpjpe] == doctest::Approx(0.0).scale(1));
-        CHECK(*r[Metric::GlobalMpjpe] == doctest::Approx(5.0));
-        CHECK(*r[Metric::RootPe] == doctest::Approx(5.0));
-        CHECK(*r[Metric::HandPe] == doctest::Approx(5.0));
-        CHECK(*r[Metric::LowerPe] == doctest::Approx(5.0));
+        CHECK(*r[Metric::mpjpe] == doctest::Approx(0.0).scale(1));
+        CHECK(*r[Metric::global_mpjpe] == doctest::Approx(5.0));
+        CHECK(*r[Metric::root_pe] == doctest::Approx(5.0));
+        CHECK(*r[Metric::hand_pe] == doctest::Approx(5.0));
+        CHECK(*r[Metric::lower_pe] == doctest::Approx(5.0));
     }
     SUBCASE("legs: the correct set and the paper code's set") {
         MotionSequence pred{truth.rotations.clone(), truth.positions.clone()};
         for (int64_t t = 0; t < n; ++t)
             for (int k = 0; k < 3; ++k) pos(pred.positions, t, 8, k) += c[k];  // R_Ankle only
         MetricsOptions paper;
-        paper.legs = LegsJointSet::PaperCode;
-        CHECK(*evaluate_one(pred, truth, head_track(truth.positions))[Metric::LegsMpjpe] == doctest::Approx(5.0 / 4));
-        CHECK(*evaluate_one(pred, truth, head_track(truth.positions), paper)[Metric::LegsMpjpe] == doctest::Approx(0.0));
+        paper.legs = LegsJointSet::paper_code;
+        CHECK(*evaluate_one(pred, truth, head_track(truth.positions))[Metric::legs_mpjpe] == doctest::Approx(5.0 / 4));
+        CHECK(*evaluate_one(pred, truth, head_track(truth.positions), paper)[Metric::legs_mpjpe] == doctest::Approx(0.0));
         for (int64_t t = 0; t < n; ++t)
             for (int k = 0; k < 3; ++k) pos(pred.positions, t, 6, k) += c[k];  // and Spine2
-        CHECK(*evaluate_one(pred, truth, head_track(truth.positions), paper)[Metric::LegsMpjpe] == doctest::Approx(5.0 / 4));
-        CHECK(legs_joints(LegsJointSet::PaperCode) == std::vector<int>{4, 5, 6, 7});
-        CHECK(legs_joints(LegsJointSet::KneesAnkles) == std::vector<int>{4, 5, 7, 8});
+        CHECK(*evaluate_one(pred, truth, head_track(truth.positions), paper)[Metric::legs_mpjpe] == doctest::Approx(5.0 / 4));
+        CHECK(legs_joints(LegsJointSet::paper_code) == std::vector<int>{4, 5, 6, 7});
+        CHECK(legs_joints(LegsJointSet::knees_ankles) == std::vector<int>{4, 5, 7, 8});
     }
     SUBCASE("a constant velocity difference of one joint gives that velocity in MPJVE") {
         MotionSequence pred{truth.rotations.clone(), truth.positions.clone()};
         for (int64_t t = 0; t < n; ++t) pos(pred.positions, t, 20, 0) += 0.3 * static_cast<double>(t) / 30.0;  // 0.3 m/s
         MetricsReport r = evaluate_one(pred, truth, head_track(truth.positions));
-        CHECK(*r[Metric::Mpjve] == doctest::Approx(30.0 / 22));  // 30 cm/s at 1 of 22 joints, frames 1..11
+        CHECK(*r[Metric::mpjve] == doctest::Approx(30.0 / 22));  // 30 cm/s at 1 of 22 joints, frames 1..11
         MetricsOptions agrol;
-        agrol.mpjve_frame = PositionFrame::HeadAligned;
-        CHECK(*evaluate_one(pred, truth, head_track(truth.positions), agrol)[Metric::Mpjve] == doctest::Approx(30.0 / 22));
+        agrol.mpjve_frame = PositionFrame::head_aligned;
+        CHECK(*evaluate_one(pred, truth, head_track(truth.positions), agrol)[Metric::mpjve] == doctest::Approx(30.0 / 22));
     }
 }
 
@@ -346,18 +346,18 @@ TEST_CASE("eval: a rotation of a known angle gives that angle in MPJRE") {
         return p;
     };
     MetricsOptions capped;
-    capped.mpjre = MpjreDefinition::GeodesicCapped90;
+    capped.mpjre = MpjreDefinition::geodesic_capped90;
     for (double deg : {0.001, 1.0, 37.0, 120.0, 179.9}) {
         CAPTURE(deg);
         MotionSequence p = rotated(deg, Eigen::Vector3d(1, -2, 0.5));
-        CHECK(*evaluate_one(p, truth, head_track(truth.positions))[Metric::Mpjre] == doctest::Approx(deg).epsilon(1e-9));
-        CHECK(*evaluate_one(p, truth, head_track(truth.positions), capped)[Metric::Mpjre] ==
+        CHECK(*evaluate_one(p, truth, head_track(truth.positions))[Metric::mpjre] == doctest::Approx(deg).epsilon(1e-9));
+        CHECK(*evaluate_one(p, truth, head_track(truth.positions), capped)[Metric::mpjre] ==
               doctest::Approx(std::min(deg, 90.0)).epsilon(1e-6));
     }
     // AGRoL: component-wise |wrap(aa - aa_hat)| over joints 1..21 and 3 components. Truth identity and a
     // rotation of 30 deg about x: each joint contributes (30, 0, 0) -> mean 10 deg.
     MetricsOptions agrol;
-    agrol.mpjre = MpjreDefinition::AgrolAxisAngle;
+    agrol.mpjre = MpjreDefinition::agrol_axis_angle;
     MotionSequence id = identity_motion(n);
     MotionSequence px{id.rotations.clone(), id.positions.clone()};
     MotionSequence t170{id.rotations.clone(), id.positions.clone()};
@@ -368,10 +368,10 @@ TEST_CASE("eval: a rotation of a known angle gives that angle in MPJRE") {
             set_rot(t170.rotations, t, j, Eigen::AngleAxisd(170 * kPi / 180, Eigen::Vector3d::UnitX()).toRotationMatrix());
             set_rot(p190.rotations, t, j, Eigen::AngleAxisd(190 * kPi / 180, Eigen::Vector3d::UnitX()).toRotationMatrix());
         }
-    CHECK(*evaluate_one(px, id, head_track(id.positions), agrol)[Metric::Mpjre] == doctest::Approx(10.0));
+    CHECK(*evaluate_one(px, id, head_track(id.positions), agrol)[Metric::mpjre] == doctest::Approx(10.0));
     // aa of 190 deg about +x is 170 deg about -x: the component difference 340 deg wraps to 20 deg.
-    CHECK(*evaluate_one(p190, t170, head_track(id.positions), agrol)[Metric::Mpjre] == doctest::Approx(20.0 / 3));
-    CHECK(*evaluate_one(p190, t170, head_track(id.positions))[Metric::Mpjre] == doctest::Approx(20.0));
+    CHECK(*evaluate_one(p190, t170, head_track(id.positions), agrol)[Metric::mpjre] == doctest::Approx(20.0 / 3));
+    CHECK(*evaluate_one(p190, t170, head_track(id.positions))[Metric::mpjre] == doctest::Approx(20.0));
 }
 
 TEST_CASE("eval: jitter of a cubic trajectory is 6 |a| in 10^2 m/s^3") {
@@ -382,19 +382,19 @@ TEST_CASE("eval: jitter of a cubic trajectory is 6 |a| in 10^2 m/s^3") {
     m.positions = cubic_positions(n, fps, a);
     MotionSequence still = identity_motion(n);
     MetricsReport r = evaluate_one(m, m, head_track(m.positions));
-    CHECK(*r[Metric::Jitter] == doctest::Approx(3.0).epsilon(1e-8));
+    CHECK(*r[Metric::jitter] == doctest::Approx(3.0).epsilon(1e-8));
     CHECK(*r.jitter_gt == doctest::Approx(3.0).epsilon(1e-8));
     FrameSums js = jerk_sums(m.positions, all_joints(), fps);
     CHECK(js.count[2] == 0.0);
     CHECK(js.count[3] == 22.0);
     CHECK(js.sum[n - 1] / js.count[n - 1] == doctest::Approx(3.0).epsilon(1e-8));
-    CHECK(*evaluate_one(still, still, head_track(still.positions))[Metric::Jitter] == doctest::Approx(0.0));
+    CHECK(*evaluate_one(still, still, head_track(still.positions))[Metric::jitter] == doctest::Approx(0.0));
     // At 60 fps the same curve sampled twice as densely has the same jerk.
     MotionSequence m60 = identity_motion(2 * n);
     m60.positions = cubic_positions(2 * n, 60, a);
     MetricsOptions o60;
     o60.fps = 60;
-    CHECK(*evaluate_one(m60, m60, head_track(m60.positions), o60)[Metric::Jitter] == doctest::Approx(3.0).epsilon(1e-7));
+    CHECK(*evaluate_one(m60, m60, head_track(m60.positions), o60)[Metric::jitter] == doctest::Approx(3.0).epsilon(1e-7));
 }
 
 TEST_CASE("eval: foot sliding of a sliding foot vs a planted foot") {
@@ -410,7 +410,7 @@ TEST_CASE("eval: foot sliding of a sliding foot vs a planted foot") {
         pos(pred.positions, t, 10, 1) = 0.01;                            // 1 cm above the floor: contact
     }
     MetricsReport r = evaluate_one(pred, truth, head_track(truth.positions));
-    CHECK(*r[Metric::FootSliding] == doctest::Approx(0.5));  // (1 cm + 0 cm) / 2 feet in contact
+    CHECK(*r[Metric::foot_sliding] == doctest::Approx(0.5));  // (1 cm + 0 cm) / 2 feet in contact
     CHECK(*r.foot_sliding_gt_cm == doctest::Approx(0.0));
     // Sliding along z counts the same; the vertical axis never counts.
     MotionSequence pz{truth.rotations.clone(), truth.positions.clone()};
@@ -418,26 +418,26 @@ TEST_CASE("eval: foot sliding of a sliding foot vs a planted foot") {
         pos(pz.positions, t, 11, 2) += 0.02 * static_cast<double>(t);
         pos(pz.positions, t, 11, 1) = 0.001 * static_cast<double>(t);
     }
-    CHECK(*evaluate_one(pz, truth, head_track(truth.positions))[Metric::FootSliding] == doctest::Approx(1.0));
+    CHECK(*evaluate_one(pz, truth, head_track(truth.positions))[Metric::foot_sliding] == doctest::Approx(1.0));
     // The same slide 10 cm above the floor is a swing, not a slide; with both feet lifted there is no contact.
     MotionSequence lifted = pred;
     lifted.positions = pred.positions.clone();
     for (int64_t t = 0; t < n; ++t) pos(lifted.positions, t, 10, 1) = 0.10;
-    CHECK(*evaluate_one(lifted, truth, head_track(truth.positions))[Metric::FootSliding] == doctest::Approx(0.0));
+    CHECK(*evaluate_one(lifted, truth, head_track(truth.positions))[Metric::foot_sliding] == doctest::Approx(0.0));
     for (int64_t t = 0; t < n; ++t) pos(lifted.positions, t, 11, 1) = 0.10;
-    CHECK_FALSE(evaluate_one(lifted, truth, head_track(truth.positions))[Metric::FootSliding].has_value());
+    CHECK_FALSE(evaluate_one(lifted, truth, head_track(truth.positions))[Metric::foot_sliding].has_value());
     // The floor is the truth's lowest foot height: raising the whole scene by 1 m changes nothing.
     MotionSequence up_t{truth.rotations.clone(), truth.positions.clone()}, up_p{pred.rotations.clone(), pred.positions.clone()};
     for (int64_t i = 0; i < n * kNumJoints; ++i) {
         up_t.positions[i * 3 + 1] += 1.0;
         up_p.positions[i * 3 + 1] += 1.0;
     }
-    CHECK(*evaluate_one(up_p, up_t, head_track(up_t.positions))[Metric::FootSliding] == doctest::Approx(0.5));
+    CHECK(*evaluate_one(up_p, up_t, head_track(up_t.positions))[Metric::foot_sliding] == doctest::Approx(0.5));
     CHECK(floor_height(up_t.positions) == doctest::Approx(1.0));
     // A tighter threshold drops the left foot (1 cm high).
     MetricsOptions tight;
     tight.foot.contact_height_m = 0.005;
-    CHECK(*evaluate_one(pred, truth, head_track(truth.positions), tight)[Metric::FootSliding] == doctest::Approx(0.0));
+    CHECK(*evaluate_one(pred, truth, head_track(truth.positions), tight)[Metric::foot_sliding] == doctest::Approx(0.0));
 }
 
 TEST_CASE("eval: FID of identical sets ~0, of shifted Gaussians |mu1 - mu2|^2, n/a when N <= D") {
@@ -511,12 +511,12 @@ TEST_CASE("eval: motion distance, windows and the encoder") {
     for (int64_t t = 0; t < n; ++t)
         set_rot(pred.rotations, t, 0, get_rot(truth.rotations, t, 0) * Eigen::AngleAxisd(delta, Eigen::Vector3d::UnitY()).toRotationMatrix());
     MetricsReport r = evaluate_one(pred, truth, head_track(truth.positions), o);
-    CHECK(*r[Metric::MotionDistance] == doctest::Approx(1.0 - std::cos(delta)));
-    REQUIRE(r[Metric::Fid].has_value());  // 64 windows, 2 dims; pred = truth rotated: |mu shift|^2 + cov terms
+    CHECK(*r[Metric::motion_distance] == doctest::Approx(1.0 - std::cos(delta)));
+    REQUIRE(r[Metric::fid].has_value());  // 64 windows, 2 dims; pred = truth rotated: |mu shift|^2 + cov terms
     // Without an encoder: not available, and JSON null.
     MetricsReport none = evaluate_one(pred, truth, head_track(truth.positions));
-    CHECK_FALSE(none[Metric::MotionDistance].has_value());
-    CHECK_FALSE(none[Metric::Fid].has_value());
+    CHECK_FALSE(none[Metric::motion_distance].has_value());
+    CHECK_FALSE(none[Metric::fid].has_value());
     // Window padding: the window of frame 0 is 60 copies of frame 0; of frame 59 it is frames 0..59.
     Tensor<double> w0 = motion_window(truth.rotations, 0);
     Tensor<double> w59 = motion_window(truth.rotations, 59);
@@ -538,8 +538,8 @@ TEST_CASE("eval: motion distance, windows and the encoder") {
         return z;
     };
     MetricsReport rb = evaluate_one(pred, truth, head_track(truth.positions), ob);
-    CHECK(*rb[Metric::MotionDistance] == doctest::Approx(*r[Metric::MotionDistance]).epsilon(1e-14));
-    CHECK(*rb[Metric::Fid] == doctest::Approx(*r[Metric::Fid]).epsilon(1e-12));
+    CHECK(*rb[Metric::motion_distance] == doctest::Approx(*r[Metric::motion_distance]).epsilon(1e-14));
+    CHECK(*rb[Metric::fid] == doctest::Approx(*r[Metric::fid]).epsilon(1e-12));
     // 6D adapters: the encoder sees [60, 132] in the canonical columns layout [R00 R10 R20 R01 R11 R21].
     MetricsOptions o6;
     o6.encoder = rot6d_window_encoder([](const Tensor<double>& w6) {
@@ -548,7 +548,7 @@ TEST_CASE("eval: motion distance, windows and the encoder") {
         z << w6[59 * 132 + 0], -w6[59 * 132 + 2];  // last frame, joint 0: R00 = cos phi, R20 = -sin phi
         return z;
     });
-    CHECK(*evaluate_one(pred, truth, head_track(truth.positions), o6)[Metric::MotionDistance] ==
+    CHECK(*evaluate_one(pred, truth, head_track(truth.positions), o6)[Metric::motion_distance] ==
           doctest::Approx(1.0 - std::cos(delta)));
     MetricsOptions ob6;
     ob6.batch_encoder = rot6d_batch_encoder([](const Tensor<double>& w6) {
@@ -558,7 +558,7 @@ TEST_CASE("eval: motion distance, windows and the encoder") {
         for (int64_t i = 0; i < w6.dim(0); ++i) z.row(i) << w6[(i * 60 + 59) * 132], -w6[(i * 60 + 59) * 132 + 2];
         return z;
     });
-    CHECK(*evaluate_one(pred, truth, head_track(truth.positions), ob6)[Metric::MotionDistance] ==
+    CHECK(*evaluate_one(pred, truth, head_track(truth.positions), ob6)[Metric::motion_distance] ==
           doctest::Approx(1.0 - std::cos(delta)));
     Tensor<double> w6 = window_to_rot6d(w63, body::Rot6dLayout::rows);
     CHECK(w6.shape() == Shape{60, 132});
@@ -568,8 +568,8 @@ TEST_CASE("eval: motion distance, windows and the encoder") {
     o.motion_stride = 4;
     FrameMetrics fs = compute_frame_metrics(pred, truth, head_track(truth.positions), o);
     CHECK(fs.window_ends.size() == 16);
-    CHECK(fs[Metric::MotionDistance].count[1] == 0.0);
-    CHECK(fs[Metric::MotionDistance].count[4] == 1.0);
+    CHECK(fs[Metric::motion_distance].count[1] == 0.0);
+    CHECK(fs[Metric::motion_distance].count[4] == 1.0);
     // Encoder errors are named: a zero latent, a size change.
     MetricsOptions bad;
     bad.encoder = [](const Tensor<double>&) { return Eigen::VectorXd::Zero(3).eval(); };
@@ -599,7 +599,7 @@ TEST_CASE("eval: the accumulator matches a plain reference implementation over s
     o.encoder = toy_encoder;
     for (int column = 0; column < 2; ++column) {
         CAPTURE(column);
-        MetricsAccumulator acc, seq_acc(Averaging::Sequences);
+        MetricsAccumulator acc, seq_acc(Averaging::sequences);
         std::vector<RefSeq> ref = seqs;
         int64_t frames = 0;
         for (RefSeq& s : ref) {
@@ -612,26 +612,26 @@ TEST_CASE("eval: the accumulator matches a plain reference implementation over s
         MetricsReport r = acc.report();
         CHECK(r.frames == frames);
         CHECK(frames == (column == 0 ? 176 : 2 + 16 + 0));
-        CHECK(*r[Metric::Mpjpe] == doctest::Approx(ref_mean(ref, "rel", all_joints())).epsilon(1e-12));
-        CHECK(*r[Metric::LegsMpjpe] == doctest::Approx(ref_mean(ref, "rel", {4, 5, 7, 8})).epsilon(1e-12));
-        CHECK(*r[Metric::GlobalMpjpe] == doctest::Approx(ref_mean(ref, "glob", all_joints())).epsilon(1e-12));
-        CHECK(*r[Metric::HandPe] == doctest::Approx(ref_mean(ref, "glob", {20, 21})).epsilon(1e-12));
-        CHECK(*r[Metric::UpperPe] == doctest::Approx(ref_mean(ref, "glob", {3, 6, 9, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21})).epsilon(1e-12));
-        CHECK(*r[Metric::LowerPe] == doctest::Approx(ref_mean(ref, "glob", {0, 1, 2, 4, 5, 7, 8, 10, 11})).epsilon(1e-12));
-        CHECK(*r[Metric::RootPe] == doctest::Approx(ref_mean(ref, "glob", {0})).epsilon(1e-12));
-        CHECK(*r[Metric::Mpjve] == doctest::Approx(ref_mean(ref, "vel", all_joints())).epsilon(1e-12));
-        CHECK(*r[Metric::Jitter] == doctest::Approx(ref_mean(ref, "jerk", all_joints())).epsilon(1e-12));
-        CHECK(*r[Metric::Mpjre] == doctest::Approx(ref_mean(ref, "rot", all_joints())).epsilon(1e-9));
-        CHECK(*r[Metric::FootSliding] == doctest::Approx(ref_foot_sliding(ref)).epsilon(1e-12));
+        CHECK(*r[Metric::mpjpe] == doctest::Approx(ref_mean(ref, "rel", all_joints())).epsilon(1e-12));
+        CHECK(*r[Metric::legs_mpjpe] == doctest::Approx(ref_mean(ref, "rel", {4, 5, 7, 8})).epsilon(1e-12));
+        CHECK(*r[Metric::global_mpjpe] == doctest::Approx(ref_mean(ref, "glob", all_joints())).epsilon(1e-12));
+        CHECK(*r[Metric::hand_pe] == doctest::Approx(ref_mean(ref, "glob", {20, 21})).epsilon(1e-12));
+        CHECK(*r[Metric::upper_pe] == doctest::Approx(ref_mean(ref, "glob", {3, 6, 9, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21})).epsilon(1e-12));
+        CHECK(*r[Metric::lower_pe] == doctest::Approx(ref_mean(ref, "glob", {0, 1, 2, 4, 5, 7, 8, 10, 11})).epsilon(1e-12));
+        CHECK(*r[Metric::root_pe] == doctest::Approx(ref_mean(ref, "glob", {0})).epsilon(1e-12));
+        CHECK(*r[Metric::mpjve] == doctest::Approx(ref_mean(ref, "vel", all_joints())).epsilon(1e-12));
+        CHECK(*r[Metric::jitter] == doctest::Approx(ref_mean(ref, "jerk", all_joints())).epsilon(1e-12));
+        CHECK(*r[Metric::mpjre] == doctest::Approx(ref_mean(ref, "rot", all_joints())).epsilon(1e-9));
+        CHECK(*r[Metric::foot_sliding] == doctest::Approx(ref_foot_sliding(ref)).epsilon(1e-12));
         RefMotion rm = ref_motion(ref);
-        CHECK(*r[Metric::MotionDistance] == doctest::Approx(rm.md).epsilon(1e-12));
+        CHECK(*r[Metric::motion_distance] == doctest::Approx(rm.md).epsilon(1e-12));
         CHECK(acc.fid_samples() == frames);
         if (column == 0) {
-            REQUIRE(r[Metric::Fid].has_value());
-            CHECK(*r[Metric::Fid] == doctest::Approx(ref_fid(rm.zp, rm.zt)).epsilon(1e-8));
+            REQUIRE(r[Metric::fid].has_value());
+            CHECK(*r[Metric::fid] == doctest::Approx(ref_fid(rm.zp, rm.zt)).epsilon(1e-8));
         } else {
-            REQUIRE(r[Metric::Fid].has_value());  // 18 windows > 3 dims
-            CHECK(*r[Metric::Fid] == doctest::Approx(ref_fid(rm.zp, rm.zt)).epsilon(1e-8));
+            REQUIRE(r[Metric::fid].has_value());  // 18 windows > 3 dims
+            CHECK(*r[Metric::fid] == doctest::Approx(ref_fid(rm.zp, rm.zt)).epsilon(1e-8));
         }
         // Per-sequence averaging: the mean of each sequence's own mean (sequences without counted
         // frames are skipped).
@@ -644,7 +644,7 @@ TEST_CASE("eval: the accumulator matches a plain reference implementation over s
             seq_mean += ref_mean({s}, "glob", all_joints());
             ++used;
         }
-        CHECK(*seq_acc.report()[Metric::GlobalMpjpe] == doctest::Approx(seq_mean / used).epsilon(1e-12));
+        CHECK(*seq_acc.report()[Metric::global_mpjpe] == doctest::Approx(seq_mean / used).epsilon(1e-12));
         // Merging two accumulators equals one accumulator over everything.
         MetricsAccumulator first, second;
         first.add(compute_frame_metrics(ref[0].pred, ref[0].truth, ref[0].head, o), ref[0].mask);
@@ -660,10 +660,10 @@ TEST_CASE("eval: the accumulator matches a plain reference implementation over s
     }
     // The legs compatibility option against the reference with the paper code's set.
     MetricsOptions paper = o;
-    paper.legs = LegsJointSet::PaperCode;
+    paper.legs = LegsJointSet::paper_code;
     MetricsAccumulator acc;
     for (const RefSeq& s : seqs) acc.add(compute_frame_metrics(s.pred, s.truth, s.head, paper));
-    CHECK(*acc.report()[Metric::LegsMpjpe] == doctest::Approx(ref_mean(seqs, "rel", {4, 5, 6, 7})).epsilon(1e-12));
+    CHECK(*acc.report()[Metric::legs_mpjpe] == doctest::Approx(ref_mean(seqs, "rel", {4, 5, 6, 7})).epsilon(1e-12));
 }
 
 TEST_CASE("eval: full-history mask, empty columns and the JSON report") {
@@ -684,9 +684,9 @@ TEST_CASE("eval: full-history mask, empty columns and the JSON report") {
           "\"jitter\": null, \"hand_pe_cm\": null, \"upper_pe_cm\": null, \"lower_pe_cm\": null, \"root_pe_cm\": null, "
           "\"motion_distance\": null, \"fid\": null, \"foot_sliding_cm\": null}");
     MetricsReport v;
-    v[Metric::Mpjpe] = 7.25;
-    v[Metric::MotionDistance] = 0.1 + 0.2;  // needs 17 digits to read back
-    v[Metric::Fid] = 6.03e-2;
+    v[Metric::mpjpe] = 7.25;
+    v[Metric::motion_distance] = 0.1 + 0.2;  // needs 17 digits to read back
+    v[Metric::fid] = 6.03e-2;
     std::string j = v.to_json();
     CHECK(j.find("\"mpjpe_cm\": 7.25,") != std::string::npos);
     CHECK(j.find("\"motion_distance\": 0.30000000000000004,") != std::string::npos);
@@ -697,8 +697,8 @@ TEST_CASE("eval: full-history mask, empty columns and the JSON report") {
     CHECK(format_metric(std::nullopt) == "n/a");
     CHECK(format_metric(7.254) == "7.25");
     CHECK(format_metric(5.12e-3) == "5.12e-03");
-    CHECK(std::string(metric_key(Metric::FootSliding)) == "foot_sliding_cm");
-    CHECK(metric_from_key("mpjve_cm_s") == Metric::Mpjve);
+    CHECK(std::string(metric_key(Metric::foot_sliding)) == "foot_sliding_cm");
+    CHECK(metric_from_key("mpjve_cm_s") == Metric::mpjve);
 }
 
 TEST_CASE("eval: bad input is an error that names the field, never a NaN") {
@@ -745,7 +745,7 @@ TEST_CASE("eval: bad input is an error that names the field, never a NaN") {
     CHECK(error_of([] { frechet_distance(Eigen::VectorXd::Zero(2), Eigen::MatrixXd::Identity(2, 2), Eigen::VectorXd::Zero(2),
                                          Eigen::MatrixXd::Constant(2, 2, NAN)); })
               .find("non-finite") != std::string::npos);
-    MetricsAccumulator seqwise(Averaging::Sequences);
+    MetricsAccumulator seqwise(Averaging::sequences);
     CHECK(error_of([&] { acc.merge(seqwise); }).find("average differently") != std::string::npos);
 }
 }  // namespace test_eval

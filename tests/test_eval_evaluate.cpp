@@ -177,11 +177,11 @@ TEST_CASE("evaluate: a perfect predictor scores 0; the full-history column count
     const eval::ModelResult r = eval::evaluate("truth", truth, seqs, sk, opt);
     CHECK(r.all.frames == 100);
     CHECK(r.full_history.frames == 70 - 59);  // sequence b has no frame with 60 frames of history
-    for (auto m : {eval::Metric::Mpjpe, eval::Metric::GlobalMpjpe, eval::Metric::Mpjre, eval::Metric::HandPe}) {
+    for (auto m : {eval::Metric::mpjpe, eval::Metric::global_mpjpe, eval::Metric::mpjre, eval::Metric::hand_pe}) {
         REQUIRE(r.all[m].has_value());
         CHECK(*r.all[m] < 1e-4);  // float storage of the truth (joints as float32): ~1e-5 cm
     }
-    CHECK_FALSE(r.all[eval::Metric::MotionDistance].has_value());  // no encoder given
+    CHECK_FALSE(r.all[eval::Metric::motion_distance].has_value());  // no encoder given
     REQUIRE(r.predictions.size() == 2);
     // predicted positions are head-aligned: head joint at the tracked head
     CHECK(std::abs(r.predictions[0].pred.positions[(5 * 22 + 15) * 3 + 1] - seqs[0].head[5 * 3 + 1]) < 1e-12);
@@ -202,14 +202,14 @@ TEST_CASE("evaluate: Motion Distance through a prior's encoder") {
     opt.metrics.motion_stride = 4;
     eval::Predictor truth = [](const eval::EvalSequence& s) { return s.truth.rotations.clone(); };
     const eval::ModelResult r = eval::evaluate("truth", truth, seqs, sk, opt);
-    REQUIRE(r.all[eval::Metric::MotionDistance].has_value());
-    CHECK(*r.all[eval::Metric::MotionDistance] < 1e-9);  // identical windows: 1 - cos = 0
+    REQUIRE(r.all[eval::Metric::motion_distance].has_value());
+    CHECK(*r.all[eval::Metric::motion_distance] < 1e-9);  // identical windows: 1 - cos = 0
     const model::MeanPoseBaseline mean = model::MeanPoseBaseline::fit({synthetic_sequence("t", 40, 3)});
     eval::Predictor mp = [&mean](const eval::EvalSequence& s) { return mean.predict(s.sparse); };
     const eval::ModelResult b = eval::evaluate("mean", mp, seqs, sk, opt);
-    REQUIRE(b.all[eval::Metric::MotionDistance].has_value());
-    CHECK(*b.all[eval::Metric::MotionDistance] > 1e-6);
-    CHECK(*b.all[eval::Metric::Mpjpe] > 1.0);  // the mean pose of another motion is centimeters off
+    REQUIRE(b.all[eval::Metric::motion_distance].has_value());
+    CHECK(*b.all[eval::Metric::motion_distance] > 1e-6);
+    CHECK(*b.all[eval::Metric::mpjpe] > 1.0);  // the mean pose of another motion is centimeters off
 }
 
 TEST_CASE("MeanPoseBaseline: a constant pose under a turning body is reproduced exactly") {

@@ -72,11 +72,11 @@ inline Command eval_command() {
         const std::string legs = args.value_or("legs-set", "knees-ankles");
         if (legs != "knees-ankles" && legs != "paper-code")
             throw UsageError("--legs-set must be knees-ankles or paper-code, got '" + legs + "'");
-        q.legs = legs == "paper-code" ? eval::LegsJointSet::PaperCode : eval::LegsJointSet::KneesAnkles;
+        q.legs = legs == "paper-code" ? eval::LegsJointSet::paper_code : eval::LegsJointSet::knees_ankles;
         const std::string avg = args.value_or("average", "per-frame");
         if (avg != "per-frame" && avg != "per-sequence")
             throw UsageError("--average must be per-frame or per-sequence, got '" + avg + "'");
-        q.averaging = avg == "per-sequence" ? eval::Averaging::Sequences : eval::Averaging::Frames;
+        q.averaging = avg == "per-sequence" ? eval::Averaging::sequences : eval::Averaging::frames;
         const long long hist = args.integer("min-history", eval::kMotionWindow);
         if (hist < 1) throw UsageError("--min-history must be >= 1 frame");
         q.min_history = static_cast<int>(hist);

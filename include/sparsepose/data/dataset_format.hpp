@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "../core/error.hpp"
+#include "sparse_signals.hpp"
 
 namespace sparsepose::data {
 
@@ -25,7 +26,7 @@ inline constexpr const char* kDatasetIndexFile = "dataset.json";
 inline constexpr const char* kDatasetDataFile = "sequences.bin";
 inline constexpr unsigned char kDatasetMagic[8] = {'S', 'P', 'D', 'S', 'B', 'I', 'N', 0x01};
 inline constexpr uint64_t kDatasetAlign = 64;
-inline constexpr int kSparseDim = 54;
+inline constexpr int kSparseDim = kSparseSignalSize;  // 54 (defined once, data/sparse_signals.hpp)
 
 // Where one array of a sequence lives in sequences.bin.
 struct ArrayRef {

@@ -40,8 +40,8 @@ struct EvalRequest {
     std::string sparse_dir;         // overrides every run's sparse encoder run ("" = from run.json)
     std::string md_encoder;         // a prior run for Motion Distance / FID ("" = n/a)
     int motion_stride = 1;          // Motion Distance / FID windows end at every motion_stride-th frame
-    LegsJointSet legs = LegsJointSet::KneesAnkles;  // --legs-set
-    Averaging averaging = Averaging::Frames;        // --average
+    LegsJointSet legs = LegsJointSet::knees_ankles;  // --legs-set
+    Averaging averaging = Averaging::frames;        // --average
     int min_history = kMotionWindow;                 // --min-history
     std::string json_out, predictions_dir;
     bool progress = true;
@@ -102,13 +102,13 @@ inline void print_eval_table(std::ostream& os, const std::vector<ModelResult>& r
         Metric m;
         const char* head;
     };
-    const Col cols[] = {{Metric::Mpjpe, "MPJPE"},         {Metric::LegsMpjpe, "Legs"},
-                        {Metric::GlobalMpjpe, "Global"},  {Metric::Mpjve, "MPJVE"},
-                        {Metric::Mpjre, "MPJRE"},         {Metric::Jitter, "Jitter"},
-                        {Metric::HandPe, "HandPE"},       {Metric::UpperPe, "UpperPE"},
-                        {Metric::LowerPe, "LowerPE"},     {Metric::RootPe, "RootPE"},
-                        {Metric::MotionDistance, "MotionDist"}, {Metric::Fid, "FID"},
-                        {Metric::FootSliding, "FootSlide"}};
+    const Col cols[] = {{Metric::mpjpe, "MPJPE"},         {Metric::legs_mpjpe, "Legs"},
+                        {Metric::global_mpjpe, "Global"},  {Metric::mpjve, "MPJVE"},
+                        {Metric::mpjre, "MPJRE"},         {Metric::jitter, "Jitter"},
+                        {Metric::hand_pe, "HandPE"},       {Metric::upper_pe, "UpperPE"},
+                        {Metric::lower_pe, "LowerPE"},     {Metric::root_pe, "RootPE"},
+                        {Metric::motion_distance, "MotionDist"}, {Metric::fid, "FID"},
+                        {Metric::foot_sliding, "FootSlide"}};
     size_t wname = 5;
     for (const auto& r : results) wname = std::max(wname, r.name.size());
     os << (full_history ? "frames with a full 60-frame history" : "every frame")

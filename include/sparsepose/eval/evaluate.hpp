@@ -198,7 +198,7 @@ BatchMotionEncoder prior_batch_encoder(const model::MotionPrior<T>& prior, int64
 struct EvalOptions {
     MetricsOptions metrics;              // fps is taken from each sequence
     int full_history = kMotionWindow;    // frames of history of the "full_history" column (60; --min-history)
-    Averaging averaging = Averaging::Frames;  // --average per-frame | per-sequence
+    Averaging averaging = Averaging::frames;  // --average per-frame | per-sequence
     // FID_k / Div_k (kinetic_features.hpp): the kMotionWindow-frame windows ending at frames t >= 59 with
     // t % feature_stride == 0, of the head-aligned predicted and the true world positions; 0 = off.
     int feature_stride = 1;

@@ -32,15 +32,15 @@
 
 namespace sparsepose::eval {
 
-enum class PositionFrame { PelvisRelative, HeadAligned };
+enum class PositionFrame { pelvis_relative, head_aligned };
 
 struct MetricsOptions {
     double fps = 30.0;                                   // frame rate of the sequences (velocities, jerk)
-    LegsJointSet legs = LegsJointSet::KneesAnkles;       // PaperCode: the paper code's {4, 5, 6, 7}
-    BodySplit body_split = BodySplit::Agrol;             // upper / lower PE sets
-    MpjreDefinition mpjre = MpjreDefinition::Geodesic;   // AgrolAxisAngle, GeodesicCapped90
-    PositionFrame mpjve_frame = PositionFrame::PelvisRelative;  // the paper's code; HeadAligned: AGRoL's
-    PositionFrame jitter_frame = PositionFrame::HeadAligned;    // AGRoL's
+    LegsJointSet legs = LegsJointSet::knees_ankles;       // paper_code: the paper code's {4, 5, 6, 7}
+    BodySplit body_split = BodySplit::agrol;             // upper / lower PE sets
+    MpjreDefinition mpjre = MpjreDefinition::geodesic;   // agrol_axis_angle, geodesic_capped90
+    PositionFrame mpjve_frame = PositionFrame::pelvis_relative;  // the paper's code; head_aligned: AGRoL's
+    PositionFrame jitter_frame = PositionFrame::head_aligned;    // AGRoL's
     // Motion Distance and FID: the second motion encoder (either one; batch wins when both are set).
     // Without one, both metrics are not available.
     MotionEncoder encoder;
@@ -57,7 +57,7 @@ inline void check_metrics_options(const MetricsOptions& o) {
     check_foot_sliding_options(o.foot);
 }
 
-// Per-frame sums and counts of one sequence. sums[Metric::Fid] stays empty: the FID is distributional,
+// Per-frame sums and counts of one sequence. sums[Metric::fid] stays empty: the FID is distributional,
 // fed by the latents.
 struct FrameMetrics {
     int64_t frames = 0;
@@ -85,20 +85,20 @@ inline FrameMetrics compute_frame_metrics(const MotionSequence& pred, const Moti
 
     FrameMetrics fm;
     fm.frames = n;
-    fm[Metric::Mpjpe] = position_error_sums(pred_rel, true_rel, all_joints());
-    fm[Metric::LegsMpjpe] = position_error_sums(pred_rel, true_rel, legs_joints(options.legs));
-    fm[Metric::GlobalMpjpe] = position_error_sums(pred_glob, true_glob, all_joints());
-    const bool vel_rel = options.mpjve_frame == PositionFrame::PelvisRelative;
-    fm[Metric::Mpjve] = velocity_error_sums(vel_rel ? pred_rel : pred_glob, vel_rel ? true_rel : true_glob, all_joints(), options.fps);
-    fm[Metric::Mpjre] = rotation_error_sums(pred.rotations, truth.rotations, options.mpjre);
-    const bool jit_rel = options.jitter_frame == PositionFrame::PelvisRelative;
-    fm[Metric::Jitter] = jerk_sums(jit_rel ? pred_rel : pred_glob, all_joints(), options.fps);
+    fm[Metric::mpjpe] = position_error_sums(pred_rel, true_rel, all_joints());
+    fm[Metric::legs_mpjpe] = position_error_sums(pred_rel, true_rel, legs_joints(options.legs));
+    fm[Metric::global_mpjpe] = position_error_sums(pred_glob, true_glob, all_joints());
+    const bool vel_rel = options.mpjve_frame == PositionFrame::pelvis_relative;
+    fm[Metric::mpjve] = velocity_error_sums(vel_rel ? pred_rel : pred_glob, vel_rel ? true_rel : true_glob, all_joints(), options.fps);
+    fm[Metric::mpjre] = rotation_error_sums(pred.rotations, truth.rotations, options.mpjre);
+    const bool jit_rel = options.jitter_frame == PositionFrame::pelvis_relative;
+    fm[Metric::jitter] = jerk_sums(jit_rel ? pred_rel : pred_glob, all_joints(), options.fps);
     fm.jitter_gt = jerk_sums(jit_rel ? true_rel : true_glob, all_joints(), options.fps);
-    fm[Metric::HandPe] = position_error_sums(pred_glob, true_glob, hand_joints());
-    fm[Metric::UpperPe] = position_error_sums(pred_glob, true_glob, upper_body_joints(options.body_split));
-    fm[Metric::LowerPe] = position_error_sums(pred_glob, true_glob, lower_body_joints(options.body_split));
-    fm[Metric::RootPe] = position_error_sums(pred_glob, true_glob, root_joints());
-    fm[Metric::FootSliding] = foot_sliding_sums(pred_glob, true_glob, options.foot);
+    fm[Metric::hand_pe] = position_error_sums(pred_glob, true_glob, hand_joints());
+    fm[Metric::upper_pe] = position_error_sums(pred_glob, true_glob, upper_body_joints(options.body_split));
+    fm[Metric::lower_pe] = position_error_sums(pred_glob, true_glob, lower_body_joints(options.body_split));
+    fm[Metric::root_pe] = position_error_sums(pred_glob, true_glob, root_joints());
+    fm[Metric::foot_sliding] = foot_sliding_sums(pred_glob, true_glob, options.foot);
     fm.foot_sliding_gt = foot_sliding_sums(true_glob, true_glob, options.foot);
 
     FrameSums md(n);
@@ -115,7 +115,7 @@ inline FrameMetrics compute_frame_metrics(const MotionSequence& pred, const Moti
             md.count[t] = 1.0;
         }
     }
-    fm[Metric::MotionDistance] = md;
+    fm[Metric::motion_distance] = md;
     return fm;
 }
 
@@ -128,13 +128,13 @@ inline std::vector<uint8_t> full_history_mask(int64_t frames, int window = kMoti
 }
 
 enum class Averaging {
-    Frames,     // every counted frame of every sequence weighs the same (the default; docs/design.md)
-    Sequences,  // mean per sequence, then mean over sequences (AvatarPoser / AGRoL / the paper's code)
+    frames,     // every counted frame of every sequence weighs the same (the default; docs/design.md)
+    sequences,  // mean per sequence, then mean over sequences (AvatarPoser / AGRoL / the paper's code)
 };
 
 class MetricsAccumulator {
 public:
-    explicit MetricsAccumulator(Averaging averaging = Averaging::Frames) : averaging_(averaging) {}
+    explicit MetricsAccumulator(Averaging averaging = Averaging::frames) : averaging_(averaging) {}
 
     // Adds the frames t with mask[t] != 0 (an empty mask = every frame).
     void add(const FrameMetrics& fm, const std::vector<uint8_t>& mask = {}) {
@@ -145,7 +145,7 @@ public:
         for (int64_t t = 0; t < fm.frames; ++t) counted += on(t) ? 1 : 0;
         frames_ += counted;
         for (int i = 0; i < kNumMetrics; ++i)
-            if (static_cast<Metric>(i) != Metric::Fid) means_[static_cast<size_t>(i)].add(fm.sums[static_cast<size_t>(i)], on);
+            if (static_cast<Metric>(i) != Metric::fid) means_[static_cast<size_t>(i)].add(fm.sums[static_cast<size_t>(i)], on);
         jitter_gt_.add(fm.jitter_gt, on);
         foot_sliding_gt_.add(fm.foot_sliding_gt, on);
         if (fm.pred_latents.size() != fm.window_ends.size() || fm.true_latents.size() != fm.window_ends.size())
@@ -176,7 +176,7 @@ public:
         MetricsReport r;
         r.frames = frames_;
         for (int i = 0; i < kNumMetrics; ++i) r.values[static_cast<size_t>(i)] = means_[static_cast<size_t>(i)].value(averaging_);
-        r[Metric::Fid] = fid(fid_pred_, fid_true_);
+        r[Metric::fid] = fid(fid_pred_, fid_true_);
         r.jitter_gt = jitter_gt_.value(averaging_);
         r.foot_sliding_gt_cm = foot_sliding_gt_.value(averaging_);
         return r;
@@ -209,7 +209,7 @@ private:
             seqs += o.seqs;
         }
         std::optional<double> value(Averaging a) const {
-            if (a == Averaging::Frames) return count > 0.0 ? std::optional<double>(sum / count) : std::nullopt;
+            if (a == Averaging::frames) return count > 0.0 ? std::optional<double>(sum / count) : std::nullopt;
             return seqs > 0 ? std::optional<double>(seq_sum / static_cast<double>(seqs)) : std::nullopt;
         }
     };

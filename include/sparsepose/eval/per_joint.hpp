@@ -107,12 +107,12 @@ inline FrameSums jerk_sums(const Tensor<double>& positions, const std::vector<in
 }
 
 enum class MpjreDefinition {
-    Geodesic,          // angle of R_hat^T R in [0, 180] deg over the 22 local rotations (the default)
-    GeodesicCapped90,  // the paper code's acos(clamp((tr - 1) / 2, 0, 1)): capped at 90 deg, 22 joints
-    AgrolAxisAngle,    // AGRoL: mean |wrap(aa - aa_hat)| over the 3 axis-angle components of joints 1..21
+    geodesic,          // angle of R_hat^T R in [0, 180] deg over the 22 local rotations (the default)
+    geodesic_capped90,  // the paper code's acos(clamp((tr - 1) / 2, 0, 1)): capped at 90 deg, 22 joints
+    agrol_axis_angle,    // AGRoL: mean |wrap(aa - aa_hat)| over the 3 axis-angle components of joints 1..21
 };
 
-// Geodesic angle between two rotations, radians in [0, pi], from atan2(sin, cos) (stable near 0 and pi).
+// geodesic angle between two rotations, radians in [0, pi], from atan2(sin, cos) (stable near 0 and pi).
 inline double geodesic_angle(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
     Eigen::Matrix3d r = a.transpose() * b;
     double c = 0.5 * (r.trace() - 1.0);
@@ -136,7 +136,7 @@ inline FrameSums rotation_error_sums(const Tensor<double>& pred, const Tensor<do
     for (int64_t t = 0; t < pred.dim(0); ++t) {
         double s = 0.0;
         double n = 0.0;
-        if (def == MpjreDefinition::AgrolAxisAngle) {
+        if (def == MpjreDefinition::agrol_axis_angle) {
             for (int j = 1; j < kNumJoints; ++j) {
                 Eigen::Vector3d d = axis_angle_of(detail::joint_rot(truth, t, j)) - axis_angle_of(detail::joint_rot(pred, t, j));
                 for (int k = 0; k < 3; ++k) s += std::abs(std::remainder(d[k], 2.0 * kPi));  // wrap to [-pi, pi]
@@ -148,7 +148,7 @@ inline FrameSums rotation_error_sums(const Tensor<double>& pred, const Tensor<do
                 // Capped: the paper code's acos(clamp((tr - 1) / 2, 0, 1)) equals min(angle, 90 deg); the
                 // min form keeps atan2's accuracy near 0 (acos near 1 loses half the digits).
                 double angle = geodesic_angle(a, b);
-                s += def == MpjreDefinition::Geodesic ? angle : std::min(angle, 0.5 * kPi);
+                s += def == MpjreDefinition::geodesic ? angle : std::min(angle, 0.5 * kPi);
                 n += 1.0;
             }
         }

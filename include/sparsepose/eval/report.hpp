@@ -16,19 +16,19 @@
 namespace sparsepose::eval {
 
 enum class Metric : int {
-    Mpjpe,           // mpjpe_cm: the paper's MPJPE, pelvis-relative, 22 joints
-    LegsMpjpe,       // legs_mpjpe_cm: pelvis-relative, the legs joint set
-    GlobalMpjpe,     // global_mpjpe_cm: head-aligned, 22 joints
-    Mpjve,           // mpjve_cm_s
-    Mpjre,           // mpjre_deg
-    Jitter,          // jitter: predicted jerk, 10^2 m/s^3
-    HandPe,          // hand_pe_cm: head-aligned, wrists 20, 21
-    UpperPe,         // upper_pe_cm: head-aligned, upper-body set
-    LowerPe,         // lower_pe_cm: head-aligned, lower-body set
-    RootPe,          // root_pe_cm: head-aligned, pelvis
-    MotionDistance,  // motion_distance: 1 - cos, dimensionless
-    Fid,             // fid: squared latent units
-    FootSliding,     // foot_sliding_cm: cm per frame of contact
+    mpjpe,           // mpjpe_cm: the paper's MPJPE, pelvis-relative, 22 joints
+    legs_mpjpe,       // legs_mpjpe_cm: pelvis-relative, the legs joint set
+    global_mpjpe,     // global_mpjpe_cm: head-aligned, 22 joints
+    mpjve,           // mpjve_cm_s
+    mpjre,           // mpjre_deg
+    jitter,          // jitter: predicted jerk, 10^2 m/s^3
+    hand_pe,          // hand_pe_cm: head-aligned, wrists 20, 21
+    upper_pe,         // upper_pe_cm: head-aligned, upper-body set
+    lower_pe,         // lower_pe_cm: head-aligned, lower-body set
+    root_pe,          // root_pe_cm: head-aligned, pelvis
+    motion_distance,  // motion_distance: 1 - cos, dimensionless
+    fid,             // fid: squared latent units
+    foot_sliding,     // foot_sliding_cm: cm per frame of contact
 };
 inline constexpr int kNumMetrics = 13;
 

@@ -51,7 +51,7 @@ public:
 
     // Fits the mean pose on sequences of a prepared dataset (their "rot6d" and "sparse" arrays).
     static MeanPoseBaseline fit(const std::vector<data::SequenceData>& train) {
-        constexpr int J = 22;
+        constexpr int J = body::kNumJoints;
         std::vector<double> sum(J * 6, 0.0);
         int64_t frames = 0;
         for (const auto& s : train) {
