@@ -165,14 +165,14 @@ TEST_CASE("Table 4 training paths on the tiny dataset: VAE prior chain, finetune
     run(train::Stage::sequence, noml, "seq_noml", "", "sparse");
 
     // eval on the validation split of every row's run, causally, like ours.
-    cli::EvalRequest e;
+    eval::EvalRequest e;
     e.runs = {dir + "/seq_fine", dir + "/seq_vae", dir + "/seq_nomp", dir + "/seq_noml"};
     e.data_dir = data;
     e.split = "validation";
     e.progress = false;
     std::ostringstream eval_out;
     e.out = &eval_out;
-    const std::vector<eval::ModelResult> res = cli::run_eval(e);
+    const std::vector<eval::ModelResult> res = eval::run_eval(e);
     REQUIRE(res.size() == 4);
     fs::remove_all(dir);
 }
