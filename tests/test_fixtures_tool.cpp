@@ -1,4 +1,4 @@
-// The `sparsepose fixtures` tool and its runner registry (tools/cmd_fixtures.hpp, tools/fixtures/).
+// The `sparsepose fixtures` tool and its runner registry (tools/cmd_fixtures.hpp, include/sparsepose/testing/).
 // Reference numbers: the PyTorch 1.13 fixture files copied into tests/data/fixtures/torch/; derived cases
 // (other shapes, fewer steps, renamed tensors) are rewritten from those files, so their expected values
 // are still PyTorch's.

@@ -17,7 +17,7 @@
 #include <sparsepose/nn/transformer_encoder.hpp>
 #include <tuple>
 
-#include "../tools/fixtures/layer_cases.hpp"
+#include <sparsepose/testing/fixtures_layer_cases.hpp>
 #include "test_util.hpp"
 
 namespace test_nn {

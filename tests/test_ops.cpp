@@ -18,7 +18,7 @@
 #include <utility>
 #include <vector>
 
-#include "../tools/fixtures/functional.hpp"
+#include <sparsepose/testing/fixtures_functional.hpp>
 #include "test_util.hpp"
 
 namespace test_ops {
@@ -525,7 +525,7 @@ TEST_CASE("threaded kernels give the same bits at 1 and 2 threads") {
 TEST_CASE("PyTorch fixtures: functional ops, losses and layer_norm match torch 1.13 in double and float") {
     // tests/data/fixtures/torch/*.safetensors: PyTorch reference cases (make_torch_fixtures.py,
     // torch 1.13, float64): input, output and d sum(output * upstream) / d input. Run through the same
-    // runners as `sparsepose fixtures` (tools/fixtures/functional.hpp).
+    // runners as `sparsepose fixtures` (testing/fixtures_functional.hpp).
     namespace fs = std::filesystem;
     const fs::path dir = test_data_dir() / "fixtures" / "torch";
     fixtures::Registry reg;

@@ -6,7 +6,8 @@
 #include <sstream>
 
 #include "cli.hpp"
-#include "fixtures/all.hpp"
+#include <sparsepose/testing/fixture_suite.hpp>
+#include <sparsepose/testing/fixtures.hpp>
 
 namespace sparsepose::cli {
 
@@ -33,10 +34,9 @@ inline const char* fixtures_help() {
            "      unreadable DIR or bad usage\n";
 }
 
-// The command body, with the registry and streams injectable for tests.
+// The command: arguments, then testing/fixture_suite.hpp. The registry and streams are injectable for tests.
 inline int run_fixtures(const std::vector<std::string>& argv, const fixtures::Registry& registry, std::ostream& out,
                         std::ostream& err) {
-    namespace fs = std::filesystem;
     using fixtures::Precision;
     Args args(argv, {"dtype", "filter", "threads"}, {});
     if (args.positional().size() != 1) throw UsageError("expected exactly one DIR argument");
@@ -50,72 +50,11 @@ inline int run_fixtures(const std::vector<std::string>& argv, const fixtures::Re
         if (n < 1) throw UsageError("--threads needs a positive integer");
         set_num_threads(static_cast<int>(n));
     }
-    const std::vector<std::string> filters = args.all("filter");
-
-    const fs::path dir = args.positional()[0];
-    std::vector<fs::path> files;
-    std::error_code ec;
-    if (fs::is_regular_file(dir, ec)) {
-        files.push_back(dir);
-    } else if (fs::is_directory(dir, ec)) {
-        for (const auto& de : fs::directory_iterator(dir, ec))
-            if (de.path().extension() == ".safetensors" && de.is_regular_file()) files.push_back(de.path());
-        if (ec) {
-            err << "sparsepose fixtures: cannot read '" << dir.string() << "': " << ec.message() << "\n";
-            return kExitUsage;
-        }
-    } else {
-        err << "sparsepose fixtures: '" << dir.string() << "' is neither a directory nor a file\n";
-        return kExitUsage;
+    switch (fixtures::run_fixture_suite(args.positional()[0], precisions, args.all("filter"), registry, out, err)) {
+        case fixtures::SuiteExit::passed: return kExitOk;
+        case fixtures::SuiteExit::failed: return kExitCheckFailed;
+        default: return kExitUsage;
     }
-    std::sort(files.begin(), files.end());
-    if (files.empty()) {
-        err << "sparsepose fixtures: no *.safetensors file in '" << dir.string() << "'\n";
-        return kExitUsage;
-    }
-
-    int passed = 0, failed = 0, cases = 0;
-    bool header = false;
-    auto print = [&](const std::string& case_name, const fixtures::Row& r, Precision p) {
-        if (!header) {
-            out << std::left << std::setw(34) << "case" << std::setw(34) << "tensor" << std::setw(8) << "dtype"
-                << std::setw(12) << "error" << "result\n";
-            header = true;
-        }
-        std::ostringstream e;
-        e << std::scientific << std::setprecision(2) << r.error;
-        out << std::left << std::setw(34) << case_name << std::setw(34) << r.tensor << std::setw(8)
-            << fixtures::precision_name(p) << std::setw(12) << e.str() << (r.pass ? "PASS" : "FAIL") << "\n";
-        if (!r.pass && !r.note.empty()) out << "    " << r.note << "\n";
-        (r.pass ? passed : failed)++;
-    };
-    for (const auto& path : files) {
-        fixtures::Case c;
-        std::string load_error;
-        try {
-            c = fixtures::load_case(path.string());
-        } catch (const std::exception& e) {
-            load_error = e.what();
-            c.name = path.stem().string();
-        }
-        if (!filters.empty() &&
-            std::none_of(filters.begin(), filters.end(), [&](const std::string& f) { return c.name.find(f) != std::string::npos; }))
-            continue;
-        ++cases;
-        for (Precision p : precisions) {
-            if (!load_error.empty()) {
-                print(c.name, fixtures::failure("-", "cannot read the case: " + load_error), p);
-                continue;
-            }
-            for (const auto& r : fixtures::run_case(registry, c, p)) print(c.name, r, p);
-        }
-    }
-    if (cases == 0) {
-        err << "sparsepose fixtures: no case in '" << dir.string() << "' matches the filter\n";
-        return kExitUsage;
-    }
-    out << passed << " passed, " << failed << " failed\n";
-    return failed == 0 ? kExitOk : kExitCheckFailed;
 }
 
 inline Command fixtures_command() {

@@ -136,3 +136,13 @@
 #include "train/train_sequence.hpp"
 #include "train/train_sparse.hpp"
 #include "train/trainer.hpp"
+#include "demo.hpp"
+// The PyTorch reference-case runners (`sparsepose fixtures`, the test suites).
+#include "testing/fixture_registry.hpp"
+#include "testing/fixtures_functional.hpp"
+#include "testing/fixtures_layer_cases.hpp"
+#include "testing/fixtures_layers.hpp"
+#include "testing/fixtures_optim.hpp"
+#include "testing/fixtures_rot6d.hpp"
+#include "testing/fixtures.hpp"
+#include "testing/fixture_suite.hpp"
