@@ -45,7 +45,8 @@ run_ctest() {
   rm -f "$log"
 }
 
-# build NAME TARGETS CMAKE_ARGS...: configures and builds TARGETS ("all", or a space-separated list) in
+# build NAME TARGETS CMAKE_ARGS...: configures and builds TARGETS ("all", or a space-separated list; -k 0: every
+# unit that can be built is, so one run shows every compile error) in
 # $out/NAME; a build failure counts as a failure.
 build() {
   local name=$1 targets=$2; shift 2
@@ -53,7 +54,7 @@ build() {
   local target_args=()
   [ "$targets" = all ] || for t in $targets; do target_args+=(--target "$t"); done
   if ! { cmake -S . -B "$out/$name" -G Ninja "$@" >/dev/null &&
-         cmake --build "$out/$name" -j"$jobs" "${target_args[@]}"; }; then
+         cmake --build "$out/$name" -j"$jobs" "${target_args[@]}" -- -k 0; }; then
     echo "build $name FAILED"; leg_fail=$((leg_fail + 1)); return 1
   fi
 }
