@@ -107,12 +107,13 @@ leg_asan() {
   fi
 }
 
-# The clang++ and no-OpenMP builds: the umbrella header and tests_core (ctest label "core").
+# The clang++ and no-OpenMP builds: the umbrella header and tests_core (the target sparsepose_core_tests;
+# ctest runs what was built, _NOT_BUILT being the placeholders of the suites these builds leave out).
 leg_clang() {
   if build clang sparsepose_core_tests -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
        -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
     echo "=== test clang (core)"
-    run_ctest "$out/clang" -L core
+    run_ctest "$out/clang" -E _NOT_BUILT
   fi
 }
 
@@ -120,7 +121,7 @@ leg_noomp() {
   if build noomp sparsepose_core_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_USE_OPENMP=OFF \
        -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
     echo "=== test without OpenMP (core)"
-    run_ctest "$out/noomp" -L core
+    run_ctest "$out/noomp" -E _NOT_BUILT
   fi
 }
 

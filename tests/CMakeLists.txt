@@ -24,8 +24,10 @@ set(SPARSEPOSE_TEST_BATCHES 0 CACHE STRING "0: one test executable per area; 2: 
 set_property(GLOBAL PROPERTY sparsepose_combined_sources "")
 #
 # sparsepose_add_test(NAME SOURCES... [LABELS label...] [CORE] [AREA] [HALF a|b])
-# Labels: "unit" (fast; the sanitizer build runs these), "long" (training runs; Release builds only),
-# "link" (the umbrella header compiles and links).
+# One label per test (doctest's discovery takes one): "unit" (fast; the sanitizer build runs these),
+# "long" (training runs; Release builds only), "link" (the umbrella header compiles and links), "alloc"
+# (the allocation-counting programs: Release builds; they replace operator new, which the sanitizers
+# instrument themselves).
 # CORE: also built and run by the clang++ and no-OpenMP builds. AREA: an area suite; it joins tests_unit
 # when SPARSEPOSE_TEST_BATCHES > 0, in the translation unit HALF names (the halves are balanced by
 # measured compile time). Sources may carry a UNITY_GROUP of their own (tests_core).
@@ -61,7 +63,6 @@ function(sparsepose_add_test name)
   endif()
   if(ARG_CORE)
     add_dependencies(sparsepose_core_tests ${name})
-    list(APPEND ARG_LABELS core)
   endif()
   doctest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}"
     ENVIRONMENT "SPARSEPOSE_TEST_DATA=${CMAKE_CURRENT_SOURCE_DIR}/data")
@@ -105,8 +106,8 @@ endif()
 sparsepose_add_test(test_two_tu SOURCES test_two_tu_a.cpp test_two_tu_b.cpp LABELS link)
 sparsepose_add_test(test_umbrella CORE SOURCES test_two_tu_a.cpp test_umbrella_stub.cpp LABELS link)
 set_target_properties(test_umbrella PROPERTIES EXCLUDE_FROM_ALL ON)
-sparsepose_add_test(test_runtime_no_alloc SOURCES test_runtime_no_alloc.cpp)
-sparsepose_add_test(test_runtime_tracker_no_alloc SOURCES test_runtime_tracker_no_alloc.cpp)
+sparsepose_add_test(test_runtime_no_alloc SOURCES test_runtime_no_alloc.cpp LABELS alloc)
+sparsepose_add_test(test_runtime_tracker_no_alloc SOURCES test_runtime_tracker_no_alloc.cpp LABELS alloc)
 
 if(SPARSEPOSE_TEST_BATCHES GREATER 0)
   get_property(_sp_sources GLOBAL PROPERTY sparsepose_combined_sources)

@@ -205,7 +205,7 @@ TEST_CASE("amass errors: non-finite pose") {
     std::vector<double> poses(4 * 156, 0.0);
     poses[2 * 156 + 7] = std::nan("");
     set(a, "poses", f8({4, 156}, poses));
-    CHECK(has(load_error(a), "poses frame 2 column 7 is not finite"));
+    CHECK(has(load_error(a), "field 'poses' frame 2 column 7 is not finite"));
 }
 TEST_CASE("amass errors: unknown gender") {
     auto a = fake_amass(4, 156);

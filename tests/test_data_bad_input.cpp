@@ -16,7 +16,10 @@
 #include <string>
 #include <vector>
 
+#include "test_util.hpp"
+
 namespace test_data_bad_input {
+using namespace sparsepose_test;
 
 namespace fs = std::filesystem;
 using sparsepose::io::NpyArray;
@@ -24,25 +27,8 @@ using sparsepose::io::NpyArray;
 const std::string kClip = SPARSEPOSE_SOURCE_DIR "/data/amass_smplh/sup__clap_sync_poses__16594dd0.npz";
 const std::string kClip2 = SPARSEPOSE_SOURCE_DIR "/data/amass_smplh/sup__clap_sync_poses__ef6bdee3.npz";
 
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const sparsepose::Error& e) {
-        return e.what();
-    } catch (const std::exception& e) {
-        return std::string("NOT OUR ERROR: ") + e.what();
-    }
-    return "";
-}
-inline bool has(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
-inline std::string tmp_dir(const std::string& name) {
-    const fs::path d = fs::temp_directory_path() / ("sparsepose_test_data_bad_input_" + name);
-    fs::remove_all(d);
-    fs::create_directories(d);
-    return d.string();
-}
+inline std::string tmp_dir(const std::string& name) { return fresh_temp_dir("test_data_bad_input", name); }
 
 // `kClip` rewritten to `out` with `edit` applied to its arrays.
 template <class Edit>

@@ -172,7 +172,7 @@ TEST_CASE("prepare: a file that fails mid-run leaves no dataset") {
                                         {"mocap_framerate", io::make_npy({}, fps.data())}});
     const std::string split = write_split(dir, {"a.npz", "b.npz"}, nlohmann::json::array(), nlohmann::json::array());
     PrepareOptions opt = quiet();
-    CHECK(has(error_of([&] { prepare_dataset({dir + "/root"}, split, dir + "/out", opt); }), "poses frame 1 column 44 is not finite"));
+    CHECK(has(error_of([&] { prepare_dataset({dir + "/root"}, split, dir + "/out", opt); }), "field 'poses' frame 1 column 44 is not finite"));
     CHECK_FALSE(fs::exists(dir + "/out"));  // prepare created it, so it removed it again (issue 13)
     fs::remove_all(dir);
 }

@@ -18,22 +18,15 @@
 
 #include "../tools/cmd_prepare.hpp"
 
+#include "test_util.hpp"
+
 namespace test_data_split_folders {
+using namespace sparsepose_test;
 namespace fs = std::filesystem;
 namespace sd = sparsepose::data;
 
 inline const fs::path kRepo = SPARSEPOSE_SOURCE_DIR;
 
-inline bool has(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const std::exception& e) {
-        return e.what();
-    }
-    return "";
-}
 inline fs::path tmp(const std::string& name) {
     static int counter = 0;
     const auto stamp = std::chrono::steady_clock::now().time_since_epoch().count();

@@ -10,7 +10,10 @@
 #include <string>
 #include <vector>
 
+#include "test_util.hpp"
+
 namespace test_eval_kinetic {
+using namespace sparsepose_test;
 // [W, 22, 3] positions with every joint j at p_j(t) = base_j + v t + a t^2 / 2.
 inline std::vector<double> moving(int64_t W, double fps, const double v[3], const double a[3]) {
     std::vector<double> p(static_cast<size_t>(W * 22 * 3));
@@ -21,15 +24,6 @@ inline std::vector<double> moving(int64_t W, double fps, const double v[3], cons
                 p[static_cast<size_t>((t * 22 + j) * 3 + k)] = 0.1 * j + v[k] * s + 0.5 * a[k] * s * s;
             }
     return p;
-}
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const std::exception& e) {
-        return e.what();
-    }
-    return "";
 }
 }  // namespace test_eval_kinetic
 

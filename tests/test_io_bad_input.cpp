@@ -19,29 +19,15 @@
 #include <sstream>
 #include <string>
 
+#include "test_util.hpp"
+
 namespace test_io_bad_input {
+using namespace sparsepose_test;
 
 namespace fs = std::filesystem;
 
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const sparsepose::Error& e) {
-        return e.what();
-    } catch (const std::exception& e) {
-        return std::string("NOT OUR ERROR: ") + e.what();
-    }
-    return "";
-}
-inline bool has(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
-inline std::string tmp_dir(const std::string& name) {
-    const fs::path d = fs::temp_directory_path() / ("sparsepose_test_io_bad_input_" + name);
-    fs::remove_all(d);
-    fs::create_directories(d);
-    return d.string();
-}
+inline std::string tmp_dir(const std::string& name) { return fresh_temp_dir("test_io_bad_input", name); }
 inline std::string write(const std::string& path, const std::string& text) {
     std::ofstream(path, std::ios::binary) << text;
     return path;

@@ -475,7 +475,9 @@ TEST_CASE("viewer: prediction files, SMPL BVHs, frame-count notice, skeleton mis
         std::ofstream idx(pdir + "/index.json");
         idx << "{not json";
     }
-    CHECK(io::load_viewer_motion(pdir + "/0_seq.npz", io::ViewerRole::pred).fps == 30.0);
+    // An unreadable index is an error naming it (it used to be ignored silently, giving 30 fps).
+    CHECK(has(error_of([&] { io::load_viewer_motion(pdir + "/0_seq.npz", io::ViewerRole::pred); }),
+              "predictions index " + pdir + "/index.json: not valid JSON"));
     std::filesystem::remove_all(pdir);
     // The page: self-contained, both colours, the data.
     const std::string html = io::viewer_html(mixed, "a <test> title");

@@ -3,6 +3,9 @@
 // layouts match docs/c_api.md (offsets and sizes the C# declarations rely on).
 #include <doctest/doctest.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include <cstddef>
 #include <cstring>
 #include <string>
@@ -18,6 +21,11 @@ using namespace sparsepose_test;
 using namespace sparsepose;
 
 namespace {
+double max_abs_diff(const double* a, const double* b, size_t n) {
+    double m = 0;
+    for (size_t i = 0; i < n; ++i) m = std::max(m, std::abs(a[i] - b[i]));
+    return m;
+}
 std::string tiny_model() { return rt_test::source_dir() + "/data/models/tiny_tracker.safetensors"; }
 
 sp_device_pose c_pose(const runtime::DevicePose& d) {
@@ -69,11 +77,13 @@ TEST_CASE("C API: the same pushes give the C++ tracker's pose") {
         REQUIRE(sp_tracker_push(t, f / 30.0, &d[0], &d[1], &d[2]) == SP_OK);
         const runtime::BodyPose& p = ref.push(f / 30.0, dq[0], dq[1], dq[2]);
         REQUIRE(sp_tracker_get_pose(t, lq, lm, gp, gq, root, &info) == SP_OK);
-        CHECK(std::memcmp(lq, p.local_quaternions, sizeof lq) == 0);
-        CHECK(std::memcmp(lm, p.local_rotations, sizeof lm) == 0);
-        CHECK(std::memcmp(gp, p.global_positions, sizeof gp) == 0);
-        CHECK(std::memcmp(gq, p.global_quaternions, sizeof gq) == 0);
-        CHECK(std::memcmp(root, p.root_translation, sizeof root) == 0);
+        // The shared library is built for any x86-64 CPU (no -march=native; GEMM picks its ISA at run time),
+        // this test with -march=native: element-wise kernels round differently, so equal within 1e-5.
+        CHECK(max_abs_diff(lq, &p.local_quaternions[0][0], sizeof lq / sizeof(double)) <= 1e-5);
+        CHECK(max_abs_diff(lm, &p.local_rotations[0][0], sizeof lm / sizeof(double)) <= 1e-5);
+        CHECK(max_abs_diff(gp, &p.global_positions[0][0], sizeof gp / sizeof(double)) <= 1e-5);
+        CHECK(max_abs_diff(gq, &p.global_quaternions[0][0], sizeof gq / sizeof(double)) <= 1e-5);
+        CHECK(max_abs_diff(root, p.root_translation, 3) <= 1e-5);
         CHECK(info.valid == 1);
         CHECK(info.frames_seen == f + 1);
         CHECK(info.cold_start == (f + 1 < rt_test::kTinyModelWindow ? 1 : 0));
@@ -194,11 +204,12 @@ TEST_CASE("C API: sp_tracker_calibrate equals Tracker::calibrate; a moving user 
     for (size_t i = 0; i < q.size(); ++i)
         for (int k = 0; k < 3; ++k) q[i].device[k] = runtime::DevicePose::from_quaternion(d[k][i].position, d[k][i].rotation_xyzw);
     const runtime::CalibrationResult want = ref.calibrate(q);
-    CHECK(r.floor_height == want.calibration.floor_height);
-    CHECK(r.user_height == want.calibration.user_height);
+    // Equal up to rounding: the shared library is built without -march=native (see the push test above).
+    CHECK(std::abs(r.floor_height - want.calibration.floor_height) <= 1e-12);
+    CHECK(std::abs(r.user_height - want.calibration.user_height) <= 1e-12);
     for (int a = 0; a < 4; ++a) {
-        CHECK(r.left_rotation_xyzw[a] == want.offsets.left.rotation_xyzw[a]);
-        CHECK(r.right_rotation_xyzw[a] == want.offsets.right.rotation_xyzw[a]);
+        CHECK(std::abs(r.left_rotation_xyzw[a] - want.offsets.left.rotation_xyzw[a]) <= 1e-12);
+        CHECK(std::abs(r.right_rotation_xyzw[a] - want.offsets.right.rotation_xyzw[a]) <= 1e-12);
     }
     CHECK(r.floor_height == doctest::Approx(0.4).epsilon(1e-9));
     CHECK(r.user_height == doctest::Approx(1.1 * runtime::model_height(ref.bundle().skeleton)).epsilon(1e-9));

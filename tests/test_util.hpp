@@ -10,18 +10,24 @@
 #include <optional>
 #include <string>
 
+#include <sparsepose/core/error.hpp>
+
 namespace sparsepose_test {
 
 namespace fs = std::filesystem;
 
 // The message of the exception `f` throws, or "" when it throws none. Tests check that an error names
-// the file, the field and the problem, so they compare messages rather than exception types.
+// the file, the field and the problem, so they compare messages rather than exception types. Any other
+// exception than sparsepose::Error (a library's own message reaching the user) is marked, so that a test
+// expecting our message fails on it.
 template <class F>
 std::string error_of(F&& f) {
     try {
         f();
-    } catch (const std::exception& e) {
+    } catch (const sparsepose::Error& e) {
         return e.what();
+    } catch (const std::exception& e) {
+        return std::string("NOT OUR ERROR: ") + e.what();
     }
     return "";
 }

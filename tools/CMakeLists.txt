@@ -59,7 +59,7 @@ if(SPARSEPOSE_BUILD_TESTS)
   add_test(NAME tool_prepare_no_split_file COMMAND sparsepose_tool prepare --input ${PROJECT_SOURCE_DIR}/data
            --split ${PROJECT_SOURCE_DIR}/data/splits/no_such.json --out ${CMAKE_CURRENT_BINARY_DIR}/prepared_x)
   set_tests_properties(tool_prepare_no_split_file PROPERTIES LABELS unit
-                       PASS_REGULAR_EXPRESSION "split: cannot open .*no_such.json")
+                       PASS_REGULAR_EXPRESSION "split .*no_such.json: cannot open the file")
   # sparsepose demo --quick: the whole pipeline in about a minute; checks the files and the metrics.json keys.
   add_test(NAME demo_quick COMMAND ${CMAKE_COMMAND} -DTOOL=$<TARGET_FILE:sparsepose_tool> -DSRC=${PROJECT_SOURCE_DIR}
            -DOUT=${CMAKE_CURRENT_BINARY_DIR}/demo_quick -P ${PROJECT_SOURCE_DIR}/tests/demo_quick_check.cmake)

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "cli.hpp"
+#include "device_options.hpp"
 
 namespace sparsepose::cli {
 
@@ -38,16 +39,9 @@ inline Command devices_command() {
         const std::string input = args.positional()[0];
         if (!runtime::is_motion_input(input)) throw UsageError("INPUT must be an .npz or PACK.npz:SEQUENCE, got '" + input + "'");
         const std::string out = args.required("out");
-        if (!args.value("frame")) throw UsageError("missing required option --frame (openxr, unity, amass or internal)");
         runtime::MotionDeviceOptions o;
-        try {
-            o.frame = runtime::parse_frame(*args.value("frame"));
-        } catch (const Error& e) {
-            throw UsageError(std::string("--frame: ") + e.what());
-        }
-        const bool vr_frame = o.frame == runtime::Frame::openxr || o.frame == runtime::Frame::unity;
-        const std::string offsets = args.value_or("offsets", vr_frame ? "vr" : "none");
-        if (offsets != "none" && offsets != "vr") throw UsageError("--offsets must be none or vr, got '" + offsets + "'");
+        o.frame = frame_option(args, "");
+        const std::string offsets = offsets_option(args, o.frame);
         o.offsets = runtime::parse_device_offsets(offsets);
         o.floor_height = args.number("floor", 0.0);
         o.fps = args.number("fps", 0.0);

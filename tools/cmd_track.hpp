@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "cli.hpp"
+#include "device_options.hpp"
 
 namespace sparsepose::cli {
 
@@ -63,17 +64,10 @@ inline Command track_command() {
                 throw UsageError("--frame: an AMASS .npz input is in the amass frame, got '" + *args.value("frame") + "'");
             o.frame = runtime::Frame::amass;
         } else {
-            if (!args.value("frame")) throw UsageError("missing required option --frame (openxr, unity, amass or internal) for a CSV input");
-            try {
-                o.frame = runtime::parse_frame(*args.value("frame"));
-            } catch (const Error& e) {
-                throw UsageError(std::string("--frame: ") + e.what());
-            }
+            o.frame = frame_option(args, " for a CSV input");
         }
-        const bool vr_frame = o.frame == runtime::Frame::openxr || o.frame == runtime::Frame::unity;
-        const std::string offsets = args.value_or("offsets", vr_frame ? "vr" : "none");
-        if (offsets == "vr") o.offsets = runtime::DeviceOffsets::vr_estimates();
-        else if (offsets != "none") throw UsageError("--offsets must be none or vr, got '" + offsets + "'");
+        const std::string offsets = offsets_option(args, o.frame);
+        o.offsets = runtime::parse_device_offsets(offsets);
         o.calibration.floor_height = args.number("floor", 0.0);
         o.calibration.user_height = args.number("user-height", 0.0);
         if (args.value("threads")) {

@@ -20,14 +20,13 @@ T stable_sigmoid(T v) {
     const T e = std::exp(v);
     return e / (T(1) + e);
 }
-template <class T>
-inline constexpr T kSqrt1_2 = T(0.70710678118654752440084436210484903928483593768847);
+// The GELU constants are the kernel library's (core/kernels/activation.hpp); 1/sqrt(2 pi) is the
+// derivative's own.
+using kernels::kGeluTanhCoef;
+using kernels::kSqrt1_2;
+using kernels::kSqrt2OverPi;
 template <class T>
 inline constexpr T kInvSqrt2Pi = T(0.39894228040143267793994605993438186847585863116493);
-template <class T>
-inline constexpr T kSqrt2OverPi = T(0.79788456080286535587989211986876373695171726232987);
-template <class T>
-inline constexpr T kGeluTanhCoef = T(0.044715);
 }  // namespace detail
 
 // op: tanh
