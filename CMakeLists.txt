@@ -29,6 +29,14 @@ option(SPARSEPOSE_UNITY_BUILD "Build the tests and the tool as a few large trans
 # libFuzzer targets fuzz_<reader> for every reader of outside data (tests/fuzz/README.md): clang++ only;
 # each gets a ctest (label "fuzz") that replays its committed corpus.
 option(SPARSEPOSE_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (needs clang++)" OFF)
+# The same targets as one program that replays the corpora (tests/fuzz/fuzz_replay.cpp), with the tests:
+# ON in sanitizer builds, where a replay finds what the fuzzers found.
+if(SPARSEPOSE_SANITIZE AND SPARSEPOSE_BUILD_TESTS)
+  set(_sp_replay_default ON)
+else()
+  set(_sp_replay_default OFF)
+endif()
+option(SPARSEPOSE_BUILD_FUZZ_REPLAY "Build tests/fuzz as one corpus-replay program with ctests" ${_sp_replay_default})
 option(SPARSEPOSE_BROWSER_TESTS "Register the viewer test that runs headless chromium (tests/viewer_browser_test.sh)" ON)
 # -march=native for our own tools/tests/benchmarks only: without it Eigen's GEMM uses SSE2 and runs at a
 # fraction of the machine's peak. ON by default for the top-level project; never set on the INTERFACE target.
@@ -113,7 +121,7 @@ if(SPARSEPOSE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
-if(SPARSEPOSE_BUILD_FUZZERS)
+if(SPARSEPOSE_BUILD_FUZZERS OR SPARSEPOSE_BUILD_FUZZ_REPLAY)
   enable_testing()
   add_subdirectory(tests/fuzz)
 endif()

@@ -1,21 +1,21 @@
 #!/usr/bin/env bash
 # The test command of README.md (and of CI, through .ci/run). On a fresh Debian machine it installs what
 # is missing, then builds and tests five ways:
-#   1. g++ Release: every test (unit and long), the tool, the examples and the benchmarks;
+#   1. g++ Release: every test (unit, long, allocation counting), the tool, the examples and the benchmarks;
 #   2. the installed package: `cmake --install` to a staging prefix, then examples/consumer (C++) and
 #      examples/c_tracker (plain C, the sparsepose_c shared library) build against find_package(sparsepose) and run;
-#   3. clang++ Release: the umbrella header (every header in one translation unit) and the core suites;
-#   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: every unit test;
-#   5. g++ without OpenMP (single-threaded): the same as clang++;
-#   6. clang++ libFuzzer targets (tests/fuzz): every reader's committed corpus replayed once (-runs=0).
+#   3. clang++ Release: the umbrella header (every header in one translation unit), the core suites, and
+#      one libFuzzer target (fuzz_npy) with its corpus, so the libFuzzer build of tests/fuzz keeps working;
+#   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: every unit test, and every fuzz
+#      target's committed corpus replayed once (tests/fuzz/fuzz_replay.cpp);
+#   5. g++ without OpenMP (single-threaded): the umbrella header and the core suites.
 # Ends with one line "N passed, N failed" over all ctest runs. Exit status 0 only if everything passed.
 #
 # CI allows 90 minutes on 2 cores and we keep it under 25. Compiling is nearly all of the cost, so each leg
 # builds only what it tests, the tests are compiled as a few large translation units (docs/design.md,
-# "Tests and CI"), and the legs run two at a time (g++ with the sanitizers, then clang++ with no-OpenMP),
-# so that one leg's serial stretches (its last big unit, linking, running tests) overlap the other's
-# compiling; the fuzz targets join the second pair. Each leg's output is printed when it ends, with its
-# wall time.
+# "Tests and CI"), and two legs run at a time, the longest first, the next starting when one ends, so
+# that one leg's serial stretches (its last big unit, linking, running tests) overlap the other's
+# compiling. Each leg's output is printed when it ends, with its wall time.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/deps.sh || exit 1
@@ -79,10 +79,15 @@ c_tracker() {
     "$out/c_tracker/c_tracker" data/models/tiny_tracker.safetensors 2 | tail -1
 }
 
+# The unit suites as one executable of two units (SPARSEPOSE_TEST_BATCHES=2, as in the sanitizer leg): the
+# least compiling for the same tests, and the two halves are also the two-unit check of the umbrella header.
+# -O2 instead of CMake's -O3: the same tests, 8 % less compile time (measured on tests_io); nothing here
+# is timed.
 leg_gcc() {
-  if build gcc all -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release; then
+  if build gcc all -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE="-O2 -DNDEBUG" \
+       -DSPARSEPOSE_TEST_BATCHES=2; then
     echo "=== test gcc (all)"
-    # _NOT_BUILT: test_umbrella, which only the clang++ and no-OpenMP builds compile (test_two_tu covers it here).
+    # _NOT_BUILT: test_umbrella, which only the clang++ and no-OpenMP builds compile (the halves cover it here).
     run_ctest "$out/gcc" -E _NOT_BUILT
     echo "=== installed package + consumer"
     rm -rf "$out/stage"
@@ -97,23 +102,28 @@ leg_gcc() {
 
 # The sanitizer build compiles every unit suite into one executable of two translation units
 # (SPARSEPOSE_TEST_BATCHES=2) with line tables only (-g1: enough for the sanitizers' stack traces; full
-# -g costs 40 % more compile time). The tool is not built: the g++ leg tests its commands end to end.
+# -g costs 40 % more compile time), and the fuzz targets as one corpus-replay program (label unit too).
+# The tool is not built: the g++ leg tests its commands end to end.
 leg_asan() {
   if build asan sparsepose_unit_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" \
        -DSPARSEPOSE_SANITIZE=ON -DSPARSEPOSE_TEST_BATCHES=2 -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF \
        -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
-    echo "=== test asan+ubsan (unit)"
+    echo "=== test asan+ubsan (unit, fuzz corpus replay)"
     ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 run_ctest "$out/asan" -L unit
   fi
 }
 
 # The clang++ and no-OpenMP builds: the umbrella header and tests_core (the target sparsepose_core_tests;
 # ctest runs what was built, _NOT_BUILT being the placeholders of the suites these builds leave out).
+# clang++ also builds one libFuzzer program (the others differ only in the reader they call).
 leg_clang() {
-  if build clang sparsepose_core_tests -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
+  if build clang "sparsepose_core_tests fuzz_npy" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
+       -DSPARSEPOSE_BUILD_FUZZERS=ON \
        -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
     echo "=== test clang (core)"
-    run_ctest "$out/clang" -E _NOT_BUILT
+    run_ctest "$out/clang" -E "_NOT_BUILT|^fuzz_"
+    echo "=== libFuzzer: fuzz_npy corpus"
+    run_ctest "$out/clang" -R "^fuzz_npy_corpus\$"
   fi
 }
 
@@ -122,17 +132,6 @@ leg_noomp() {
        -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
     echo "=== test without OpenMP (core)"
     run_ctest "$out/noomp" -E _NOT_BUILT
-  fi
-}
-
-# The fuzz targets with libFuzzer + ASan + UBSan (clang++), each replaying its corpus once: deterministic,
-# every input that ever crashed a reader stays a regression case (tests/fuzz/README.md).
-leg_fuzz() {
-  if build fuzz sparsepose_fuzzers -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPARSEPOSE_BUILD_FUZZERS=ON \
-       -DSPARSEPOSE_BUILD_TESTS=OFF -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF \
-       -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_USE_OPENMP=OFF; then
-    echo "=== fuzz corpus replay"
-    run_ctest "$out/fuzz" -L fuzz
   fi
 }
 
@@ -162,10 +161,24 @@ finish_leg() {
 }
 
 rm -f "$out"/*.counts "$out"/*.log
-for pair in "gcc asan" "clang noomp fuzz"; do
-  for name in $pair; do run_leg "$name"; done
-  wait
-  for name in $pair; do finish_leg "$name"; done
+# Two legs at a time, the longest first; the next starts as soon as one ends.
+legs=(asan gcc clang noomp)
+declare -A leg_of_pid=()
+running=0
+for name in "${legs[@]}"; do
+  if [ "$running" -ge 2 ]; then
+    wait -n -p done_pid
+    finish_leg "${leg_of_pid[$done_pid]}"
+    running=$((running - 1))
+  fi
+  run_leg "$name"
+  leg_of_pid[$!]=$name
+  running=$((running + 1))
+done
+while [ "$running" -gt 0 ]; do
+  wait -n -p done_pid
+  finish_leg "${leg_of_pid[$done_pid]}"
+  running=$((running - 1))
 done
 echo "=== total: ${SECONDS} s"
 echo "${total_pass} passed, ${total_fail} failed"

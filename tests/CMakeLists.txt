@@ -100,14 +100,23 @@ if(SPARSEPOSE_BUILD_TOOLS)
   add_dependencies(tests_long sparsepose_tool)
 endif()
 # Separate programs because they must be: the umbrella header (every header) in two translation units of
-# one program (a non-inline function in a header is a link error; the g++ build), the umbrella header in
-# one unit (every header compiles; built only by the clang++ and no-OpenMP builds, through
-# sparsepose_core_tests), and the two allocation-counting programs (they replace the global operator new).
-sparsepose_add_test(test_two_tu SOURCES test_two_tu_a.cpp test_two_tu_b.cpp LABELS link)
+# one program (a non-inline function in a header is a link error), the umbrella header in one unit (every
+# header compiles; built only by the clang++ and no-OpenMP builds, through sparsepose_core_tests), and the
+# allocation-counting program (it replaces the global operator new).
+# With SPARSEPOSE_TEST_BATCHES the two halves of tests_unit are the two units: test_two_tu_a.cpp joins half
+# a and test_two_tu_b.cpp half b, and no separate program is built.
+if(SPARSEPOSE_TEST_BATCHES GREATER 0)
+  set_source_files_properties(test_two_tu_a.cpp PROPERTIES UNITY_GROUP a)
+  set_source_files_properties(test_two_tu_b.cpp PROPERTIES UNITY_GROUP b)
+  set_property(GLOBAL APPEND PROPERTY sparsepose_combined_sources test_two_tu_a.cpp test_two_tu_b.cpp)
+else()
+  sparsepose_add_test(test_two_tu SOURCES test_two_tu_a.cpp test_two_tu_b.cpp LABELS link)
+endif()
 sparsepose_add_test(test_umbrella CORE SOURCES test_two_tu_a.cpp test_umbrella_stub.cpp LABELS link)
 set_target_properties(test_umbrella PROPERTIES EXCLUDE_FROM_ALL ON)
-sparsepose_add_test(test_runtime_no_alloc SOURCES test_runtime_no_alloc.cpp LABELS alloc)
-sparsepose_add_test(test_runtime_tracker_no_alloc SOURCES test_runtime_tracker_no_alloc.cpp LABELS alloc)
+# Both allocation-counting suites in one program of one unit (alloc_counter.hpp replaces operator new once).
+sparsepose_add_test(test_runtime_no_alloc SOURCES test_runtime_no_alloc.cpp test_runtime_tracker_no_alloc.cpp LABELS alloc)
+set_target_properties(test_runtime_no_alloc PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)  # even when unity is OFF
 
 if(SPARSEPOSE_TEST_BATCHES GREATER 0)
   get_property(_sp_sources GLOBAL PROPERTY sparsepose_combined_sources)

@@ -1,6 +1,6 @@
 #pragma once
 // The allocation-counting harness of the zero-allocation tests (tests/test_runtime_no_alloc.cpp,
-// tests/test_runtime_tracker_no_alloc.cpp). Include it FIRST, in exactly one TU of a test executable: it
+// tests/test_runtime_tracker_no_alloc.cpp, one program of one unit). Include it FIRST, in one TU only: it
 // replaces the global operator new / delete (every form) with counting versions, and defines
 // EIGEN_RUNTIME_NO_MALLOC with eigen_assert redirected to a counter, so Eigen's own heap allocations (which
 // then check is_malloc_allowed) fail the test instead of aborting it.

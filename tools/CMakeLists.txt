@@ -1,11 +1,10 @@
 # One source file per subcommand (tools/commands.hpp). With SPARSEPOSE_UNITY_BUILD (the default) they are
-# compiled as three translation units of related commands: the commands share most of the library's
-# templates, and every unit instantiates and compiles what it uses again, so three units build the tool in
-# about half the CPU time of ten while still using both cores. OFF: one unit per subcommand (quicker
+# compiled as two translation units of related commands: the commands share most of the library's
+# templates, and every unit instantiates and compiles what it uses again, so two units build the tool in
+# far less CPU time than ten while still using both cores. OFF: one unit per subcommand (quicker
 # rebuilds while working on one command).
 set(_sp_tool_groups
-  training  cmd_demo.cpp cmd_train.cpp cmd_eval.cpp
-  checks    cmd_gradcheck.cpp cmd_fixtures.cpp
+  training  cmd_demo.cpp cmd_train.cpp cmd_eval.cpp cmd_gradcheck.cpp cmd_fixtures.cpp
   data      sparsepose.cpp cmd_prepare.cpp cmd_fk.cpp cmd_export.cpp cmd_track.cpp cmd_devices.cpp cmd_view.cpp)
 set(_sp_tool_sources)
 foreach(_item ${_sp_tool_groups})

@@ -3,7 +3,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+SPARSEPOSE_FUZZ_TARGET(amass) {
     const std::string path = sparsepose_fuzz::temp_file("in.npz", data, size);
     return sparsepose_fuzz::fuzz_run([&] {
         const sparsepose::data::AmassFileInfo info = sparsepose::data::inspect_amass(path);

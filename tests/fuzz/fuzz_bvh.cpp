@@ -3,7 +3,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+SPARSEPOSE_FUZZ_TARGET(bvh) {
     return sparsepose_fuzz::fuzz_run([&] {
         const auto m = sparsepose::io::parse_bvh(std::string(reinterpret_cast<const char*>(data), size), "fuzz.bvh");
         (void)sparsepose::io::bvh_forward_kinematics(m, 0.01);

@@ -5,7 +5,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+SPARSEPOSE_FUZZ_TARGET(checkpoint) {
     return sparsepose_fuzz::fuzz_run([&] {
         const auto j = sparsepose::io::parse_json_strict(std::string(reinterpret_cast<const char*>(data), size), "checkpoint.json");
         (void)sparsepose::train::checkpoint_from_json(j, "checkpoint.json");

@@ -3,7 +3,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+SPARSEPOSE_FUZZ_TARGET(clip) {
     return sparsepose_fuzz::fuzz_run([&] {
         const auto f = sparsepose::io::SafetensorsFile::from_bytes(std::string(reinterpret_cast<const char*>(data), size), "fuzz");
         const sparsepose::model::ClipTargets c = sparsepose::model::ClipTargets::from_file(f);

@@ -5,7 +5,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+SPARSEPOSE_FUZZ_TARGET(config) {
     return sparsepose_fuzz::fuzz_run([&] {
         const auto j = sparsepose::io::parse_json_strict(std::string(reinterpret_cast<const char*>(data), size), "fuzz.json");
         const sparsepose::model::Config c = sparsepose::model::parse_config(j, "fuzz.json");

@@ -5,7 +5,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+SPARSEPOSE_FUZZ_TARGET(dataset) {
     if (size < 4) return 0;
     const size_t n = std::min<size_t>(size - 4, data[0] | (data[1] << 8) | (data[2] << 16) | (size_t(data[3]) << 24));
     static const std::string root = [] {

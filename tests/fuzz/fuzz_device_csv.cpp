@@ -4,7 +4,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+SPARSEPOSE_FUZZ_TARGET(device_csv) {
     return sparsepose_fuzz::fuzz_run([&] {
         std::istringstream in(std::string(reinterpret_cast<const char*>(data), size));
         (void)sparsepose::runtime::parse_device_csv(in, "fuzz.csv");

@@ -3,7 +3,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+SPARSEPOSE_FUZZ_TARGET(log) {
     const std::string path = sparsepose_fuzz::temp_file("log.jsonl", data, size);
     return sparsepose_fuzz::fuzz_run([&] {
         for (const auto& r : sparsepose::train::read_log(path)) (void)r.dump();

@@ -3,7 +3,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+SPARSEPOSE_FUZZ_TARGET(npy) {
     return sparsepose_fuzz::fuzz_run([&] {
         const sparsepose::io::NpyArray a = sparsepose::io::parse_npy(data, size, "fuzz.npy");
         if (a.is_numeric()) (void)a.to_double();

@@ -3,7 +3,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+SPARSEPOSE_FUZZ_TARGET(npz) {
     const std::string path = sparsepose_fuzz::temp_file("in.npz", data, size);
     return sparsepose_fuzz::fuzz_run([&] {
         sparsepose::io::NpzFile f(path);

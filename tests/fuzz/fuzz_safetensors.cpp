@@ -4,7 +4,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+SPARSEPOSE_FUZZ_TARGET(safetensors) {
     return sparsepose_fuzz::fuzz_run([&] {
         const auto f = sparsepose::io::SafetensorsFile::from_bytes(std::string(reinterpret_cast<const char*>(data), size), "fuzz");
         for (const auto& e : f.entries()) (void)f.tensor<float>(e.name);

@@ -4,7 +4,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+SPARSEPOSE_FUZZ_TARGET(split) {
     return sparsepose_fuzz::fuzz_run([&] {
         const auto j = sparsepose::io::parse_json_strict(std::string(reinterpret_cast<const char*>(data), size), "fuzz.json");
         const sparsepose::data::Split s = sparsepose::data::parse_split(j, "fuzz.json");

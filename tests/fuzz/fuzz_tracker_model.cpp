@@ -3,7 +3,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+SPARSEPOSE_FUZZ_TARGET(tracker_model) {
     const std::string path = sparsepose_fuzz::temp_file("model.safetensors", data, size);
     return sparsepose_fuzz::fuzz_run([&] { (void)sparsepose::runtime::load_model_bundle(path); });
 }
