@@ -22,6 +22,9 @@
 #include <sparsepose/core/ops.hpp>
 #include <sparsepose/core/rng.hpp>
 
+#include "bench_registry.hpp"
+
+SPARSEPOSE_BENCH_BEGIN(fk)
 namespace sp = sparsepose;
 namespace body = sparsepose::body;
 
@@ -114,3 +117,5 @@ int main(int argc, char** argv) {
     }
     return 0;
 }
+
+SPARSEPOSE_BENCH_END(fk)

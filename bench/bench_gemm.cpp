@@ -43,6 +43,9 @@
 #include <sparsepose/core/rng.hpp>
 #include <sparsepose/version.hpp>
 
+#include "bench_registry.hpp"
+
+SPARSEPOSE_BENCH_BEGIN(gemm)
 namespace sp = sparsepose;
 
 namespace {
@@ -507,3 +510,5 @@ int main(int argc, char** argv) {
     }
     return 0;
 }
+
+SPARSEPOSE_BENCH_END(gemm)

@@ -21,6 +21,9 @@
 #include <sparsepose/nn/transformer_decoder.hpp>
 #include <sparsepose/nn/transformer_encoder.hpp>
 
+#include "bench_registry.hpp"
+
+SPARSEPOSE_BENCH_BEGIN(nn)
 using namespace sparsepose;
 using namespace sparsepose::nn;
 
@@ -206,3 +209,5 @@ int main(int argc, char** argv) {
     }
     return 0;
 }
+
+SPARSEPOSE_BENCH_END(nn)

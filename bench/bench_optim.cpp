@@ -22,6 +22,9 @@
 #include <sparsepose/optim/adam.hpp>
 #include <sparsepose/optim/clip_grad.hpp>
 
+#include "bench_registry.hpp"
+
+SPARSEPOSE_BENCH_BEGIN(optim)
 namespace sp = sparsepose;
 
 namespace {
@@ -108,3 +111,5 @@ int main(int argc, char** argv) {
     std::filesystem::remove(path);
     return 0;
 }
+
+SPARSEPOSE_BENCH_END(optim)

@@ -22,6 +22,9 @@
 #include <sparsepose/model/sequence_model.hpp>
 #include <sparsepose/model/sparse_encoder.hpp>
 
+#include "bench_registry.hpp"
+
+SPARSEPOSE_BENCH_BEGIN(pipeline)
 using namespace sparsepose;
 
 namespace {
@@ -115,3 +118,5 @@ int main(int argc, char** argv) {
     std::printf("target: <= 10 ms per frame at 2 threads (ONNX Runtime: 12.3 ms)\n");
     return 0;
 }
+
+SPARSEPOSE_BENCH_END(pipeline)

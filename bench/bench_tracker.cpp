@@ -47,6 +47,8 @@
 #include <sparsepose/runtime/reference_pipeline.hpp>
 #include <sparsepose/runtime/tracker.hpp>
 
+#include "bench_registry.hpp"
+
 namespace {
 std::atomic<bool> g_counting{false};
 std::atomic<long> g_news{0};
@@ -68,6 +70,7 @@ void operator delete[](void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
+SPARSEPOSE_BENCH_BEGIN(tracker)
 using namespace sparsepose;
 
 namespace {
@@ -325,3 +328,5 @@ int main(int argc, char** argv) {
     }
     return 0;
 }
+
+SPARSEPOSE_BENCH_END(tracker)

@@ -38,6 +38,9 @@
 
 #include <sparsepose/core/malloc_tuning.hpp>
 
+#include "bench_registry.hpp"
+
+SPARSEPOSE_BENCH_BEGIN(train)
 namespace sp = sparsepose;
 
 namespace {
@@ -175,3 +178,5 @@ int main(int argc, char** argv) {
     }
     return 0;
 }
+
+SPARSEPOSE_BENCH_END(train)

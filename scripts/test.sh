@@ -103,9 +103,13 @@ leg_gcc() {
 # The sanitizer build compiles every unit suite into one executable of two translation units
 # (SPARSEPOSE_TEST_BATCHES=2) with line tables only (-g1: enough for the sanitizers' stack traces; full
 # -g costs 40 % more compile time), and the fuzz targets as one corpus-replay program (label unit too).
+# Without ASan's use-after-scope check (a reference to a stack object whose block has ended, while the
+# function still runs): its instrumentation of every scoped temporary is 26 % of this leg's compile time
+# (measured on tests_io); heap use-after-free, buffer overflows, leaks and UBSan's checks all stay.
 # The tool is not built: the g++ leg tests its commands end to end.
 leg_asan() {
-  if build asan sparsepose_unit_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" \
+  if build asan sparsepose_unit_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Debug \
+       -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1 -fno-sanitize-address-use-after-scope" \
        -DSPARSEPOSE_SANITIZE=ON -DSPARSEPOSE_TEST_BATCHES=2 -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF \
        -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
     echo "=== test asan+ubsan (unit, fuzz corpus replay)"
@@ -116,8 +120,11 @@ leg_asan() {
 # The clang++ and no-OpenMP builds: the umbrella header and tests_core (the target sparsepose_core_tests;
 # ctest runs what was built, _NOT_BUILT being the placeholders of the suites these builds leave out).
 # clang++ also builds one libFuzzer program (the others differ only in the reader they call).
+# -O2 and no OpenMP-specific LLVM passes (-openmp-opt-disable): the same code paths, 30 % less compile time
+# (measured on tests_io); clang's OpenMP optimizer is its slowest pass on our units.
 leg_clang() {
   if build clang "sparsepose_core_tests fuzz_npy" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
+       -DCMAKE_CXX_FLAGS_RELEASE="-O2 -DNDEBUG" -DCMAKE_CXX_FLAGS="-mllvm -openmp-opt-disable" \
        -DSPARSEPOSE_BUILD_FUZZERS=ON \
        -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
     echo "=== test clang (core)"
@@ -128,7 +135,8 @@ leg_clang() {
 }
 
 leg_noomp() {
-  if build noomp sparsepose_core_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DSPARSEPOSE_USE_OPENMP=OFF \
+  if build noomp sparsepose_core_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE="-O2 -DNDEBUG" \
+       -DSPARSEPOSE_USE_OPENMP=OFF \
        -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
     echo "=== test without OpenMP (core)"
     run_ctest "$out/noomp" -E _NOT_BUILT

@@ -385,6 +385,17 @@ TEST_CASE("pose stream: write -> read round trip is exact; quaternions and posit
     std::stringstream notheader("{\"t\":0}\n");
     CHECK(error_of([&] { io::PoseStreamReader x(notheader); }).find(":1: the first line is not a sparsepose-pose-stream header") !=
           std::string::npos);
+    // Header fields of the wrong type: our message, not the JSON library's.
+    std::stringstream format_number("{\"format\":5,\"version\":1}\n");
+    CHECK(error_of([&] { io::PoseStreamReader x(format_number); }).find("not a sparsepose-pose-stream header") != std::string::npos);
+    std::stringstream version_text("{\"format\":\"sparsepose-pose-stream\",\"version\":\"1\"}\n");
+    CHECK(error_of([&] { io::PoseStreamReader x(version_text); }).find(":1: header field 'version' must be an integer") !=
+          std::string::npos);
+    nlohmann::json header = nlohmann::json::parse(text.substr(0, text.find('\n')));
+    header["frame"] = 3;
+    std::stringstream frame_number(header.dump() + "\n");
+    CHECK(error_of([&] { io::PoseStreamReader x(frame_number); }).find(":1: header field 'frame' must be a string, got 3") !=
+          std::string::npos);
     std::stringstream badframe(text.substr(0, text.find('\n') + 1) + "{\"t\":0,\"root\":[1,2]}\n");
     io::PoseStreamReader rb(badframe);
     CHECK(error_of([&] { rb.read(f); }).find(":2: field 'root' must be an array of 3") != std::string::npos);

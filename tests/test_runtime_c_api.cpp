@@ -95,6 +95,10 @@ TEST_CASE("C API: the same pushes give the C++ tracker's pose") {
     CHECK(sp_tracker_push(t, 0.0, &d0, &d0, &d0) == SP_OK);
     CHECK(sp_tracker_get_pose(t, nullptr, nullptr, nullptr, nullptr, nullptr, &info) == SP_OK);
     CHECK(info.time_rejected == 1);
+    // A time no double resolves ticks at (beyond 1e10 s): flagged too, and the call returns.
+    CHECK(sp_tracker_push(t, 1e300, &d0, &d0, &d0) == SP_OK);
+    CHECK(sp_tracker_get_pose(t, nullptr, nullptr, nullptr, nullptr, nullptr, &info) == SP_OK);
+    CHECK(info.time_rejected == 1);
     CHECK(sp_tracker_reset(t) == SP_OK);
     CHECK(sp_tracker_get_pose(t, nullptr, nullptr, nullptr, nullptr, nullptr, &info) == SP_NO_POSE);
     sp_tracker_destroy(t);

@@ -315,6 +315,22 @@ TEST_CASE("model bundle: every validation error names the file, the field and th
         return true;
     });
     CHECK(nan.find("not finite") != std::string::npos);
+    // A small file whose stored config describes a large model is refused before the model is allocated
+    // (8 h^2 per LSTM layer: 8 * 2048^2 * layers values, against the tiny model's tensors).
+    const std::string big_seq = err("big_config", [](auto& md) {
+        nlohmann::json j = nlohmann::json::parse(md["config"]);
+        j["model"]["sequence"]["hidden"] = 2048;
+        md["config"] = j.dump();
+    });
+    CHECK(big_seq.find("sequence model: the stored config describes about") != std::string::npos);
+    CHECK(big_seq.find("values under 'sequence_model.'") != std::string::npos);
+    const std::string big_sparse = err("big_sparse_config", [](auto& md) {
+        nlohmann::json j = nlohmann::json::parse(md["sparse_config"]);
+        j["model"]["sparse"]["layers"] = 48;
+        j["model"]["sparse"]["feedforward"] = 16384;
+        md["sparse_config"] = j.dump();
+    });
+    CHECK(big_sparse.find("sparse encoder: the stored config describes about") != std::string::npos);
     // A No Motion Prior bundle must not carry sparse encoder tensors.
     const Models nmp = make_models(6, 8, false);
     const std::string path = handcrafted(dir, "nmp_plus_sparse", nmp, none, [](std::string& n, Tensor<float>& t) {

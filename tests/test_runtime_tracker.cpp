@@ -314,6 +314,10 @@ TEST_CASE("Tracker: timestamps: early, repeated, backwards, NaN, gaps and irregu
     CHECK(push(1.01, 1).time_rejected);           // repeated
     CHECK(push(0.5, 1).time_rejected);            // backwards
     CHECK(push(std::numeric_limits<double>::quiet_NaN(), 1).time_rejected);
+    // Beyond kDeviceMaxTime (1e10 s) a double no longer resolves the ticks: rejected, not an endless push.
+    CHECK(push(1e300, 1).time_rejected);
+    CHECK(push(2e10, 1).time_rejected);
+    CHECK(push(-1e11, 1).time_rejected);
     const BodyPose& p = push(1.0 + 3.0 / 30 + 1e-3, 2);  // ticks 1 + 1/30, 2/30, 3/30
     CHECK(p.model_frames_run == 3);
     CHECK(p.time == doctest::Approx(1.1));
@@ -458,6 +462,9 @@ TEST_CASE("Tracker: bad options are errors naming the field") {
     o = TrackerOptions{};
     o.limits.hold_seconds = NAN;
     CHECK_THROWS_WITH_AS(Tracker(m.bundle, o), doctest::Contains("limits.hold_seconds"), Error);
+    o.limits.hold_seconds = 0.5;
+    o.limits.max_gap_seconds = 1e9;  // a push could then run 3e10 model frames
+    CHECK_THROWS_WITH_AS(Tracker(m.bundle, o), doctest::Contains("limits.max_gap_seconds must be at most 10 s"), Error);
     o = TrackerOptions{};
     o.offsets.left.rotation_xyzw[3] = 3;
     CHECK_THROWS_WITH_AS(Tracker(m.bundle, o), doctest::Contains("offsets[1].rotation_xyzw is not a unit quaternion"), Error);

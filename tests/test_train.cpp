@@ -7,6 +7,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <functional>
 #include <numeric>
 #include <set>
 #include <sparsepose/body/forward_kinematics.hpp>
@@ -405,6 +406,22 @@ TEST_CASE("train: bad invocations are clear errors and leave no run directory") 
     const std::string male = tiny_config(dir, "male", [](nlohmann::json& j) { j["body"] = "male"; });
     CHECK(has(err(options(Stage::prior, male, data, dir + "/r", out)),
               "was prepared with body 'neutral' but " + male + " says body 'male'"));
+    // dataset.json fields of the wrong type: our messages, naming the dataset and the field.
+    auto edited_dataset = [&](const std::string& name, const std::function<void(nlohmann::json&)>& edit) {
+        const std::string copy = dir + "/" + name;
+        fs::create_directories(copy);
+        fs::copy(data, copy, fs::copy_options::recursive | fs::copy_options::overwrite_existing);
+        nlohmann::json j = nlohmann::json::parse(std::ifstream(copy + "/dataset.json"));
+        edit(j);
+        std::ofstream(copy + "/dataset.json") << j.dump();
+        return copy;
+    };
+    const std::string body_number = edited_dataset("body_number", [](nlohmann::json& j) { j["body"] = 3; });
+    CHECK(has(err(options(Stage::prior, cfg, body_number, dir + "/r", out)), "dataset " + body_number + ": 'body' must be a string, got 3"));
+    const std::string bad_rest = edited_dataset("bad_rest", [](nlohmann::json& j) { j["rest_joints"][5] = "x"; });
+    CHECK(has(err(options(Stage::prior, cfg, bad_rest, dir + "/r", out)), "rest_joints must be [22][3] finite numbers"));
+    const std::string layout_number = edited_dataset("layout_number", [](nlohmann::json& j) { j["sparse_layout"]["layout"] = 1; });
+    CHECK(has(err(options(Stage::prior, cfg, layout_number, dir + "/r", out)), "'sparse_layout.layout' must be a string"));
     CHECK(has(err(options(Stage::sparse, cfg, data, dir + "/r", out)), "needs the motion prior run (--prior RUN_DIR)"));
     TrainOptions s = options(Stage::sparse, cfg, data, dir + "/r", out);
     s.prior_dir = dir + "/nowhere";

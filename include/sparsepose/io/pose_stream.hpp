@@ -113,12 +113,17 @@ public:
     explicit PoseStreamReader(std::istream& is, const std::string& what = "pose stream") : is_(is), what_(what) {
         nlohmann::json h;
         if (!next_json(h)) fail(what_, ": empty stream (no header line)");
-        if (!h.is_object() || h.value("format", "") != "sparsepose-pose-stream")
+        if (!h.is_object() || !h.contains("format") || h["format"] != "sparsepose-pose-stream")
             fail(what_, ":", line_, ": the first line is not a sparsepose-pose-stream header");
-        if (h.value("version", 0) != 1) fail(what_, ":", line_, ": unsupported version ", h.value("version", 0), " (expected 1)");
+        if (!h.contains("version") || !h["version"].is_number_integer())
+            fail(what_, ":", line_, ": header field 'version' must be an integer");
+        if (h["version"] != 1) fail(what_, ":", line_, ": unsupported version ", h["version"].dump(), " (expected 1)");
         if (!h.contains("joints") || !h["joints"].is_array() || h["joints"].size() != body::kNumJoints)
             fail(what_, ":", line_, ": header field 'joints' must list ", body::kNumJoints, " names");
-        frame_ = h.value("frame", "");
+        if (h.contains("frame")) {
+            if (!h["frame"].is_string()) fail(what_, ":", line_, ": header field 'frame' must be a string, got ", h["frame"].dump());
+            frame_ = h["frame"].get<std::string>();
+        }
     }
     const std::string& frame() const { return frame_; }
 

@@ -124,6 +124,19 @@ struct Config {
     std::string file;  // how messages name the file the config came from ("" when built in code)
 };
 
+// Rough parameter counts (attention 4 d^2 and feed-forward 2 d ff per layer, times per_layer_factor: the
+// prior's encoder and its decoder of two attentions make 3; LSTM 8 h^2 per layer), only to refuse sizes
+// before anything is allocated: here against kMaxParameters, in runtime::load_model_bundle against the
+// values a file actually stores.
+inline double rough_transformer_parameters(const TransformerConfig& t, double per_layer_factor) {
+    const double d = static_cast<double>(t.d_model), ff = static_cast<double>(t.feedforward);
+    return per_layer_factor * static_cast<double>(t.layers) * (4 * d * d + 2 * d * ff);
+}
+inline double rough_lstm_parameters(const SequenceConfig& s) {
+    const double h = static_cast<double>(s.hidden);
+    return 8 * h * h * static_cast<double>(s.layers);
+}
+
 namespace detail {
 
 inline void check_positive(JsonObjectReader& r, const std::string& key, int64_t v) {
@@ -185,14 +198,8 @@ inline ModelConfig parse_model(JsonObjectReader r) {
     m.embedding_dim = r.integer("embedding_dim", m.embedding_dim);
     check_size(r, "embedding_dim", m.embedding_dim, kMaxModelWidth);
     m.sequence = parse_sequence(r.object("sequence"));
-    // A rough count (attention 4 d^2 and feed-forward 2 d ff per layer; the prior's decoder twice that; LSTM
-    // 8 h^2 per layer), only to refuse sizes that cannot fit in memory before anything is allocated.
-    auto stack = [](const TransformerConfig& t, double per_layer_factor) {
-        const double d = static_cast<double>(t.d_model), ff = static_cast<double>(t.feedforward);
-        return per_layer_factor * static_cast<double>(t.layers) * (4 * d * d + 2 * d * ff);
-    };
-    const double h = static_cast<double>(m.sequence.hidden);
-    const double params = stack(m.prior, 3) + stack(m.sparse, 1) + 8 * h * h * static_cast<double>(m.sequence.layers);
+    const double params = rough_transformer_parameters(m.prior, 3) + rough_transformer_parameters(m.sparse, 1) +
+                          rough_lstm_parameters(m.sequence);
     if (params > kMaxParameters)
         fail(r.file(), ": ", r.path().empty() ? std::string("model") : r.path(), ": the models would have about ", params,
              " parameters, more than the limit of ", kMaxParameters, " (reduce d_model, feedforward or layers)");

@@ -49,7 +49,7 @@
 namespace sparsepose::runtime {
 
 inline constexpr size_t kDeviceCsvMaxLine = 1 << 16;  // bytes; a 25-column line needs well under 1 KiB
-inline constexpr double kDeviceMaxTime = 1e10;         // seconds (Unix seconds reach it in the year 2286)
+// kDeviceMaxTime (tracker.hpp): the time limit of every device sample, here and in Tracker::push.
 
 inline constexpr const char* kDeviceNames[3] = {"head", "left", "right"};
 inline constexpr const char* kDeviceFields[8] = {"px", "py", "pz", "qx", "qy", "qz", "qw", "tracked"};

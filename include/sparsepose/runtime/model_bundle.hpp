@@ -181,6 +181,22 @@ inline ModelBundle load_model_bundle(const std::string& path) {
         for (const auto& e : f.entries())
             if (e.name.rfind(kSparsePrefix, 0) == 0)
                 bad("tensor '" + e.name + "'", "unexpected: the No Motion Prior model (motion_embedding = false) has no sparse encoder");
+    // The configs decide what is allocated; a file that stores far fewer values than its config describes
+    // is refused before that (a small file must not make the reader allocate a large model).
+    auto stored_values = [&](const char* prefix) {
+        double n = 0;
+        for (const auto& e : f.entries())
+            if (e.name.rfind(prefix, 0) == 0) n += static_cast<double>(e.numel());
+        return n;
+    };
+    auto check_stored = [&](const char* what, double rough, const char* prefix) {
+        const double stored = stored_values(prefix);
+        if (rough > 4 * stored + 1048576)
+            bad(what, "the stored config describes about " + std::to_string(static_cast<int64_t>(rough)) +
+                          " parameters, but the file holds only " + std::to_string(static_cast<int64_t>(stored)) +
+                          " values under '" + prefix + "'");
+    };
+    check_stored("sequence model", model::rough_lstm_parameters(b.seq_config.model.sequence), kSequencePrefix);
     auto seq = std::make_shared<model::SequenceModel<float>>(b.seq_config);
     try {
         io::load_parameters(f, seq->store(), kSequencePrefix);
@@ -205,6 +221,7 @@ inline ModelBundle load_model_bundle(const std::string& path) {
             bad("__metadata__ 'sparse_config'", "model.sparse.d_model " + std::to_string(b.sparse_config.model.sparse.d_model) +
                                                     " does not match the sequence model's latent size " +
                                                     std::to_string(b.seq_config.model.sparse.d_model));
+        check_stored("sparse encoder", model::rough_transformer_parameters(b.sparse_config.model.sparse, 1), kSparsePrefix);
         auto sp = std::make_shared<model::SparseMotionEncoder<float>>(b.sparse_config);
         try {
             io::load_parameters(f, sp->store(), kSparsePrefix);

@@ -122,6 +122,13 @@ struct InputReport {
     uint32_t reasons = kReasonNone;  // InputReason bits (0 when used)
 };
 
+// Push times beyond +-kDeviceMaxTime seconds are rejected (time_rejected), as the device CSV reader refuses
+// them: at 1e10 a double still resolves microseconds, beyond it the 30 fps ticks round away (a push at
+// 1e300 would otherwise never reach its next tick). limits.max_gap_seconds is at most kMaxGapSeconds: one
+// push runs up to 30 ticks per second of gap, so this bounds a push at 300 model frames.
+inline constexpr double kDeviceMaxTime = 1e10;  // seconds (Unix seconds reach it in the year 2286)
+inline constexpr double kMaxGapSeconds = 10.0;
+
 struct TrackingLimits {
     double quaternion_tolerance = 0.05;  // | |q| - 1 | beyond this rejects; below it q is normalized
     double matrix_tolerance = 1e-3;      // max |R^T R - I| beyond this (or det <= 0) rejects
@@ -229,6 +236,9 @@ public:
         check("max_jump_m", L.max_jump_m, false);
         check("hold_seconds", L.hold_seconds, true);
         check("max_gap_seconds", L.max_gap_seconds, false);
+        if (L.max_gap_seconds > kMaxGapSeconds)
+            fail("Tracker: limits.max_gap_seconds must be at most ", kMaxGapSeconds, " s (a push runs 30 model frames per "
+                 "second of gap), got ", L.max_gap_seconds);
         check("min_push_rate_hz", L.min_push_rate_hz, false);
         for (int k = 0; k < 3; ++k) {
             const DeviceOffset& o = options.offsets[k];
@@ -263,7 +273,7 @@ public:
         pose_.time_rejected = false;
         pose_.gap_restart = false;
         pose_.warnings = kWarningNone;
-        if (!std::isfinite(t) || (have_sample_ && !(t > t_prev_))) {
+        if (!std::isfinite(t) || std::fabs(t) > kDeviceMaxTime || (have_sample_ && !(t > t_prev_))) {
             pose_.time_rejected = true;
             return pose_;
         }

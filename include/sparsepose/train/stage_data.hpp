@@ -12,6 +12,7 @@
 // fingerprint(): CRC-32 of dataset.json (which holds the CRC of every sequence's bytes), so a changed
 // dataset is noticed by --resume and by the sequence stage's latent cache.
 #include <array>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -30,21 +31,33 @@ public:
         : dir_(dir), length_(config.window) {
         data::Dataset ds = data::Dataset::open(dir);
         const std::string cfg_file = config.file.empty() ? std::string("the config") : config.file;
-        const std::string body = ds.index().value("body", std::string());
+        const nlohmann::json& index = ds.index();
+        // dataset.json fields this stage reads, type-checked here (our message, not the JSON library's).
+        auto text = [&](const nlohmann::json& obj, const char* key, const char* field, const std::string& dflt) {
+            if (!obj.contains(key)) return dflt;
+            if (!obj.at(key).is_string()) fail("dataset ", dir, ": '", field, "' must be a string, got ", obj.at(key).dump());
+            return obj.at(key).get<std::string>();
+        };
+        const std::string body = text(index, "body", "body", std::string());
         if (body != body::body_model_name(config.body))
             fail("dataset ", dir, " was prepared with body '", body, "' but ", cfg_file, " says body '",
                  body::body_model_name(config.body), "' (re-run sparsepose prepare --body ", body::body_model_name(config.body),
                  " or change the config)");
         std::string layout;
-        if (ds.index().contains("sparse_layout") && ds.index()["sparse_layout"].is_object())
-            layout = ds.index()["sparse_layout"].value("layout", std::string());
+        if (index.contains("sparse_layout") && index.at("sparse_layout").is_object())
+            layout = text(index.at("sparse_layout"), "layout", "sparse_layout.layout", std::string());
         if (layout != "paper")
             fail("dataset ", dir, ": sparse_layout '", layout, "' is not the paper layout the models read (Eq. 2)");
-        if (ds.index().value("rot6d_layout", std::string("columns")) != "columns")
+        if (text(index, "rot6d_layout", "rot6d_layout", "columns") != "columns")
             fail("dataset ", dir, ": rot6d_layout must be 'columns'");
-        const auto& rest = ds.index().at("rest_joints");
-        if (!rest.is_array() || rest.size() != 22 || !rest[0].is_array() || rest[0].size() != 3)
-            fail("dataset ", dir, ": rest_joints must be [22][3]");
+        if (!index.contains("rest_joints")) fail("dataset ", dir, ": 'rest_joints' is missing");
+        const auto& rest = index.at("rest_joints");
+        bool rest_ok = rest.is_array() && rest.size() == 22;
+        for (size_t i = 0; rest_ok && i < rest.size(); ++i) {
+            rest_ok = rest[i].is_array() && rest[i].size() == 3;
+            for (size_t k = 0; rest_ok && k < 3; ++k) rest_ok = rest[i][k].is_number() && std::isfinite(rest[i][k].get<double>());
+        }
+        if (!rest_ok) fail("dataset ", dir, ": rest_joints must be [22][3] finite numbers");
         for (int k = 0; k < 3; ++k) rest_pelvis_[static_cast<size_t>(k)] = rest[0][static_cast<size_t>(k)].get<double>();
         train_ = ds.load_split("train");
         validation_ = ds.load_split("validation");
