@@ -29,9 +29,9 @@ option(SPARSEPOSE_UNITY_BUILD "Build the tests and the tool as a few large trans
 # libFuzzer targets fuzz_<reader> for every reader of outside data (tests/fuzz/README.md): clang++ only;
 # each gets a ctest (label "fuzz") that replays its committed corpus.
 option(SPARSEPOSE_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (needs clang++)" OFF)
-# The same targets as one program that replays the corpora (tests/fuzz/fuzz_replay.cpp), with the tests:
-# ON in sanitizer builds, where a replay finds what the fuzzers found.
-if(SPARSEPOSE_SANITIZE AND SPARSEPOSE_BUILD_TESTS)
+# The same targets as one program that replays the corpora under ASan + UBSan (tests/fuzz/fuzz_replay.cpp):
+# ON in sanitizer builds of the tests and in fuzzer builds.
+if((SPARSEPOSE_SANITIZE AND SPARSEPOSE_BUILD_TESTS) OR SPARSEPOSE_BUILD_FUZZERS)
   set(_sp_replay_default ON)
 else()
   set(_sp_replay_default OFF)

@@ -5,9 +5,10 @@
 #   2. the installed package: `cmake --install` to a staging prefix, then examples/consumer (C++) and
 #      examples/c_tracker (plain C, the sparsepose_c shared library) build against find_package(sparsepose) and run;
 #   3. clang++ Release: the umbrella header (every header in one translation unit), the core suites, and
-#      one libFuzzer target (fuzz_npy) with its corpus, so the libFuzzer build of tests/fuzz keeps working;
-#   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: every unit test, and every fuzz
-#      target's committed corpus replayed once (tests/fuzz/fuzz_replay.cpp);
+#      the fuzz targets: all of them in one program with ASan + UBSan that replays every committed corpus
+#      once (tests/fuzz/fuzz_replay.cpp), and one as a libFuzzer program (fuzz_npy, its corpus replayed
+#      with -runs=0), so the libFuzzer build keeps working;
+#   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: every unit test;
 #   5. g++ without OpenMP (single-threaded): the umbrella header and the core suites.
 # Ends with one line "N passed, N failed" over all ctest runs. Exit status 0 only if everything passed.
 #
@@ -102,7 +103,7 @@ leg_gcc() {
 
 # The sanitizer build compiles every unit suite into one executable of two translation units
 # (SPARSEPOSE_TEST_BATCHES=2) with line tables only (-g1: enough for the sanitizers' stack traces; full
-# -g costs 40 % more compile time), and the fuzz targets as one corpus-replay program (label unit too).
+# -g costs 40 % more compile time). The clang++ leg replays the fuzz corpora (SPARSEPOSE_BUILD_FUZZ_REPLAY=OFF here).
 # Without ASan's use-after-scope check (a reference to a stack object whose block has ended, while the
 # function still runs): its instrumentation of every scoped temporary is 26 % of this leg's compile time
 # (measured on tests_io); heap use-after-free, buffer overflows, leaks and UBSan's checks all stay.
@@ -110,27 +111,29 @@ leg_gcc() {
 leg_asan() {
   if build asan sparsepose_unit_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Debug \
        -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1 -fno-sanitize-address-use-after-scope" \
-       -DSPARSEPOSE_SANITIZE=ON -DSPARSEPOSE_TEST_BATCHES=2 -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF \
+       -DSPARSEPOSE_SANITIZE=ON -DSPARSEPOSE_TEST_BATCHES=2 -DSPARSEPOSE_BUILD_FUZZ_REPLAY=OFF \
+       -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF \
        -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
-    echo "=== test asan+ubsan (unit, fuzz corpus replay)"
+    echo "=== test asan+ubsan (unit)"
     ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 run_ctest "$out/asan" -L unit
   fi
 }
 
 # The clang++ and no-OpenMP builds: the umbrella header and tests_core (the target sparsepose_core_tests;
 # ctest runs what was built, _NOT_BUILT being the placeholders of the suites these builds leave out).
-# clang++ also builds one libFuzzer program (the others differ only in the reader they call).
+# clang++ also builds the fuzz targets: the corpus-replay program of all of them (ASan + UBSan), and one
+# libFuzzer program (the others differ only in the reader they call).
 # -O2 and no OpenMP-specific LLVM passes (-openmp-opt-disable): the same code paths, 30 % less compile time
 # (measured on tests_io); clang's OpenMP optimizer is its slowest pass on our units.
 leg_clang() {
-  if build clang "sparsepose_core_tests fuzz_npy" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
+  if build clang "sparsepose_core_tests sparsepose_fuzz_replay fuzz_npy" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
        -DCMAKE_CXX_FLAGS_RELEASE="-O2 -DNDEBUG" -DCMAKE_CXX_FLAGS="-mllvm -openmp-opt-disable" \
-       -DSPARSEPOSE_BUILD_FUZZERS=ON \
+       -DSPARSEPOSE_BUILD_FUZZERS=ON -DSPARSEPOSE_BUILD_FUZZ_REPLAY=ON \
        -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
     echo "=== test clang (core)"
     run_ctest "$out/clang" -E "_NOT_BUILT|^fuzz_"
-    echo "=== libFuzzer: fuzz_npy corpus"
-    run_ctest "$out/clang" -R "^fuzz_npy_corpus\$"
+    echo "=== fuzz corpora: every target's replayed (ASan + UBSan), fuzz_npy's through libFuzzer"
+    run_ctest "$out/clang" -R "^fuzz_.*_replay\$|^fuzz_npy_corpus\$"
   fi
 }
 

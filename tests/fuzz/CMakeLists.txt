@@ -5,9 +5,10 @@
 #          -DSPARSEPOSE_BUILD_TESTS=OFF -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF \
 #          -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_USE_OPENMP=OFF
 #      cmake --build build-fuzz --target sparsepose_fuzzers && ctest --test-dir build-fuzz -L fuzz
-#  - SPARSEPOSE_BUILD_FUZZ_REPLAY (ON in sanitizer builds): every target in one program,
-#    sparsepose_fuzz_replay, compiled as one unit, with a ctest per corpus (labels "unit" and "fuzz"). This
-#    is how CI replays the corpora, in the ASan + UBSan build (scripts/test.sh).
+#  - SPARSEPOSE_BUILD_FUZZ_REPLAY (ON in sanitizer builds, and with SPARSEPOSE_BUILD_FUZZERS): every target
+#    in one program, sparsepose_fuzz_replay, compiled as one unit with ASan + UBSan, with a ctest per corpus
+#    (labels "unit" and "fuzz"). This is how CI replays the corpora, in its clang++ leg (scripts/test.sh),
+#    which also builds one libFuzzer program (fuzz_npy) so that build keeps working.
 set(SPARSEPOSE_FUZZ_TARGETS
   safetensors npy npz amass bvh device_csv config split dataset tracker_model checkpoint log clip viewer_motion)
 
@@ -45,6 +46,12 @@ if(SPARSEPOSE_BUILD_FUZZ_REPLAY)
   add_executable(sparsepose_fuzz_replay ${_replay_sources})
   target_link_libraries(sparsepose_fuzz_replay PRIVATE sparsepose_dev)
   target_compile_definitions(sparsepose_fuzz_replay PRIVATE SPARSEPOSE_FUZZ_REPLAY)
+  if(NOT SPARSEPOSE_SANITIZE)
+    # The fuzzers' sanitizers without libFuzzer (a build that is not itself a sanitizer build).
+    set(_replay_flags -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g1 -O1)
+    target_compile_options(sparsepose_fuzz_replay PRIVATE ${_replay_flags})
+    target_link_options(sparsepose_fuzz_replay PRIVATE ${_replay_flags})
+  endif()
   # One unit whatever SPARSEPOSE_UNITY_BUILD says: fourteen small files over the same readers.
   set_target_properties(sparsepose_fuzz_replay PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
   if(TARGET sparsepose_unit_tests)
