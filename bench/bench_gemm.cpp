@@ -319,23 +319,28 @@ struct PackedRow {
     double gflops_1 = 0, gflops_2 = 0, max_err = 0;
 };
 
-PackedRow bench_packed(const Options& opt, int64_t M, int64_t K, int64_t N, sp::kernels::KernelPath path) {
+// precision bf16: the weights packed in bfloat16 (validated against gemm_packed_bf16_ref).
+PackedRow bench_packed(const Options& opt, int64_t M, int64_t K, int64_t N, sp::kernels::KernelPath path,
+                       sp::kernels::Precision precision = sp::kernels::Precision::fp32) {
     namespace k = sp::kernels;
     sp::Rng rng(9);
     std::vector<float> A = random_vector(size_t(M * K), rng), W = random_vector(size_t(N * K), rng);
     std::vector<float> bias = random_vector(size_t(N), rng), C(size_t(M * N)), R(size_t(M * N));
-    const k::PackedWeights P = k::pack_weights(W.data(), N, K, K);
+    const k::PackedWeights P = k::pack_weights(W.data(), N, K, K, "weight", precision);
     const double flops = 2.0 * double(M) * double(N) * double(K);
     auto run = [&] { k::gemm_packed(M, A.data(), K, P, bias.data(), false, C.data(), N, path); };
     PackedRow row;
     run();
-    k::gemm_packed_ref(M, N, K, A.data(), K, W.data(), K, bias.data(), false, R.data(), N);
+    if (precision == k::Precision::bf16)
+        k::gemm_packed_bf16_ref(M, N, K, A.data(), K, W.data(), K, bias.data(), false, R.data(), N);
+    else
+        k::gemm_packed_ref(M, N, K, A.data(), K, W.data(), K, bias.data(), false, R.data(), N);
     for (size_t i = 0; i < C.size(); ++i)
         row.max_err = std::max(row.max_err, double(std::fabs(C[i] - R[i])) / (1.0 + std::fabs(double(R[i]))));
     sp::set_num_threads(1);
     row.gflops_1 = flops / time_per_call(opt, run) / 1e9;
     sp::set_num_threads(opt.threads);
-    if (!opt.cpu_time || path == k::KernelPath::portable) {
+    if (!opt.cpu_time || path == k::KernelPath::portable || precision == k::Precision::bf16) {
         row.gflops_2 = flops / time_per_call(opt, run) / 1e9;
     } else {
         // gemm_packed's own split: contiguous ranges of 64-column groups, a clock around each thread's range.
@@ -440,9 +445,12 @@ int main(int argc, char** argv) {
     const double peak2 = fma_peak(opt, opt.threads);
     std::printf("\nfloat32 FMA peak: %.1f GFLOP/s on 1 thread, %.1f GFLOP/s on %d threads\n", peak1, peak2,
                 opt.threads);
+    double bf16_peak1 = 0, bf16_peak2 = 0;
 #ifdef BENCH_GEMM_BF16
     if (sp::kernels::cpu_features().avx512_bf16) {
         const double b1 = bf16_peak(opt, 1), b2 = bf16_peak(opt, opt.threads);
+        bf16_peak1 = b1;
+        bf16_peak2 = b2;
         std::printf("bf16 dot-product peak (vdpbf16ps): %.1f GFLOP/s on 1 thread (%.2fx FMA), %.1f GFLOP/s on %d threads "
                     "(%.2fx)\n",
                     b1, b1 / peak1, b2, opt.threads, b2 / peak2);
@@ -499,6 +507,18 @@ int main(int argc, char** argv) {
                         100 * r.gflops_2 / peak2, r.max_err);
             if (!(r.max_err < 1e-4)) ok = false;
         }
+    if (sp::kernels::cpu_supports_bf16() && bf16_peak1 > 0) {
+        std::printf("\nthe same with the weights in bf16 (vdpbf16ps, float32 sums; %%peak against the bf16 peak above; "
+                    "error against gemm_packed_bf16_ref)\n");
+        for (const auto& s : packed) {
+            const PackedRow r = bench_packed(opt, s.M, s.K, s.N, sp::kernels::KernelPath::avx512, sp::kernels::Precision::bf16);
+            char name[64];
+            std::snprintf(name, sizeof name, "%ldx%ldx%ld", long(s.M), long(s.K), long(s.N));
+            std::printf("%-18s %-12s %-9s %9.1f %6.1f%% %9.1f %6.1f%%  %.1e\n", name, s.what, "bf16", r.gflops_1,
+                        100 * r.gflops_1 / bf16_peak1, r.gflops_2, 100 * r.gflops_2 / bf16_peak2, r.max_err);
+            if (!(r.max_err < 1e-4)) ok = false;
+        }
+    }
     std::printf("\n");
 
     sp::set_num_threads(1);

@@ -17,6 +17,8 @@
 //   --streams N adds a row "<config>xN": StreamingPipeline with N streams per step (one server, N users);
 //   its times are per STEP (N frames), and "per stream" = p50 / N is printed after it.
 //   --kernel forces the GEMM kernel path (as SPARSEPOSE_KERNEL; core/kernels/cpu.hpp).
+//   --precision fp32|bf16 (repeatable; default fp32): the weights' format (runtime/pipeline.hpp); a bf16 row
+//   is named "<config>/bf16", and its max|diff| column is its difference from the float32 reference.
 //   --tracker adds a row "<config>+trk": runtime::Tracker::push + reading the pose per 30 fps frame (the
 //   integrator's whole call; run_tracker below).
 //   defaults: configs/paper.json and configs/small.json, 1 and 2 threads.
@@ -225,7 +227,8 @@ private:
 
 int usage(const char* msg) {
     std::fprintf(stderr, "bench_tracker: %s\nusage: bench_tracker [--config FILE]... [--frames N] [--threads N]... "
-                         "[--ref-frames N] [--no-reference] [--tracker] [--contend] [--streams N] [--kernel avx512|avx2|portable]\n", msg);
+                         "[--ref-frames N] [--no-reference] [--tracker] [--contend] [--streams N] [--kernel avx512|avx2|portable]\n"
+                         "       [--precision fp32|bf16]...\n", msg);
     return 2;
 }
 
@@ -238,6 +241,7 @@ int main(int argc, char** argv) {
     bool reference = true, tracker = false, contend = false;
     int64_t streams = 1;
     std::string kernel;
+    std::vector<std::string> precision_names;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         auto value = [&]() -> std::string {
@@ -256,6 +260,7 @@ int main(int argc, char** argv) {
         else if (a == "--contend") contend = true;
         else if (a == "--streams") streams = std::atoll(value().c_str());
         else if (a == "--kernel") kernel = value();
+        else if (a == "--precision") precision_names.push_back(value());
         else return usage(("unknown option " + a).c_str());
     }
     if (frames < 1) return usage("--frames must be >= 1");
@@ -267,6 +272,12 @@ int main(int argc, char** argv) {
     if (threads.empty()) threads = {1, 2};
     try {
         if (!kernel.empty()) kernels::set_kernel_path(kernels::parse_kernel_path(kernel, "--kernel"));
+        if (precision_names.empty()) precision_names = {"fp32"};
+        std::vector<kernels::Precision> precisions;
+        for (const std::string& n : precision_names) {
+            precisions.push_back(kernels::parse_precision(n, "--precision"));
+            if (precisions.back() == kernels::Precision::bf16) kernels::require_bf16(kernels::kernel_path(), "--precision bf16");
+        }
         std::unique_ptr<BusyLoop> busy;
         if (contend) busy = std::make_unique<BusyLoop>();
         std::printf("kernel path %s; %s\n", kernels::kernel_path_name(kernels::kernel_path()),
@@ -283,15 +294,18 @@ int main(int argc, char** argv) {
             const runtime::ModelBundle bundle = runtime::borrow_model_bundle(seq, cfg, sparse.get(), sparse ? &cfg : nullptr);
             const int64_t warm = std::max<int64_t>(cfg.window, 1) + 10;
             const std::vector<float> x = stream(warm + std::max(frames, ref_frames) + 7 * streams);
-            for (int nt : threads) {
+            for (int nt : threads)
+            for (const kernels::Precision prec : precisions) {
                 set_num_threads(nt);
-                runtime::StreamingPipeline p(bundle);
+                const std::string name =
+                    cfg.name + (prec == kernels::Precision::bf16 ? "/bf16" : "");
+                runtime::StreamingPipeline p(bundle, 1, prec);
                 const Stats s = run(p, x, warm, frames, nullptr);
-                std::printf("%-8s %3d %7lld %9.3f %9.3f %9.3f %9.3f %6ld |", cfg.name.c_str(), nt, static_cast<long long>(frames),
+                std::printf("%-8s %3d %7lld %9.3f %9.3f %9.3f %9.3f %6ld |", name.c_str(), nt, static_cast<long long>(frames),
                             s.p50, s.p90, s.mean, s.cpu, s.allocations);
                 if (reference) {
                     runtime::ReferencePipeline ref(bundle);
-                    runtime::StreamingPipeline p2(bundle);
+                    runtime::StreamingPipeline p2(bundle, 1, prec);
                     std::vector<float> yr, yf;
                     const Stats r = run(ref, x, warm, ref_frames, &yr);
                     run(p2, x, warm, ref_frames, &yf);
@@ -302,10 +316,10 @@ int main(int argc, char** argv) {
                     std::printf(" %9s %9s %8s %8s %10s\n", "-", "-", "-", "-", "-");
                 }
                 if (streams > 1) {
-                    runtime::StreamingPipeline ps(bundle, streams);
+                    runtime::StreamingPipeline ps(bundle, streams, prec);
                     const Stats m = run_streams(ps, x, warm, frames);
                     std::printf("%-8s %3d %7lld %9.3f %9.3f %9.3f %9.3f %6ld | per stream: p50 %.3f ms = %.2fx the 1-stream p50\n",
-                                (cfg.name + "x" + std::to_string(streams)).c_str(), nt, static_cast<long long>(frames), m.p50,
+                                (name + "x" + std::to_string(streams)).c_str(), nt, static_cast<long long>(frames), m.p50,
                                 m.p90, m.mean, m.cpu, m.allocations, m.p50 / double(streams),
                                 m.p50 / double(streams) / s.p50);
                 }
@@ -313,10 +327,11 @@ int main(int argc, char** argv) {
                     runtime::TrackerOptions o;
                     o.frame = runtime::Frame::openxr;
                     o.offsets = runtime::DeviceOffsets::vr_estimates();
+                    o.precision = prec;
                     runtime::Tracker tr(bundle, o);
                     const Stats t = run_tracker(tr, warm, frames);
                     std::printf("%-8s %3d %7lld %9.3f %9.3f %9.3f %9.3f %6ld | %9s %9s %8s %8s %10s  (Tracker push + read)\n",
-                                (cfg.name + "+trk").c_str(), nt, static_cast<long long>(frames), t.p50, t.p90, t.mean, t.cpu,
+                                (name + "+trk").c_str(), nt, static_cast<long long>(frames), t.p50, t.p90, t.mean, t.cpu,
                                 t.allocations, "-", "-", "-", "-", "-");
                 }
                 std::fflush(stdout);

@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sparsepose/core/kernels/cpu.hpp>
 #include <sparsepose/io/npz.hpp>
 #include <sparsepose/io/pose_stream.hpp>
 #include <sparsepose/runtime/coordinates.hpp>
@@ -186,6 +187,34 @@ TEST_CASE("track of AMASS files and MoSh pack sequences equals eval --save-predi
     }
     MESSAGE("worst over " << test.size() << " sequences: pelvis-relative " << worst_rel * 1e3 << " mm, root " << worst_root * 1e3
                           << " mm, local rotations " << worst_rot);
+
+    // 4. --precision: a bad value is a clear error; bf16 (on a CPU with AVX512_BF16) through track equals
+    //    eval --precision bf16 (the same per-frame path), and stays close to fp32.
+    CHECK(t::tool(dir, {"track", "--model", model, "--input", data + "/" + test[0], "--out", dir + "/x.jsonl",
+                        "--precision", "fp16"}) == 2);
+    CHECK(t::log_of(dir).find("--precision='fp16' is not a precision (use fp32 or bf16)") != std::string::npos);
+    const bool bf16 = sparsepose::kernels::cpu_supports_bf16() &&
+                      sparsepose::kernels::kernel_path() == sparsepose::kernels::KernelPath::avx512;
+    if (!bf16) {
+        CHECK(t::tool(dir, {"eval", "--run", dir + "/runs/seq", "--data", dir + "/eval_data", "--precision", "bf16", "--quiet"}) == 2);
+        CHECK(t::log_of(dir).find("bf16") != std::string::npos);
+    } else {
+        ok({"eval", "--run", dir + "/runs/seq", "--data", dir + "/eval_data", "--save-predictions", dir + "/pred16", "--threads",
+            "1", "--quiet", "--precision", "bf16"});
+        for (const auto& s : index["sequences"]) {
+            const std::string name = s["name"].get<std::string>(), file = s["file"].get<std::string>();
+            CAPTURE(name);
+            const std::string out = dir + "/track16_" + file + ".jsonl";
+            ok({"track", "--model", model, "--input", data + "/" + name, "--out", out, "--threads", "1", "--quiet", "--precision",
+                "bf16"});
+            const t::Diff d = t::compare(out, dir + "/pred16/seq/" + file);
+            CHECK(d.rel_joints < 1e-3);
+            CHECK(d.local_rot < 1e-3);
+            const t::Diff f = t::compare(out, dir + "/pred/seq/" + file);  // bf16 track against fp32 eval
+            MESSAGE(name << ": bf16 against fp32: pelvis-relative joints " << f.rel_joints * 1e3 << " mm");
+            CHECK(f.rel_joints < 0.02);  // a sanity bound; docs/tracker.md has the measured accuracy
+        }
+    }
     if (!std::getenv("SPARSEPOSE_KEEP_TEST_OUTPUT")) fs::remove_all(dir);
 }
 #endif

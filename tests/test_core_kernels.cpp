@@ -161,6 +161,95 @@ TEST_CASE("pack_weights: the panel layout, zero padding, and repacking in place"
     CHECK(P.panels()[0] == 42.0f);
 }
 
+TEST_CASE("bf16: rounding to nearest even, NaN, and the precision names") {
+    // Expected values: bf16 keeps float32's top 16 bits; 1 + 2^-8 is halfway between 1 and 1 + 2^-7 and goes
+    // to the even neighbour 1; 1 + 3 * 2^-8 is halfway between 1 + 2^-7 and 1 + 2^-6 and goes up.
+    CHECK(k::round_to_bf16(1.0f) == 1.0f);
+    CHECK(k::round_to_bf16(1.0f + std::ldexp(1.0f, -8)) == 1.0f);
+    CHECK(k::round_to_bf16(1.0f + 3 * std::ldexp(1.0f, -8)) == 1.0f + std::ldexp(1.0f, -6));
+    CHECK(k::round_to_bf16(1.0f + std::ldexp(1.0f, -7)) == 1.0f + std::ldexp(1.0f, -7));
+    CHECK(k::round_to_bf16(-2.5f) == -2.5f);
+    CHECK(std::isnan(k::round_to_bf16(std::numeric_limits<float>::quiet_NaN())));
+    CHECK(std::isinf(k::round_to_bf16(std::numeric_limits<float>::max())));  // beyond bf16's largest finite
+    CHECK(k::float_to_bf16(1.0f) == 0x3f80);
+    CHECK(k::parse_precision("bf16", "--precision") == k::Precision::bf16);
+    CHECK(k::parse_precision("fp32", "--precision") == k::Precision::fp32);
+    CHECK_THROWS_WITH_AS(k::parse_precision("fp16", "--precision"),
+                         doctest::Contains("--precision='fp16' is not a precision (use fp32 or bf16)"), sparsepose::Error);
+}
+
+TEST_CASE("gemm_packed with bf16 weights against gemm_packed_bf16_ref; thread independence; the CPU check") {
+    PathGuard guard;
+    if (!k::cpu_supports_bf16()) {
+        // This CPU lacks AVX512_BF16: asking for bf16 products is a clear error naming the instructions.
+        const std::vector<float> W(64, 0.5f), A(4, 1.0f);
+        std::vector<float> C(16);
+        const k::PackedWeights P = k::pack_weights(W.data(), 16, 4, 4, "head.weight", k::Precision::bf16);
+        CHECK_THROWS_WITH_AS(k::gemm_packed(1, A.data(), 4, P, nullptr, false, C.data(), 16),
+                             doctest::Contains("AVX512_BF16"), sparsepose::Error);
+        return;
+    }
+    struct Dims {
+        int64_t M, N, K;
+    };
+    // Odd K (a half pair), partial panels, several pair blocks (K > 256), 61-row products.
+    const std::vector<Dims> dims = {{1, 1, 1},     {1, 132, 128}, {2, 16, 3},    {5, 17, 7},    {6, 64, 33},
+                                    {7, 65, 257}, {13, 100, 300}, {61, 130, 54}, {61, 512, 64}, {3, 48, 1025}};
+    for (const Dims& d : dims)
+        for (int variant = 0; variant < 3; ++variant) {  // 0: plain, 1: bias, 2: bias + accumulate
+            const int64_t lda = d.K + 3, ldc = d.N + 5;
+            const std::vector<float> A = random_vector(static_cast<size_t>(d.M * lda), 21 + d.M);
+            const std::vector<float> W = random_vector(static_cast<size_t>(d.N * d.K), 22 + d.N);
+            const std::vector<float> bias = random_vector(static_cast<size_t>(d.N), 23);
+            std::vector<float> C = random_vector(static_cast<size_t>(d.M * ldc), 24), R = C, F = C;
+            const k::PackedWeights P = k::pack_weights(W.data(), d.N, d.K, d.K, "test.weight", k::Precision::bf16);
+            const float* b = variant > 0 ? bias.data() : nullptr;
+            k::gemm_packed(d.M, A.data(), lda, P, b, variant == 2, C.data(), ldc, k::KernelPath::avx512);
+            k::gemm_packed_bf16_ref(d.M, d.N, d.K, A.data(), lda, W.data(), d.K, b, variant == 2, R.data(), ldc);
+            k::gemm_packed_ref(d.M, d.N, d.K, A.data(), lda, W.data(), d.K, b, variant == 2, F.data(), ldc);
+            INFO("M=", d.M, " N=", d.N, " K=", d.K, " variant=", variant);
+            // Against the bf16 reference: only float32 accumulation order differs.
+            CHECK(max_abs_diff(C, R) <= 2e-6 * double(d.K) + 1e-6);
+            // Against float32: each factor is off by up to 2^-9 relatively; sums of K products of
+            // [-1, 1] values, random signs: a few times 2^-8 sqrt(K) / 3 at most (a sanity bound, not the ref).
+            CHECK(max_abs_diff(C, F) <= 0.02 * std::sqrt(double(d.K)) + 1e-3);
+            CHECK(max_abs_diff(C, F) > 0.0);  // bf16 really was used
+        }
+    // Bit-identical at 1 and 2 threads.
+    const int64_t M = 61, N = 1536, K = 512;
+    const std::vector<float> A = random_vector(static_cast<size_t>(M * K), 31), W = random_vector(static_cast<size_t>(N * K), 32);
+    const k::PackedWeights P = k::pack_weights(W.data(), N, K, K, "w", k::Precision::bf16);
+    std::vector<float> one(static_cast<size_t>(M * N)), two(one.size());
+    sparsepose::set_num_threads(1);
+    k::gemm_packed(M, A.data(), K, P, nullptr, false, one.data(), N, k::KernelPath::avx512);
+    sparsepose::set_num_threads(2);
+    k::gemm_packed(M, A.data(), K, P, nullptr, false, two.data(), N, k::KernelPath::avx512);
+    CHECK(one == two);
+    // bf16 runs on the avx512 path only: another path is a clear error naming it.
+    if (k::cpu_supports(k::KernelPath::avx2))
+        CHECK_THROWS_WITH_AS(k::gemm_packed(M, A.data(), K, P, nullptr, false, one.data(), N, k::KernelPath::avx2),
+                             doctest::Contains("the path in use is 'avx2'"), sparsepose::Error);
+}
+
+TEST_CASE("pack_weights in bf16: the pair layout, zero padding of an odd depth") {
+    const int64_t N = 18, K = 3;
+    std::vector<float> W(static_cast<size_t>(N * K));
+    for (int64_t i = 0; i < N * K; ++i) W[static_cast<size_t>(i)] = float(i) + 0.25f;
+    const k::PackedWeights P = k::pack_weights(W.data(), N, K, K, "w", k::Precision::bf16);
+    CHECK(P.precision == k::Precision::bf16);
+    CHECK(P.pair_count() == 2);
+    CHECK(reinterpret_cast<uintptr_t>(P.panels_bf16()) % 64 == 0);
+    CHECK(P.storage.empty());  // no float32 panels kept
+    for (int64_t p = 0; p < 2; ++p)
+        for (int64_t kp = 0; kp < 2; ++kp)
+            for (int64_t j = 0; j < 16; ++j)
+                for (int64_t t = 0; t < 2; ++t) {
+                    const int64_t row = p * 16 + j, kk = 2 * kp + t;
+                    const float want = row < N && kk < K ? k::round_to_bf16(W[static_cast<size_t>(row * K + kk)]) : 0.0f;
+                    CHECK(k::bf16_to_float_bits(P.panels_bf16()[((p * 2 + kp) * 16 + j) * 2 + t]) == want);
+                }
+}
+
 TEST_CASE("layer_norm_row: against layer_norm_row_ref, with and without residual / affine, in place") {
     for (int64_t C : {1, 7, 64, 513}) {
         const std::vector<float> x = random_vector(static_cast<size_t>(C), 20, -3, 5), r = random_vector(static_cast<size_t>(C), 21),
@@ -299,6 +388,56 @@ TEST_CASE("StreamingPipeline on every kernel path equals ReferencePipeline (the 
             INFO("path=", std::string(k::kernel_path_name(path)), " threads=", threads);
             CHECK(worst < 1e-5);
         }
+}
+
+TEST_CASE("StreamingPipeline in bf16: close to ReferencePipeline, thread-independent, N streams equal single ones") {
+    PathGuard guard;
+    const sparsepose::model::Config cfg = pipeline_config();
+    sparsepose::model::SequenceModel<float> seq(cfg);
+    sparsepose::model::SparseMotionEncoder<float> sparse(cfg);
+    const sparsepose::runtime::ModelBundle bundle = sparsepose::runtime::borrow_model_bundle(seq, cfg, &sparse, &cfg);
+    if (!k::cpu_supports_bf16()) {
+        CHECK_THROWS_WITH_AS(sparsepose::runtime::StreamingPipeline(bundle, 1, k::Precision::bf16),
+                             doctest::Contains("AVX512_BF16"), sparsepose::Error);
+        return;
+    }
+    if (k::cpu_supports(k::KernelPath::avx2)) {  // bf16 on another path: a clear error naming the path
+        k::set_kernel_path(k::KernelPath::avx2);
+        CHECK_THROWS_WITH_AS(sparsepose::runtime::StreamingPipeline(bundle, 1, k::Precision::bf16),
+                             doctest::Contains("--precision bf16"), sparsepose::Error);
+    }
+    k::set_kernel_path(k::KernelPath::avx512);
+    const int64_t N = 3, T = 25;
+    std::vector<std::vector<float>> out(2);  // [threads - 1]: every frame's output of stream 0
+    sparsepose::runtime::StreamingPipeline multi(bundle, N, k::Precision::bf16);
+    double worst_ref = 0, worst_multi = 0;
+    for (int threads : {1, 2}) {
+        sparsepose::set_num_threads(threads);
+        sparsepose::runtime::StreamingPipeline fast(bundle, 1, k::Precision::bf16);
+        sparsepose::runtime::ReferencePipeline ref(bundle);
+        CHECK(fast.precision() == k::Precision::bf16);
+        multi.reset();
+        std::vector<float> x(54), xs(static_cast<size_t>(54 * N));
+        for (int64_t t = 0; t < T; ++t) {
+            for (int64_t c = 0; c < 54; ++c) x[static_cast<size_t>(c)] = float(0.3 * std::sin(0.05 * double(t * (c + 2))) + 0.01 * c);
+            for (int64_t n = 0; n < N; ++n)
+                for (int64_t c = 0; c < 54; ++c) xs[static_cast<size_t>(n * 54 + c)] = x[static_cast<size_t>(c)] + 0.01f * float(n);
+            const float* a = fast.step(x.data());
+            const float* b = ref.step(x.data());
+            const float* m = multi.step(xs.data());
+            for (int64_t j = 0; j < 132; ++j) {
+                worst_ref = std::max(worst_ref, std::abs(double(a[j]) - double(b[j])));
+                worst_multi = std::max(worst_multi, std::abs(double(a[j]) - double(m[j])));  // stream 0 = the same input
+                out[static_cast<size_t>(threads - 1)].push_back(a[j]);
+            }
+        }
+    }
+    // bf16 factors carry ~3 digits; the raw 6D outputs of this small random model are O(1): a sanity bound
+    // (the measured accuracy on trained models is in docs/tracker.md).
+    CHECK(worst_ref < 0.05);
+    CHECK(worst_ref > 0.0);
+    CHECK(worst_multi == 0.0);   // stream 0 of three equals the single stream, bit for bit
+    CHECK(out[0] == out[1]);     // 1 and 2 threads: bit for bit
 }
 
 TEST_CASE("StreamingPipeline with N streams per step equals N single-stream pipelines") {

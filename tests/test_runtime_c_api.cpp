@@ -42,6 +42,7 @@ TEST_CASE("C API: struct layouts of docs/c_api.md") {
     CHECK(offsetof(sp_device_pose, rotation_xyzw) == 24);
     CHECK(offsetof(sp_device_pose, tracked) == 56);
     CHECK(sizeof(sp_tracker_options) == 64);
+    CHECK(offsetof(sp_tracker_options, precision) == 12);
     CHECK(offsetof(sp_tracker_options, floor_height) == 16);
     CHECK(offsetof(sp_tracker_options, max_gap_seconds) == 56);
     CHECK(sizeof(sp_pose_info) == 56);
@@ -49,6 +50,114 @@ TEST_CASE("C API: struct layouts of docs/c_api.md") {
     CHECK(offsetof(sp_pose_info, input_status) == 32);
     CHECK(offsetof(sp_pose_info, input_reasons) == 44);
     CHECK(std::string(sp_version()) == version_string());
+}
+
+TEST_CASE("C API: options.precision: bf16 gives the C++ tracker's bf16 pose, or a clear error without AVX512_BF16") {
+    sp_tracker_options o;
+    sp_tracker_options_default(&o);
+    CHECK(o.precision == SP_PRECISION_FP32);
+    o.precision = 7;
+    CHECK(sp_tracker_create(tiny_model().c_str(), &o) == nullptr);
+    CHECK(std::string(sp_last_error()).find("options.precision 7 is not an sp_precision") != std::string::npos);
+    o.precision = SP_PRECISION_BF16;
+    sp_tracker* t = sp_tracker_create(tiny_model().c_str(), &o);
+    if (!kernels::cpu_supports_bf16() || kernels::kernel_path() != kernels::KernelPath::avx512) {
+        CHECK(t == nullptr);
+        CHECK(std::string(sp_last_error()).find("options.precision") != std::string::npos);
+        return;
+    }
+    REQUIRE_MESSAGE(t != nullptr, sp_last_error());
+    runtime::TrackerOptions to;
+    to.precision = kernels::Precision::bf16;
+    runtime::Tracker ref(tiny_model(), to);
+    runtime::Tracker fp32(tiny_model());
+    const rt_test::Recording rec = rt_test::amass_recording(12);
+    double gp[22 * 3];
+    sp_pose_info info;
+    double bf16_vs_fp32 = 0;
+    for (int64_t f = 0; f < rec.n; ++f) {
+        sp_device_pose d[3];
+        runtime::DevicePose dq[3];
+        for (int k = 0; k < 3; ++k) {
+            d[k] = c_pose(rec.device(f, k));
+            dq[k] = runtime::DevicePose::from_quaternion(d[k].position, d[k].rotation_xyzw);
+        }
+        REQUIRE(sp_tracker_push(t, f / 30.0, &d[0], &d[1], &d[2]) == SP_OK);
+        const runtime::BodyPose& p = ref.push(f / 30.0, dq[0], dq[1], dq[2]);
+        REQUIRE(sp_tracker_get_pose(t, nullptr, nullptr, gp, nullptr, nullptr, &info) == SP_OK);
+        const runtime::BodyPose& q = fp32.push(f / 30.0, dq[0], dq[1], dq[2]);
+        for (int j = 0; j < 22; ++j)
+            for (int c = 0; c < 3; ++c) {
+                // The same bf16 products; the library's element-wise kernels are built without -march=native
+                // (see the next test), so equal within 1e-5.
+                CHECK(std::abs(gp[j * 3 + c] - p.global_positions[j][c]) <= 1e-5);
+                bf16_vs_fp32 = std::max(bf16_vs_fp32, std::abs(gp[j * 3 + c] - q.global_positions[j][c]));
+            }
+    }
+    CHECK(bf16_vs_fp32 > 0.0);   // the bf16 weights were really used
+    CHECK(bf16_vs_fp32 < 0.05);  // and stay close to fp32 (meters; a sanity bound, docs/tracker.md has the measurement)
+    sp_tracker_destroy(t);
+}
+
+TEST_CASE("C API: sp_tracker_batch streams equal single sp_trackers fed the same pushes; bad arguments") {
+    // Expected values: one sp_tracker per stream (checked against the C++ tracker below).
+    sp_tracker_options o;
+    sp_tracker_options_default(&o);
+    o.frame = SP_FRAME_OPENXR;
+    const int32_t N = 3;
+    CHECK(sp_tracker_batch_create(tiny_model().c_str(), 0, &o) == nullptr);
+    CHECK(std::string(sp_last_error()).find("streams must be in 1 .. 4096, got 0") != std::string::npos);
+    CHECK(sp_tracker_batch_create("no/such/model.safetensors", N, &o) == nullptr);
+    CHECK(std::string(sp_last_error()).find("no/such/model.safetensors") != std::string::npos);
+    sp_tracker_batch* b = sp_tracker_batch_create(tiny_model().c_str(), N, &o);
+    REQUIRE_MESSAGE(b != nullptr, sp_last_error());
+    CHECK(sp_tracker_batch_streams(b) == N);
+    CHECK(sp_tracker_batch_streams(nullptr) == 0);
+    sp_tracker* single[N];
+    for (int32_t s = 0; s < N; ++s) single[s] = sp_tracker_create(tiny_model().c_str(), &o);
+    const rt_test::Recording rec = rt_test::amass_recording(40);
+    double gp[22 * 3], want[22 * 3];
+    sp_pose_info info, winfo;
+    CHECK(sp_tracker_batch_get_pose(b, 0, nullptr, nullptr, gp, nullptr, nullptr, &info) == SP_NO_POSE);
+    double worst = 0;
+    for (int64_t f = 0; f < 30; ++f) {
+        double times[N];
+        sp_device_pose h[N], l[N], r[N];
+        for (int32_t s = 0; s < N; ++s) {
+            const int64_t g = std::min<int64_t>(f + 5 * s, rec.n - 1);  // each stream another part of the motion
+            times[s] = s == 2 ? (f / 2) * 2 / 30.0 : f / 30.0;           // stream 2 pushes at 15 Hz
+            h[s] = c_pose(rec.device(g, 0));
+            l[s] = c_pose(rec.device(g, 1));
+            r[s] = c_pose(rec.device(g, 2));
+        }
+        if (f == 15) {
+            REQUIRE(sp_tracker_batch_reset(b, 1) == SP_OK);
+            REQUIRE(sp_tracker_reset(single[1]) == SP_OK);
+        }
+        REQUIRE(sp_tracker_batch_push(b, times, h, l, r) == SP_OK);
+        for (int32_t s = 0; s < N; ++s) {
+            REQUIRE(sp_tracker_push(single[s], times[s], &h[s], &l[s], &r[s]) == SP_OK);
+            const sp_status a = sp_tracker_batch_get_pose(b, s, nullptr, nullptr, gp, nullptr, nullptr, &info);
+            const sp_status e = sp_tracker_get_pose(single[s], nullptr, nullptr, want, nullptr, nullptr, &winfo);
+            REQUIRE(a == e);
+            CHECK(info.frames_seen == winfo.frames_seen);
+            CHECK(info.model_frames_run == winfo.model_frames_run);
+            CHECK(info.time_rejected == winfo.time_rejected);
+            worst = std::max(worst, max_abs_diff(gp, want, 66));
+        }
+    }
+    CHECK(worst < 1e-6);
+    CHECK(sp_tracker_batch_get_pose(b, 3, nullptr, nullptr, gp, nullptr, nullptr, &info) == SP_ERROR_INVALID_ARGUMENT);
+    CHECK(std::string(sp_last_error()).find("stream 3 is not in 0 .. 2") != std::string::npos);
+    CHECK(sp_tracker_batch_reset(b, -2) == SP_ERROR_INVALID_ARGUMENT);
+    CHECK(sp_tracker_batch_reset(b, -1) == SP_OK);
+    CHECK(sp_tracker_batch_get_pose(b, 0, nullptr, nullptr, gp, nullptr, nullptr, &info) == SP_NO_POSE);
+    CHECK(sp_tracker_batch_push(b, nullptr, nullptr, nullptr, nullptr) == SP_ERROR_INVALID_ARGUMENT);
+    CHECK(std::string(sp_last_error()).find("times is NULL") != std::string::npos);
+    CHECK(sp_tracker_batch_push(nullptr, nullptr, nullptr, nullptr, nullptr) == SP_ERROR_INVALID_ARGUMENT);
+    for (sp_tracker* t : single) sp_tracker_destroy(t);
+    sp_tracker_batch_destroy(b);
+    sp_tracker_batch_destroy(nullptr);
 }
 
 TEST_CASE("C API: the same pushes give the C++ tracker's pose") {

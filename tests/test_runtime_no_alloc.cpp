@@ -40,11 +40,12 @@ struct Counts {
     std::string first;  // the first failed Eigen assertion
 };
 
-Counts steady_state_allocations(const model::Config& cfg, int threads) {
+Counts steady_state_allocations(const model::Config& cfg, int threads,
+                                kernels::Precision precision = kernels::Precision::fp32) {
     set_num_threads(threads);
     model::SequenceModel<float> seq(cfg);
     model::SparseMotionEncoder<float> sparse(cfg);
-    runtime::StreamingPipeline p(runtime::borrow_model_bundle(seq, cfg, &sparse, &cfg));
+    runtime::StreamingPipeline p(runtime::borrow_model_bundle(seq, cfg, &sparse, &cfg), 1, precision);
     std::vector<float> x(54);
     auto frame = [&](int64_t t) {
         for (int k = 0; k < 54; ++k) x[static_cast<size_t>(k)] = static_cast<float>(std::sin(0.01 * double(t * (k + 1))));
@@ -90,13 +91,19 @@ TEST_CASE("no-alloc: the counters see allocations") {
     CHECK(big.sum() == 0.0f);
 }
 
-TEST_CASE("no-alloc: 200 steady-state steps allocate nothing (demo-size and gemm-panel-size models, 1 and 2 threads)") {
+TEST_CASE("no-alloc: 200 steady-state steps allocate nothing (demo-size and gemm-panel-size models, 1 and 2 threads, "
+          "fp32 and bf16 where the CPU has it)") {
     const int saved = num_threads();
-    for (int threads : {1, 2}) {
+    std::vector<kernels::Precision> precisions = {kernels::Precision::fp32};
+    if (kernels::cpu_supports_bf16() && kernels::kernel_path() == kernels::KernelPath::avx512)
+        precisions.push_back(kernels::Precision::bf16);
+    for (int threads : {1, 2})
+    for (kernels::Precision precision : precisions) {
         for (const model::Config& cfg : {config(32, 64, 32, 60), config(128, 256, 64, 20)}) {
             CAPTURE(threads);
             CAPTURE(cfg.model.sparse.d_model);
-            const Counts c = steady_state_allocations(cfg, threads);
+            CAPTURE(kernels::precision_name(precision));
+            const Counts c = steady_state_allocations(cfg, threads, precision);
             CHECK(c.news == 0);
             CAPTURE(c.first);
             CHECK(c.eigen == 0);

@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <sparsepose/core/parallel.hpp>
 #include <sparsepose/eval/evaluate.hpp>
+#include <sparsepose/eval/pipeline_predictor.hpp>
 #include <sparsepose/io/npy.hpp>
 #include <sparsepose/runtime/model_bundle.hpp>
 #include <sparsepose/runtime/pipeline.hpp>
@@ -172,6 +173,35 @@ TEST_CASE("pipeline: streaming equals the offline causal predictor on a real mot
         runtime::ReferencePipeline ref(m.bundle());
         CHECK(max_abs_diff(stream(ref, x), want) < 1e-5);
     }
+}
+
+TEST_CASE("eval's pipeline predictor (eval --precision) equals SequenceModelPredictor at fp32; bf16 stays close") {
+    const Tensor<float> x = real_sparse();  // 16 frames
+    const Models m = make_models(6, 9, true);
+    eval::EvalSequence s;
+    s.name = "real";
+    s.sparse = x;
+    const eval::SequenceModelPredictor<float> offline_p(*m.seq, m.sparse.get(), m.seq_cfg.window, 32);
+    const Tensor<double> want = offline_p(s);  // [16, 22, 3, 3]
+    runtime::StreamingPipeline fp32(m.bundle());
+    const eval::Predictor p = eval::pipeline_predictor(fp32);
+    for (int pass = 0; pass < 2; ++pass) {  // the pipeline is reset before every sequence
+        const Tensor<double> got = p(s);
+        REQUIRE(got.shape() == want.shape());
+        double d = 0;
+        for (int64_t i = 0; i < got.numel(); ++i) d = std::max(d, std::fabs(got[i] - want[i]));
+        CHECK(d < 1e-5);
+    }
+    if (kernels::cpu_supports_bf16() && kernels::kernel_path() == kernels::KernelPath::avx512) {
+        runtime::StreamingPipeline bf16(m.bundle(), 1, kernels::Precision::bf16);
+        const Tensor<double> got = eval::pipeline_predictor(bf16)(s);
+        double d = 0;
+        for (int64_t i = 0; i < got.numel(); ++i) d = std::max(d, std::fabs(got[i] - want[i]));
+        CHECK(d > 0.0);
+        CHECK(d < 0.05);  // rotation-matrix entries of a small random model: a sanity bound
+    }
+    runtime::StreamingPipeline two(m.bundle(), 2);
+    CHECK_THROWS_WITH_AS(eval::pipeline_predictor(two), doctest::Contains("single-stream"), Error);
 }
 
 TEST_CASE("pipeline: long synthetic stream, windows wrap many times, 1 and 2 threads, two pipelines") {

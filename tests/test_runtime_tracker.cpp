@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <sparsepose/eval/evaluate.hpp>
+#include <sparsepose/runtime/tracker_batch.hpp>
 
 #include "runtime_test_support.hpp"
 #include "test_util.hpp"
@@ -212,6 +213,78 @@ TEST_CASE("Tracker: over a real AMASS recording at 30 fps it equals eval's Seque
         for (int64_t t = 0; t < rec.n; ++t)
             for (int j = 0; j < 22; ++j) CHECK(max_diff(again[t].local_rotations[j], poses[t].local_rotations[j], 9) == 0.0);
     }
+}
+
+TEST_CASE("TrackerBatch: N streams in one step equal N single Trackers fed the same pushes") {
+    // Expected values: each stream's own runtime::Tracker (the single-stream path, itself checked against
+    // eval above), fed the same pushes. The streams differ on purpose: another part of the recording, a
+    // stream that starts late (no head yet), one pushed at 60 Hz (1 tick every other push) and one at
+    // 15 Hz (2 ticks per push: two rounds), a stream paused by repeated times, a lost hand, and a reset.
+    TinyModel m(8);
+    const int64_t N = 4, n = 80;
+    const Recording rec = rt_test::amass_recording(n + 20);
+    TrackerBatch batch(m.bundle, N);
+    CHECK(batch.streams() == N);
+    std::vector<std::unique_ptr<Tracker>> single;
+    for (int64_t s = 0; s < N; ++s) single.emplace_back(new Tracker(m.bundle));
+    double worst = 0;
+    int64_t ticks_seen[4] = {0, 0, 0, 0};
+    int most_per_push[4] = {0, 0, 0, 0};
+    for (int64_t step = 0; step < n; ++step) {
+        double times[4];
+        DevicePose heads[4], lefts[4], rights[4];
+        for (int64_t s = 0; s < N; ++s) {
+            int64_t f = std::min<int64_t>(step, n - 1);  // frame of the recording this stream shows
+            double t = step / 60.0;                      // the server ticks at 60 Hz
+            if (s == 0) f = step / 2;                    // 30 Hz motion, pushed at 60 Hz (a tick every other push)
+            if (s == 1) f = std::min<int64_t>(step / 2 + 20, n + 19);  // another part of the motion
+            if (s == 3) {                                // 15 Hz pushes: repeated times in between, 2 ticks each
+                t = (step / 4) * 4 / 60.0;
+                f = step / 2;
+            }
+            times[s] = t;
+            heads[s] = rec.device(f, 0);
+            lefts[s] = rec.device(f, 1);
+            rights[s] = rec.device(f, 2);
+            if (s == 2 && step < 10) heads[s].tracked = false;  // starts late: no pose until the head is seen
+            if (s == 2 && step >= 30 && step < 40) lefts[s].tracked = false;  // a lost hand, held
+        }
+        if (step == 50) {  // a reset of one stream only
+            batch.stream(1).reset();
+            single[1]->reset();
+        }
+        batch.push(times, heads, lefts, rights);
+        for (int64_t s = 0; s < N; ++s) {
+            const BodyPose& want = single[static_cast<size_t>(s)]->push(times[s], heads[s], lefts[s], rights[s]);
+            const BodyPose& got = batch.pose(s);
+            CAPTURE(s);
+            CAPTURE(step);
+            REQUIRE(got.valid == want.valid);
+            CHECK(got.time_rejected == want.time_rejected);
+            CHECK(got.model_frames_run == want.model_frames_run);
+            CHECK(got.frames_seen == want.frames_seen);
+            for (int k = 0; k < 3; ++k) CHECK(got.inputs[k].status == want.inputs[k].status);
+            ticks_seen[s] += got.model_frames_run;
+            most_per_push[s] = std::max(most_per_push[s], got.model_frames_run);
+            if (!want.valid) continue;
+            for (int j = 0; j < 22; ++j) {
+                worst = std::max(worst, max_diff(got.local_rotations[j], want.local_rotations[j], 9));
+                worst = std::max(worst, max_diff(got.global_positions[j], want.global_positions[j], 3));
+            }
+        }
+    }
+    MESSAGE("TrackerBatch vs single trackers: max |diff| " << worst);
+    CHECK(worst < 1e-6);
+    CHECK(ticks_seen[0] == 40);             // t = 0 .. 79/60 s at 30 fps
+    CHECK(ticks_seen[3] == 39);             // t = 0 .. 76/60 s: the 15 Hz pushes ran two ticks each (two rounds)
+    CHECK(most_per_push[3] == 2);
+    CHECK(most_per_push[0] == 1);
+    CHECK(ticks_seen[2] < ticks_seen[0]);   // the late stream ran fewer
+    // A stream of a batch is pushed through the batch only; bad stream indices and null arrays are errors.
+    CHECK_THROWS_WITH_AS(batch.stream(0).push(0.0, rec.device(0, 0), rec.device(0, 1), rec.device(0, 2)),
+                         doctest::Contains("push through TrackerBatch::push"), Error);
+    CHECK_THROWS_WITH_AS(batch.pose(4), doctest::Contains("stream 4 is not in 0 .. 3"), Error);
+    CHECK_THROWS_WITH_AS(batch.push(nullptr, nullptr, nullptr, nullptr), doctest::Contains("null times"), Error);
 }
 
 TEST_CASE("Tracker: cold start returns finite, valid rotations from the first frame on") {

@@ -20,7 +20,7 @@ inline Command eval_command() {
         "                       [--md-encoder PRIOR_RUN] [--md-stride 1] [--sparse SPARSE_RUN]\n"
         "                       [--json OUT.json] [--save-predictions DIR] [--threads N] [--quiet]\n"
         "                       [--legs-set knees-ankles|paper-code] [--average per-frame|per-sequence]\n"
-        "                       [--min-history 60]\n"
+        "                       [--min-history 60] [--precision fp32|bf16]\n"
         "\n"
         "Predicts every frame of every sequence of the split causally, the way the tracker runs (frame t from\n"
         "frames <= t: the sequence model over the last S frames from a zero state, the sparse latents over\n"
@@ -47,6 +47,9 @@ inline Command eval_command() {
         "                   per-sequence means, as AvatarPoser / AGRoL / the paper's code)\n"
         "  --min-history N  the second table counts the frames with at least N frames of history (default 60)\n"
         "  FID_k / Div_k (kinetic features of the 60-frame windows, no network) are printed after the tables\n"
+        "  --precision P    fp32 (default: the batched training-path predictor) or bf16: every frame through the\n"
+        "                   tracker's per-frame path (runtime::StreamingPipeline) with the weight products in\n"
+        "                   bfloat16, as `track --precision bf16` runs them (needs AVX512_BF16)\n"
         "  --threads N      threads (default: all)\n"
         "  --quiet          no progress lines\n"
         "\n"
@@ -54,7 +57,7 @@ inline Command eval_command() {
     c.run = [](const std::vector<std::string>& argv) -> int {
         Args args(argv,
                   {"run", "data", "split", "md-encoder", "md-stride", "sparse", "json", "save-predictions", "threads",
-                   "legs-set", "average", "min-history"},
+                   "legs-set", "average", "min-history", "precision"},
                   {"quiet"});
         if (!args.positional().empty()) throw UsageError("unexpected argument '" + args.positional()[0] + "'");
         eval::EvalRequest q;
@@ -83,6 +86,7 @@ inline Command eval_command() {
         const long long threads = args.integer("threads", 0);
         if (threads < 0) throw UsageError("--threads must be >= 1");
         if (threads > 0) set_num_threads(static_cast<int>(threads));
+        q.precision = kernels::parse_precision(args.value_or("precision", "fp32"), "--precision");
         q.progress = !args.flag("quiet");
         eval::run_eval(q);
         return kExitOk;

@@ -28,7 +28,7 @@ inline Command track_command() {
     c.help =
         "usage: sparsepose track --model MODEL.safetensors --input SIGNALS.csv|AMASS.npz|PACK.npz:SEQ --out OUT.bvh|OUT.jsonl\n"
         "                        [--frame openxr|unity|amass|internal] [--offsets none|vr] [--floor M]\n"
-        "                        [--user-height M] [--threads N] [--quiet]\n"
+        "                        [--user-height M] [--threads N] [--precision fp32|bf16] [--quiet]\n"
         "\n"
         "Pushes every sample of the input through runtime::Tracker as a live stream would (timestamps as\n"
         "recorded, resampled to the model's 30 fps) and writes the body of every 30 fps tick.\n"
@@ -45,11 +45,15 @@ inline Command track_command() {
         "  --out FILE        .bvh: BVH in the internal Y-up frame, meters, 30 fps, the (scaled) SMPL skeleton\n"
         "                    (docs/bvh.md); .jsonl: a JSON pose stream in the input's frame (docs/pose_stream.md)\n"
         "  --threads N       threads of the model (default: all)\n"
+        "  --precision P     fp32 (default) or bf16: the model's weight products in bfloat16 with float32 sums,\n"
+        "                    about twice the speed on a CPU with AVX512_BF16 (an error without it); its measured\n"
+        "                    accuracy is in docs/tracker.md\n"
         "  --quiet           no summary line\n"
         "\n"
         "exit: 0 written, 2 bad usage or input (the message names the file, line and column of a bad CSV)\n";
     c.run = [](const std::vector<std::string>& argv) -> int {
-        Args args(argv, {"model", "input", "out", "frame", "offsets", "floor", "user-height", "threads"}, {"quiet"});
+        Args args(argv, {"model", "input", "out", "frame", "offsets", "floor", "user-height", "threads", "precision"},
+                  {"quiet"});
         if (!args.positional().empty()) throw UsageError("unexpected argument '" + args.positional()[0] + "'");
         const std::string model_path = args.required("model");
         const std::string input = args.required("input");
@@ -76,6 +80,7 @@ inline Command track_command() {
             set_num_threads(static_cast<int>(th));
         }
 
+        o.precision = kernels::parse_precision(args.value_or("precision", "fp32"), "--precision");
         runtime::Tracker tracker(model_path, o);
         const std::vector<runtime::DeviceSample> samples =
             npz ? runtime::amass_device_samples(input, tracker.bundle().skeleton) : runtime::read_device_csv(input);
@@ -89,7 +94,7 @@ inline Command track_command() {
             std::cout << "track: " << r.samples << " samples (" << r.rejected_times << " timestamps rejected; held head "
                       << r.held[0] << ", left " << r.held[1] << ", right " << r.held[2] << ") -> " << r.frames
                       << " frames at 30 fps -> " << out << " (frame " << runtime::frame_name(o.frame) << ", offsets "
-                      << offsets << ", scale " << tracker.scale() << "); push p50 " << r.push_ms_quantile(0.5) << " ms\n";
+                      << offsets << ", scale " << tracker.scale() << ", " << kernels::precision_name(o.precision) << "); push p50 " << r.push_ms_quantile(0.5) << " ms\n";
         return kExitOk;
     };
     return c;

@@ -45,6 +45,7 @@
 #include "runtime/coordinates.hpp"
 #include "runtime/calibration.hpp"
 #include "runtime/tracker.hpp"
+#include "runtime/tracker_batch.hpp"
 #include "runtime/device_recording.hpp"
 // The rest of the library, by area (test_two_tu compiles this header in two translation units, and a test
 // checks that every header is listed here).

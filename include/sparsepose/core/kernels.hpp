@@ -4,6 +4,7 @@
 // (tests/test_core_kernels.cpp tests every kernel against its reference, on every kernel path).
 #include "kernels/activation.hpp"
 #include "kernels/attention.hpp"
+#include "kernels/bf16.hpp"
 #include "kernels/cpu.hpp"
 #include "kernels/gemv.hpp"
 #include "kernels/layer_norm.hpp"

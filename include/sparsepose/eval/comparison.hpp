@@ -27,6 +27,7 @@
 #include "../train/run_dir.hpp"
 #include "../train/sequence_run.hpp"
 #include "evaluate.hpp"
+#include "pipeline_predictor.hpp"
 #include "predictions_writer.hpp"
 
 namespace sparsepose::eval {
@@ -43,6 +44,7 @@ struct EvalRequest {
     LegsJointSet legs = LegsJointSet::knees_ankles;  // --legs-set
     Averaging averaging = Averaging::frames;        // --average
     int min_history = kMotionWindow;                 // --min-history
+    kernels::Precision precision = kernels::Precision::fp32;  // --precision: bf16 runs the tracker's path
     std::string json_out, predictions_dir;
     bool progress = true;
     std::ostream* out = &std::cout;
@@ -63,6 +65,7 @@ struct LoadedRun {
     std::unique_ptr<model::SequenceModel<float>> seq;
     std::unique_ptr<model::SparseMotionEncoder<float>> sparse;
     std::unique_ptr<SequenceModelPredictor<float>> predictor;
+    model::Config seq_config, sparse_config;
 };
 
 // The run and its sparse encoder run are resolved and CRC-checked by train/sequence_run.hpp (shared with
@@ -72,7 +75,9 @@ inline LoadedRun load_sequence_run(const std::string& run_dir, const std::string
     const train::SequenceRunFiles files = train::open_sequence_run(run_dir, sparse_override, "eval", "--run");
     r.seq = std::make_unique<model::SequenceModel<float>>(files.seq.config);
     model::load_model(files.seq.path, *r.seq);
+    r.seq_config = files.seq.config;
     if (files.sparse) {
+        r.sparse_config = files.sparse->config;
         r.sparse = std::make_unique<model::SparseMotionEncoder<float>>(files.sparse->config);
         model::load_model(files.sparse->path, *r.sparse);
     }
@@ -178,9 +183,16 @@ inline std::vector<ModelResult> run_eval(const EvalRequest& q) {
             r = evaluate(names[i], p, seqs, skeleton, opt);
         } else {
             const detail::LoadedRun lr = detail::load_sequence_run(q.runs[i], q.sparse_dir);
-            const SequenceModelPredictor<float>* pp = lr.predictor.get();
-            Predictor p = [pp](const EvalSequence& s) { return (*pp)(s); };
-            r = evaluate(names[i], p, seqs, skeleton, opt);
+            if (q.precision == kernels::Precision::fp32) {
+                const SequenceModelPredictor<float>* pp = lr.predictor.get();
+                Predictor p = [pp](const EvalSequence& s) { return (*pp)(s); };
+                r = evaluate(names[i], p, seqs, skeleton, opt);
+            } else {  // the tracker's per-frame path with the weights in the requested precision
+                const runtime::ModelBundle bundle = runtime::borrow_model_bundle(
+                    *lr.seq, lr.seq_config, lr.sparse.get(), lr.sparse ? &lr.sparse_config : nullptr);
+                runtime::StreamingPipeline pipeline(bundle, 1, q.precision);
+                r = evaluate(names[i], pipeline_predictor(pipeline), seqs, skeleton, opt);
+            }
         }
         line.finish();
         const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

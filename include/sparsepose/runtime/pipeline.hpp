@@ -7,7 +7,9 @@
 // step: step() takes N frames [N, 54] and returns [N, 132]; every product then has N times the rows (the
 // encoder's M = 61 N at paper size), which the packed GEMM runs at a higher share of the peak. Each stream's
 // rows are computed by the same microkernels as a single stream's, so the outputs equal N single pipelines
-// (bit for bit on the AVX paths; tests/test_core_kernels.cpp).
+// (bit for bit on the AVX paths; tests/test_core_kernels.cpp). Each stream has its own frame count: step(x,
+// active) advances only the streams marked active (the others' rows are computed and ignored), so streams
+// may start, pause and reset at different times (runtime/tracker_batch.hpp: one push per user per tick).
 //
 // Shapes (D = d_model, W = encoder window, L = W + 1 tokens, nh heads of dh = D / nh, Ff = feed-forward,
 // E = embedding_dim, S = sequence window, H = LSTM hidden, G = 4H, I0 = 54 + E (54 without the embedding)):
@@ -32,6 +34,14 @@
 // panel layout (kernels::PackedWeights); every product of a weight is kernels::gemm_packed, on the kernel
 // path chosen at run time (kernels/cpu.hpp). The packed copies follow the weights as they were when the
 // pipeline was built (build a new pipeline after changing a model's weights).
+// Precision (kernels/bf16.hpp): fp32 (default) or bf16. With bf16 the products of the sparse encoder's
+// transformer layers (q | k | v, out_proj, linear1, linear2 over the L tokens: about 97 % of the frame's
+// multiply-adds at paper size) keep their weights in bfloat16 and run vdpbf16ps with float32 sums. The rest
+// stays float32, chosen by measurement (docs/tracker.md, "Precision"): the LSTM and the head in bf16 made the
+// demo model's jitter 36 % higher and its joints 7 x further from fp32 for 0.4 ms of a 13 ms frame; the
+// 1-row input and embedding products (W_in of the raw positions, W_e) cost nothing measurable in fp32.
+// Layer norms, softmax, activations and the LSTM cell are float32 in both. Needs AVX512_BF16 (checked
+// here: a clear error without it).
 // Threads: gemm_packed's column groups, the attention heads and the row passes are chunks of
 // core/thread_pool.hpp's parallel_chunks (the library's WorkerPool by default): the calling thread never
 // waits for a worker that has not started, and every value is computed by the same serial code whoever
@@ -80,9 +90,15 @@ void for_rows(int64_t n, int64_t work_per_row, Fn&& fn) {
 class StreamingPipeline {
 public:
     // streams: N independent streams stepped together (see the top of this file); >= 1.
-    explicit StreamingPipeline(const ModelBundle& bundle, int64_t streams = 1) : bundle_(bundle), N_(streams) {
+    // precision: the weights' format for the products (see the top of this file).
+    explicit StreamingPipeline(const ModelBundle& bundle, int64_t streams = 1,
+                               kernels::Precision precision = kernels::Precision::fp32)
+        : bundle_(bundle), N_(streams), precision_(precision) {
         if (!bundle_.seq) fail("StreamingPipeline: the model bundle has no sequence model");
         if (N_ < 1 || N_ > 4096) fail("StreamingPipeline: streams must be in 1 .. 4096, got ", N_);
+        if (precision_ == kernels::Precision::bf16)
+            kernels::require_bf16(kernels::kernel_path(),
+                                  "StreamingPipeline (--precision bf16 / TrackerOptions::precision)");
         const model::SequenceModel<float>& seq = *bundle_.seq;
         emb_ = seq.uses_motion_embedding();
         if (emb_ && !bundle_.sparse) fail("StreamingPipeline: the sequence model uses motion embeddings but the bundle has no sparse encoder");
@@ -94,7 +110,7 @@ public:
         nls_ = sc.layers;
         E_ = emb_ ? seq.embedding_dim() : 0;
         I0_ = F + E_;
-        if (emb_) pack(*seq.embedding(), seq.latent_dim(), E_, emb_w_);
+        if (emb_) pack(*seq.embedding(), seq.latent_dim(), E_, emb_w_, kernels::Precision::fp32);
         const std::vector<nn::LstmWeights<float>> lw = seq.lstm().weights();
         lstm_.resize(static_cast<size_t>(nls_));
         bias_ = Tensor<float>(Shape{nls_, G_});
@@ -111,7 +127,7 @@ public:
             for (int64_t j = 0; j < G_; ++j)
                 bl[j] = has_bias ? w.b_ih.value().data()[j] + w.b_hh.value().data()[j] : 0.0f;
         }
-        pack(seq.head(), H_, model::kPoseDim, head_);
+        pack(seq.head(), H_, model::kPoseDim, head_, kernels::Precision::fp32);
 
         if (emb_) {
             const model::SparseMotionEncoder<float>& sp = *bundle_.sparse;
@@ -123,7 +139,7 @@ public:
             dh_ = D_ / nh_;
             Ff_ = tc.feedforward;
             const model::MotionEncoder<float>& me = sp.encoder();
-            pack(me.input(), F, D_, in_);
+            pack(me.input(), F, D_, in_, kernels::Precision::fp32);
             token_ = me.latent_token().value.data();
             const int64_t nl = me.transformer().num_layers();
             for (int64_t l = 0; l < nl; ++l) {
@@ -137,12 +153,15 @@ public:
                 EncLayer e;
                 const bool last = l + 1 == nl;
                 // Full layers: one product into q | k | v. The last layer: q of the latent token alone, k | v of all.
-                kernels::pack_weights(w.self_attn.in_proj_weight, last ? D_ : 3 * D_, D_, D_, e.qkv, w.self_attn.name);
-                if (last) kernels::pack_weights(w.self_attn.in_proj_weight + D_ * D_, 2 * D_, D_, D_, e.kv, w.self_attn.name);
+                kernels::pack_weights(w.self_attn.in_proj_weight, last ? D_ : 3 * D_, D_, D_, e.qkv, w.self_attn.name,
+                                      precision_);
+                if (last)
+                    kernels::pack_weights(w.self_attn.in_proj_weight + D_ * D_, 2 * D_, D_, D_, e.kv, w.self_attn.name,
+                                          precision_);
                 e.b_qkv = w.self_attn.in_proj_bias;
-                pack(w.self_attn.out_proj, D_, D_, e.out);
-                pack(w.linear1, D_, Ff_, e.ff1);
-                pack(w.linear2, Ff_, D_, e.ff2);
+                pack(w.self_attn.out_proj, D_, D_, e.out, precision_);
+                pack(w.linear1, D_, Ff_, e.ff1, precision_);
+                pack(w.linear2, Ff_, D_, e.ff2, precision_);
                 e.norm1 = w.norm1;
                 e.norm2 = w.norm2;
                 e.act = kernels_activation(w.activation);
@@ -160,6 +179,9 @@ public:
             latent_ = Tensor<float>(Shape{N_, D_});
         }
         in0_ = Tensor<float>(Shape{N_, I0_});
+        frames_.assign(static_cast<size_t>(N_), 0);
+        if (emb_) hin_new_ = Tensor<float>(Shape{N_, D_});
+        gx0_new_ = Tensor<float>(Shape{N_, G_});
         gx0_ring_ = Tensor<float>(Shape{N_, S_, G_});
         gates_ = Tensor<float>(Shape{N_ * S_, G_});
         rec_ = Tensor<float>(Shape{N_, G_});
@@ -170,37 +192,55 @@ public:
     }
 
     // Forget history (of every stream); the next step() is a cold start.
-    void reset() { t_ = 0; }
+    void reset() { std::fill(frames_.begin(), frames_.end(), int64_t(0)); }
+    // Forget the history of stream n only.
+    void reset_stream(int64_t n) {
+        if (n < 0 || n >= N_) fail("StreamingPipeline::reset_stream: stream ", n, " is not in 0 .. ", N_ - 1);
+        frames_[static_cast<size_t>(n)] = 0;
+    }
 
     // sparse_raw: [N, 54], for each stream the 54 raw sparse signals X_t of its newest 30 fps frame (paper
     // layout, internal Y-up frame, as data::sparse_signal_frame gives). Returns [N, 132]: per stream the raw
     // 6D values (22 joints x 6, canonical columns layout) for this frame; valid until the next step() /
-    // reset(). Allocates nothing.
-    const float* step(const float* sparse_raw) {
+    // reset(). active: null (every stream steps) or N flags; a stream whose flag is 0 does not advance, and
+    // its input row (which must still be finite) and output row mean nothing. Allocates nothing.
+    const float* step(const float* sparse_raw, const uint8_t* active = nullptr) {
         if (sparse_raw == nullptr)
             fail("StreamingPipeline::step: null input (need the 54 sparse signals of a frame for each of the ", N_,
                  " streams)");
-        const int64_t t = t_, N = N_;
+        const int64_t N = N_;
+        auto stepping = [active](int64_t n) { return active == nullptr || active[n] != 0; };
         float* in0 = in0_.data();
         for (int64_t n = 0; n < N; ++n) std::copy(sparse_raw + n * F, sparse_raw + (n + 1) * F, in0 + n * I0_);
         if (emb_) {
-            // h_in[t] = W_in X_t + b_in (raw signals), into each stream's ring
-            kernels::gemm_packed(N, sparse_raw, F, in_.w, in_.b, false, hin_ring_.data() + (t % W_) * D_, W_ * D_);
-            encode_window(t);  // -> latent_ (M*_t) [N, D]
+            // h_in[t] = W_in X_t + b_in (raw signals), into each stepping stream's ring at its own frame t
+            kernels::gemm_packed(N, sparse_raw, F, in_.w, in_.b, false, hin_new_.data(), D_);
+            for (int64_t n = 0; n < N; ++n)
+                if (stepping(n))
+                    std::copy(hin_new_.data() + n * D_, hin_new_.data() + (n + 1) * D_,
+                              hin_ring_.data() + (n * W_ + frame(n) % W_) * D_);
+            encode_window();  // -> latent_ (M*_t) [N, D]
             // E_t = W_e M*_t + b_e, into in0[:, 54 ..]
             kernels::gemm_packed(N, latent_.data(), D_, emb_w_.w, emb_w_.b, false, in0 + F, I0_);
         }
         for (int64_t n = 0; n < N; ++n)
             data::normalize_global_positions(in0 + n * I0_, 1, data::SignalLayout::paper);  // Eq. 4-7 (54 values)
-        kernels::gemm_packed(N, in0, I0_, lstm_[0].w_ih, nullptr, false, gx0_ring_.data() + (t % S_) * G_, S_ * G_);
-        run_lstm(t);
-        ++t_;
+        kernels::gemm_packed(N, in0, I0_, lstm_[0].w_ih, nullptr, false, gx0_new_.data(), G_);
+        for (int64_t n = 0; n < N; ++n)
+            if (stepping(n))
+                std::copy(gx0_new_.data() + n * G_, gx0_new_.data() + (n + 1) * G_,
+                          gx0_ring_.data() + (n * S_ + frame(n) % S_) * G_);
+        run_lstm();
+        for (int64_t n = 0; n < N; ++n)
+            if (stepping(n)) ++frames_[static_cast<size_t>(n)];
         return out_.data();
     }
 
     int64_t streams() const { return N_; }
+    kernels::Precision precision() const { return precision_; }
 
-    int64_t frames_seen() const { return t_; }
+    // Frames stepped since the start / reset of stream n (of stream 0 by default).
+    int64_t frames_seen(int64_t n = 0) const { return frames_[static_cast<size_t>(n)]; }
     int64_t sequence_window() const { return S_; }
     int64_t encoder_window() const { return W_; }
     const body::Skeleton& skeleton() const { return bundle_.skeleton; }
@@ -239,28 +279,29 @@ private:
         if (w.rank() != 2 || w.dim(0) != rows || w.dim(1) != cols)
             fail("StreamingPipeline: model tensor '", name, "' must be [", rows, ", ", cols, "], got ", w.shape().str());
     }
-    static void pack(const nn::Linear<float>& layer, int64_t in, int64_t out, PackedLinear& dst) {
-        const nn::LinearWeights<float> w = layer.weights();
-        if (w.in != in || w.out != out)
-            fail("StreamingPipeline: model tensor '", w.name, "' must be [", out, ", ", in, "], got [", w.out, ", ", w.in,
-                 "]");
-        kernels::pack_weights(w.weight, out, in, in, dst.w, w.name);
-        dst.b = w.bias;
+    static void pack(const nn::Linear<float>& layer, int64_t in, int64_t out, PackedLinear& dst,
+                     kernels::Precision precision) {
+        pack(layer.weights(), in, out, dst, precision);
     }
-    static void pack(const nn::LinearWeights<float>& w, int64_t in, int64_t out, PackedLinear& dst) {
+    static void pack(const nn::LinearWeights<float>& w, int64_t in, int64_t out, PackedLinear& dst,
+                     kernels::Precision precision) {
         if (w.in != in || w.out != out)
             fail("StreamingPipeline: model tensor '", w.name, "' must be [", out, ", ", in, "], got [", w.out, ", ", w.in,
                  "]");
-        kernels::pack_weights(w.weight, out, in, in, dst.w, w.name);
+        kernels::pack_weights(w.weight, out, in, in, dst.w, w.name, precision);
         dst.b = w.bias;
     }
 
-    // The sparse encoder over frames t-W+1 .. t (padded by frame 0) of every stream -> latent_ [N, D].
-    void encode_window(int64_t t) {
+    // The frame index t this step computes for stream n (its frames so far).
+    int64_t frame(int64_t n) const { return frames_[static_cast<size_t>(n)]; }
+
+    // The sparse encoder over frames t-W+1 .. t (padded by frame 0) of every stream (t = frame(n)) -> latent_ [N, D].
+    void encode_window() {
         const int64_t L = L_, D = D_, D3 = 3 * D_, N = N_, R = N_ * L_;  // R: token rows of all streams
         float* x = x_.data();
         const float* pe = pe_.data();
         for (int64_t n = 0; n < N; ++n) {
+            const int64_t t = frame(n);
             float* xs = x + n * L * D;
             for (int64_t j = 0; j < D; ++j) xs[j] = token_[j] + pe[j];
             for (int64_t k = 0; k < W_; ++k) {
@@ -325,8 +366,8 @@ private:
             kernels::layer_norm_row(D, m + n * D, x1 + n * D, e.norm2.weight, e.norm2.bias, e.norm2.eps, m + n * D);
     }
 
-    // The LSTM stack over the S frames ending at t (zero state) of every stream, then the head -> out_ [N, 132].
-    void run_lstm(int64_t t) {
+    // The LSTM stack over the S frames ending at t = frame(n) (zero state) of every stream, then the head -> out_ [N, 132].
+    void run_lstm() {
         const int64_t S = S_, H = H_, G = G_, N = N_;
         float* gates = gates_.data();  // [N, S, G]
         float* y_in = y_a_.data();     // [N, S, H]
@@ -336,6 +377,7 @@ private:
             if (l == 0) {
                 for (int64_t n = 0; n < N; ++n)
                     for (int64_t k = 0; k < S; ++k) {
+                        const int64_t t = frame(n);
                         const float* src = gx0_ring_.data() + (n * S + std::max<int64_t>(t - S + 1 + k, 0) % S) * G;
                         std::copy(src, src + G, gates + (n * S + k) * G);
                     }
@@ -360,16 +402,17 @@ private:
 
     ModelBundle bundle_;
     int64_t N_ = 1;  // streams
+    kernels::Precision precision_ = kernels::Precision::fp32;
     bool emb_ = false;
     int64_t S_ = 0, H_ = 0, G_ = 0, nls_ = 0, E_ = 0, I0_ = 0;
     int64_t D_ = 0, W_ = 0, L_ = 0, nh_ = 1, dh_ = 1, Ff_ = 0;
-    int64_t t_ = 0;
+    std::vector<int64_t> frames_;  // per stream: frames stepped since its start / reset
     PackedLinear emb_w_, head_, in_;
     const float* token_ = nullptr;
     std::vector<EncLayer> enc_;
     std::vector<LstmLayer> lstm_;
     Tensor<float> bias_, pe_, hin_ring_, x_, x1_, qkv_, scores_, attn_, ff_, q0_, latent_;
-    Tensor<float> in0_, gx0_ring_, gates_, rec_, y_a_, y_b_, c_, out_;
+    Tensor<float> in0_, hin_new_, gx0_new_, gx0_ring_, gates_, rec_, y_a_, y_b_, c_, out_;
 };
 
 }  // namespace sparsepose::runtime

@@ -53,6 +53,10 @@ typedef enum sp_frame { SP_FRAME_INTERNAL = 0, SP_FRAME_AMASS = 1, SP_FRAME_OPEN
 
 typedef enum sp_offsets { SP_OFFSETS_NONE = 0, SP_OFFSETS_VR_ESTIMATES = 1 } sp_offsets;
 
+/* SP_PRECISION_BF16: weight products in bfloat16 with float32 sums (docs/tracker.md gives the accuracy);
+ * needs a CPU with AVX512_BF16, else sp_tracker_create fails with SP_ERROR_INVALID_ARGUMENT. */
+typedef enum sp_precision { SP_PRECISION_FP32 = 0, SP_PRECISION_BF16 = 1 } sp_precision;
+
 /* What became of a device sample (runtime::InputStatus). */
 typedef enum sp_input_status {
     SP_INPUT_USED = 0,
@@ -81,7 +85,7 @@ typedef struct sp_tracker_options {
     int32_t struct_size;          /* offset 0: sizeof(sp_tracker_options), checked */
     int32_t frame;                /* offset 4: sp_frame */
     int32_t offsets;              /* offset 8: sp_offsets (device-to-joint offsets) */
-    int32_t reserved;             /* offset 12: set to 0 */
+    int32_t precision;            /* offset 12: sp_precision of the model's weight products (default SP_PRECISION_FP32) */
     double floor_height;          /* offset 16: up-coordinate of the floor in the caller's frame (m) */
     double user_height;           /* offset 24: m; 0 = the model's body (no scaling) */
     double max_jump_m;            /* offset 32: m per 1/30 s (the limit scales with the time since the last good sample) */
@@ -166,6 +170,31 @@ SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_calibrate(sp_tracker* tr
                                                                   const sp_device_pose* rights,
                                                                   const sp_calibration_options* options,
                                                                   sp_calibration_result* result);
+
+/* N trackers in one handle (runtime::TrackerBatch: one server tracking N users): every stream behaves as
+ * its own sp_tracker fed the same pushes, and the model frames of all streams run in one step, which costs
+ * less per stream than N separate trackers (bench/README.md). NULL on failure (see sp_last_error()). */
+typedef struct sp_tracker_batch sp_tracker_batch;
+
+SPARSEPOSE_C_API sp_tracker_batch* SPARSEPOSE_C_CALL sp_tracker_batch_create(const char* model_path, int32_t streams,
+                                                                             const sp_tracker_options* options);
+SPARSEPOSE_C_API void SPARSEPOSE_C_CALL sp_tracker_batch_destroy(sp_tracker_batch* batch); /* NULL is fine */
+SPARSEPOSE_C_API int32_t SPARSEPOSE_C_CALL sp_tracker_batch_streams(const sp_tracker_batch* batch); /* 0 for NULL */
+
+/* One push per stream: times[N], heads[N], lefts[N], rights[N] (N = the batch's streams). A stream with
+ * nothing new is given its previous time (rejected: nothing runs for it). */
+SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_batch_push(sp_tracker_batch* batch, const double* times,
+                                                                   const sp_device_pose* heads, const sp_device_pose* lefts,
+                                                                   const sp_device_pose* rights);
+
+/* Stream `stream`'s newest pose, as sp_tracker_get_pose. */
+SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_batch_get_pose(const sp_tracker_batch* batch, int32_t stream,
+                                                                       double* local_xyzw, double* local_matrices,
+                                                                       double* global_positions, double* global_xyzw,
+                                                                       double* root_translation, sp_pose_info* info);
+
+/* Resets one stream (as sp_tracker_reset), or every stream with stream = -1. */
+SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_batch_reset(sp_tracker_batch* batch, int32_t stream);
 
 #ifdef __cplusplus
 }

@@ -36,6 +36,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -197,6 +198,9 @@ struct TrackerOptions {
     DeviceOffsets offsets = DeviceOffsets::none();
     Calibration calibration;
     TrackingLimits limits;
+    // The model's weights for the products: fp32, or bf16 (AVX512_BF16 CPUs; runtime/pipeline.hpp,
+    // docs/tracker.md for its measured accuracy). A CPU without the instructions is a clear error here.
+    kernels::Precision precision = kernels::Precision::fp32;
 };
 
 // The body of the newest 30 fps tick, in the caller's frame. Joint order: SMPL (body::joint_name).
@@ -224,8 +228,22 @@ public:
         : Tracker(load_model_bundle(model_path), options) {}
     Tracker(const Tracker&) = delete;  // the pipeline refers to the bundle member
     Tracker& operator=(const Tracker&) = delete;
-    Tracker(const ModelBundle& bundle, const TrackerOptions& options = {})
-        : bundle_(bundle), pipeline_(bundle_), options_(options), map_(options.frame) {
+    Tracker(const ModelBundle& bundle, const TrackerOptions& options = {}) : Tracker(bundle, options, nullptr, 0) {}
+    Tracker(Tracker&&) = delete;
+
+private:
+    friend class TrackerBatch;
+    // shared == null: the tracker owns a single-stream pipeline. Else it is stream `stream` of a shared
+    // N-stream pipeline (TrackerBatch, tracker_batch.hpp), which steps it.
+    Tracker(const ModelBundle& bundle, const TrackerOptions& options, StreamingPipeline* shared, int64_t stream)
+        : bundle_(bundle), options_(options), map_(options.frame), stream_(stream) {
+        if (shared) {
+            pipeline_ = shared;
+        } else {
+            own_pipeline_ = std::make_unique<StreamingPipeline>(bundle_, 1, options.precision);
+            pipeline_ = own_pipeline_.get();
+        }
+        pending_.reserve(static_cast<size_t>(kMaxGapSeconds * kModelFps) + 4);
         const TrackingLimits& L = options.limits;
         auto check = [](const char* name, double v, bool allow_zero) {
             if (!std::isfinite(v) || v < 0 || (!allow_zero && v == 0))
@@ -256,9 +274,10 @@ public:
         reset();
     }
 
+public:
     // Starts over: forgets every sample, the clock and the model's history.
     void reset() {
-        pipeline_.reset();
+        pipeline_->reset_stream(stream_);
         pose_ = BodyPose{};
         have_sample_ = false;
         have_prev_frame_ = false;
@@ -269,19 +288,43 @@ public:
     }
 
     const BodyPose& push(double t, const DevicePose& head, const DevicePose& left, const DevicePose& right) {
+        if (!own_pipeline_)
+            fail("Tracker::push: this tracker is stream ", stream_, " of a TrackerBatch; push through TrackerBatch::push");
+        const int64_t ticks = begin_push(t, head, left, right);
+        for (int64_t i = 0; i < ticks; ++i) {
+            tick_input(i, x32_);
+            tick_output(i, pipeline_->step(x32_));
+        }
+        finish_push();
+        return pose_;
+    }
+
+private:
+    // A push in three phases, so that TrackerBatch can run the model frames of many trackers in one step:
+    //   begin_push   checks the time and the devices, and lists the 30 fps ticks this push runs (with the
+    //                device poses interpolated at each), without running the model;
+    //   tick_input   X_t of tick i (54 values), in tick order;  tick_output  the model's 132 outputs of tick i;
+    //   finish_push  the pose of the newest tick.
+    struct PendingTick {
+        double tau = 0;
+        RigidPose at[3];
+    };
+
+    int64_t begin_push(double t, const DevicePose& head, const DevicePose& left, const DevicePose& right) {
+        pending_.clear();
         pose_.model_frames_run = 0;
         pose_.time_rejected = false;
         pose_.gap_restart = false;
         pose_.warnings = kWarningNone;
         if (!std::isfinite(t) || std::fabs(t) > kDeviceMaxTime || (have_sample_ && !(t > t_prev_))) {
             pose_.time_rejected = true;
-            return pose_;
+            return 0;
         }
         const DevicePose* in[3] = {&head, &left, &right};
         RigidPose cur[3];
         if (!resolve(0, *in[0], t, nullptr, cur[0], pose_.inputs[0])) {
             for (int k = 1; k < 3; ++k) pose_.inputs[k] = InputReport{InputStatus::missing, kReasonNone};
-            return pose_;  // no head yet: nothing to anchor the body to
+            return 0;  // no head yet: nothing to anchor the body to
         }
         for (int k = 1; k < 3; ++k) resolve(k, *in[k], t, &cur[0], cur[k], pose_.inputs[k]);
         check_plausibility(t, cur[0]);
@@ -297,26 +340,54 @@ public:
             t_prev_ = t;
             for (int k = 0; k < 3; ++k) prev_[k] = cur[k];
         }
-        RigidPose at[3];
         for (;;) {
             const double tau = t0_ + static_cast<double>(tick_) / kModelFps;
             if (tau > t + kTickSlack) break;
             const double a = t > t_prev_ ? std::clamp((tau - t_prev_) / (t - t_prev_), 0.0, 1.0) : 1.0;
-            for (int k = 0; k < 3; ++k) interpolate(prev_[k], cur[k], a, at[k]);
-            run_model_frame(at);
-            pose_.time = tau;
+            pending_.emplace_back();  // within the reserved capacity: t - t_prev_ <= max_gap_seconds
+            PendingTick& pt = pending_.back();
+            pt.tau = tau;
+            for (int k = 0; k < 3; ++k) interpolate(prev_[k], cur[k], a, pt.at[k]);
             ++tick_;
-            ++pose_.model_frames_run;
-            if (on_tick_) {  // every tick's pose, not only the newest (recorders: `sparsepose track`)
-                finish_pose(at[0].p);
-                on_tick_(pose_);
-            }
         }
         for (int k = 0; k < 3; ++k) prev_[k] = cur[k];
         t_prev_ = t;
-        if (pose_.model_frames_run > 0 && !on_tick_) finish_pose(at[0].p);
-        return pose_;
+        return static_cast<int64_t>(pending_.size());
     }
+
+    // X_t of pending tick i (the model sees the mean body: positions divided by the user scale).
+    void tick_input(int64_t i, float* x54) {
+        const PendingTick& pt = pending_[static_cast<size_t>(i)];
+        data::TrackedFrame<double> f;
+        for (int k = 0; k < 3; ++k) {
+            for (int a = 0; a < 3; ++a) f.position[k][a] = pt.at[k].p[a] / scale_;
+            Eigen::Map<body::Mat3<double>>(f.rotation[k]) = pt.at[k].R;
+        }
+        double x[data::kSparseSignalSize];
+        data::sparse_signal_frame<double>(f, have_prev_frame_ ? &prev_frame_ : nullptr, data::SignalLayout::paper, x);
+        for (int a = 0; a < data::kSparseSignalSize; ++a) x54[a] = static_cast<float>(x[a]);
+        prev_frame_ = f;
+        have_prev_frame_ = true;
+    }
+
+    // The model's raw 6D output y [132] of pending tick i.
+    void tick_output(int64_t i, const float* y) {
+        const PendingTick& pt = pending_[static_cast<size_t>(i)];
+        std::copy(y, y + 6 * kPoseJoints, raw6d_);
+        ++frames_seen_;
+        pose_.time = pt.tau;
+        ++pose_.model_frames_run;
+        if (on_tick_) {  // every tick's pose, not only the newest (recorders: `sparsepose track`)
+            finish_pose(pt.at[0].p);
+            on_tick_(pose_);
+        }
+    }
+
+    void finish_push() {
+        if (!pending_.empty() && !on_tick_) finish_pose(pending_.back().at[0].p);
+    }
+
+public:
 
     // Estimates the floor height, the user height and the controllers' rotation offsets from samples of the user
     // standing still in the calibration pose (calibration.hpp, docs/tracker.md), applies them (options().calibration,
@@ -583,22 +654,6 @@ private:
         }
     }
 
-    void run_model_frame(const RigidPose* at) {
-        data::TrackedFrame<double> f;
-        for (int k = 0; k < 3; ++k) {
-            for (int a = 0; a < 3; ++a) f.position[k][a] = at[k].p[a] / scale_;  // the model sees the mean body
-            Eigen::Map<body::Mat3<double>>(f.rotation[k]) = at[k].R;
-        }
-        double x[data::kSparseSignalSize];
-        data::sparse_signal_frame<double>(f, have_prev_frame_ ? &prev_frame_ : nullptr, data::SignalLayout::paper, x);
-        for (int i = 0; i < data::kSparseSignalSize; ++i) x32_[i] = static_cast<float>(x[i]);
-        const float* y = pipeline_.step(x32_);
-        std::copy(y, y + 6 * kPoseJoints, raw6d_);
-        prev_frame_ = f;
-        have_prev_frame_ = true;
-        ++frames_seen_;
-    }
-
     // Output of the newest model frame; head: the tracked head joint (internal frame, floor removed).
     void finish_pose(const body::Vec3<double>& head) {
         double local[9 * kPoseJoints], global[9 * kPoseJoints], joints[3 * kPoseJoints];
@@ -627,7 +682,8 @@ private:
     }
 
     ModelBundle bundle_;
-    StreamingPipeline pipeline_;
+    std::unique_ptr<StreamingPipeline> own_pipeline_;  // null for a stream of a TrackerBatch
+    StreamingPipeline* pipeline_ = nullptr;             // own_pipeline_ or the batch's shared one
     TrackerOptions options_;
     FrameMap map_;
     RigidPose offset_[3];
@@ -645,6 +701,8 @@ private:
     bool have_prev_frame_ = false;
     int64_t frames_seen_ = 0;
     double below_floor_since_ = -1, tilted_since_ = -1;  // when the head went below the floor / tilted (-1: it is not)
+    int64_t stream_ = 0;  // this tracker's stream of *pipeline_
+    std::vector<PendingTick> pending_;  // the ticks of the current push
     float x32_[data::kSparseSignalSize] = {};
     float raw6d_[6 * kPoseJoints] = {};
     std::function<void(const BodyPose&)> on_tick_;

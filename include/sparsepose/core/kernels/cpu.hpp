@@ -22,6 +22,7 @@
 
 #if (defined(__GNUC__) || defined(__clang__)) && (defined(__x86_64__) || defined(__i386__))
 #define SPARSEPOSE_X86_KERNELS 1
+#include <cpuid.h>
 #include <immintrin.h>
 #else
 #define SPARSEPOSE_X86_KERNELS 0
@@ -55,9 +56,11 @@ inline const CpuFeatures& cpu_features() {
         c.avx2_fma = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
         c.avx512 = c.avx2_fma && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
                    __builtin_cpu_supports("avx512vl");
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12
-        c.avx512_bf16 = c.avx512 && __builtin_cpu_supports("avx512bf16");
-#endif
+        // AVX512_BF16: CPUID leaf 7 subleaf 1, EAX bit 5 (asked directly: not every compiler's
+        // __builtin_cpu_supports knows the name). It uses the zmm state, which the avx512 check above
+        // already found enabled by the OS.
+        unsigned a = 0, b = 0, cx = 0, d = 0;
+        c.avx512_bf16 = c.avx512 && __get_cpuid_count(7, 1, &a, &b, &cx, &d) && (a & (1u << 5)) != 0;
 #endif
         return c;
     }();
@@ -103,6 +106,20 @@ inline void require_kernel_path(KernelPath p, const std::string& what) {
         fail(what, ": kernel path '", kernel_path_name(p), "' needs ", kernel_path_requirement(p),
              ", which this CPU does not have", SPARSEPOSE_X86_KERNELS ? "" : " (not an x86 build)",
              "; the best path here is '", kernel_path_name(best_kernel_path()), "'");
+}
+
+// bf16 weight products (Precision::bf16, bf16.hpp) run on the AVX-512 path with AVX512_BF16.
+inline bool cpu_supports_bf16() { return SPARSEPOSE_X86_KERNELS && cpu_features().avx512_bf16; }
+
+// Throws unless bf16 products can run here: the CPU needs AVX512_BF16 (vdpbf16ps), and the kernel path in use
+// (`path`) must be avx512. `what` names the flag / option that asked for bf16.
+inline void require_bf16(KernelPath path, const std::string& what) {
+    if (!cpu_supports_bf16())
+        fail(what, ": precision 'bf16' needs the AVX512_BF16 instructions (vdpbf16ps), which this CPU does not have",
+             SPARSEPOSE_X86_KERNELS ? "" : " (not an x86 build)", "; use fp32");
+    if (path != KernelPath::avx512)
+        fail(what, ": precision 'bf16' runs on the avx512 kernel path, but the path in use is '", kernel_path_name(path),
+             "' (SPARSEPOSE_KERNEL / set_kernel_path); use fp32 there");
 }
 
 namespace detail {

@@ -11,6 +11,12 @@
 // The layout is the same for every path: the AVX-512 microkernel reads 1-4 panels per k step (one zmm
 // each), the AVX2 one reads 1 panel (two ymm). Packing is done ONCE, when a model is loaded (or once per
 // optimizer step in training), never per call.
+// bf16 weights (Precision::bf16, bf16.hpp; inference only): the same panels of 16 columns, but one step is
+// a PAIR of depths (kp = k / 2), the unit of vdpbf16ps, 32 bf16 values (one 64-byte line):
+//     panels16[((p * Kp + kp) * 16 + j) * 2 + t] = bf16(W[16 p + j, 2 kp + t])   (Kp = ceil(K / 2); zeros past
+//                                                                                 row N - 1 and depth K - 1)
+// A is rounded to bf16 pairs once per product (into a buffer of the calling thread, grown on first use);
+// the products accumulate in float32 (C, bias and accumulate stay float32).
 //
 // Microkernels (register blocking; MR rows of A broadcast against NV panels):
 //   AVX-512: MR <= 6 rows x NV <= 4 panels (64 columns): 24 zmm accumulators + 4 panel loads + 1 broadcast
@@ -18,6 +24,8 @@
 //            (6 x 6 + 5 x 5 rows: balanced, so no block runs nearly empty).
 //   AVX2:    MR <= 6 rows x 1 panel (two ymm): 12 accumulators + 2 loads + 1 broadcast out of 16.
 //   portable: Eigen's blocked GEMM (core/gemm.hpp) on the unpacked W (PackedWeights keeps a pointer to it).
+//   AVX512_BF16 (bf16 weights): MR <= 6 rows x NV <= 4 panels as above, one vdpbf16ps (two depths) per
+//            accumulator and pair step. bf16 weights need this path (require_bf16 in cpu.hpp).
 // K is walked in blocks of kDepthBlock (the panel block of a kDepthBlock x 64 tile, 64 KB, stays in L2 and
 // mostly L1 while all row blocks pass over it); C accumulates across depth blocks in memory.
 //
@@ -36,6 +44,7 @@
 #include "../gemm.hpp"
 #include "../parallel.hpp"
 #include "../thread_pool.hpp"
+#include "bf16.hpp"
 #include "cpu.hpp"
 #include "gemv.hpp"
 
@@ -55,8 +64,14 @@ struct PackedWeights {
     std::vector<float> storage;    // panels() is storage aligned to 64 bytes
     int64_t offset = 0;
 
+    Precision precision = Precision::fp32;
+    std::vector<uint16_t> storage16;  // bf16 panels (Precision::bf16): panels_bf16() is storage16 aligned to 64 bytes
+    int64_t offset16 = 0;
+
     int64_t panel_count() const { return (N + kPanel - 1) / kPanel; }
+    int64_t pair_count() const { return (K + 1) / 2; }
     const float* panels() const { return storage.data() + offset; }
+    const uint16_t* panels_bf16() const { return storage16.data() + offset16; }
     bool empty() const { return source == nullptr; }
 };
 
@@ -73,10 +88,26 @@ inline void gemm_packed_ref(int64_t M, int64_t N, int64_t K, const float* A, int
         }
 }
 
-// Packs W [N, K] (row stride ldw) into `out`, reusing its storage when the size is unchanged (so repacking
-// after an optimizer step allocates nothing). `what` names the tensor in errors.
+// Plain reference of a product with bf16 weights: C = bf16(A) bf16(W)^T (+ bias) (+ C when accumulate), every
+// factor rounded to the nearest bf16 (round_to_bf16), the sums in double. gemm_packed on bf16 weights equals
+// it up to float32 accumulation order.
+inline void gemm_packed_bf16_ref(int64_t M, int64_t N, int64_t K, const float* A, int64_t lda, const float* W,
+                                 int64_t ldw, const float* bias, bool accumulate, float* C, int64_t ldc) {
+    for (int64_t i = 0; i < M; ++i)
+        for (int64_t j = 0; j < N; ++j) {
+            double acc = 0;
+            for (int64_t k = 0; k < K; ++k)
+                acc += double(round_to_bf16(A[i * lda + k])) * double(round_to_bf16(W[j * ldw + k]));
+            if (bias) acc += bias[j];
+            if (accumulate) acc += C[i * ldc + j];
+            C[i * ldc + j] = float(acc);
+        }
+}
+
+// Packs W [N, K] (row stride ldw) into `out` in `precision`, reusing its storage when the size is unchanged
+// (so repacking after an optimizer step allocates nothing). `what` names the tensor in errors.
 inline void pack_weights(const float* W, int64_t N, int64_t K, int64_t ldw, PackedWeights& out,
-                         const std::string& what = "weight") {
+                         const std::string& what = "weight", Precision precision = Precision::fp32) {
     if (N < 1 || K < 1 || ldw < K || W == nullptr)
         fail("pack_weights: ", what, " must be a non-empty [N, K] matrix with row stride >= K, got N=", N, " K=", K,
              " stride=", ldw);
@@ -84,7 +115,27 @@ inline void pack_weights(const float* W, int64_t N, int64_t K, int64_t ldw, Pack
     out.K = K;
     out.ld = ldw;
     out.source = W;
+    out.precision = precision;
     const int64_t P = (N + kPanel - 1) / kPanel;
+    if (precision == Precision::bf16) {
+        std::vector<float>().swap(out.storage);  // the fp32 panels are not used
+        const int64_t Kp = (K + 1) / 2;
+        const size_t need16 = size_t(P * Kp * 2 * kPanel + 2 * kPanel);
+        if (out.storage16.size() != need16) out.storage16.assign(need16, 0);
+        const uintptr_t a16 = reinterpret_cast<uintptr_t>(out.storage16.data());
+        out.offset16 = int64_t(((64 - a16 % 64) % 64) / sizeof(uint16_t));
+        uint16_t* dst16 = out.storage16.data() + out.offset16;
+        for (int64_t p = 0; p < P; ++p)
+            for (int64_t kp = 0; kp < Kp; ++kp)
+                for (int64_t j = 0; j < kPanel; ++j)
+                    for (int64_t t = 0; t < 2; ++t) {
+                        const int64_t row = p * kPanel + j, k = 2 * kp + t;
+                        dst16[((p * Kp + kp) * kPanel + j) * 2 + t] =
+                            row < N && k < K ? float_to_bf16(W[row * ldw + k]) : uint16_t(0);
+                    }
+        return;
+    }
+    std::vector<uint16_t>().swap(out.storage16);
     const size_t need = size_t(P * K * kPanel + kPanel);
     if (out.storage.size() != need) out.storage.assign(need, 0.0f);
     const uintptr_t addr = reinterpret_cast<uintptr_t>(out.storage.data());
@@ -104,9 +155,10 @@ inline void pack_weights(const float* W, int64_t N, int64_t K, int64_t ldw, Pack
     }
 }
 
-inline PackedWeights pack_weights(const float* W, int64_t N, int64_t K, int64_t ldw, const std::string& what = "weight") {
+inline PackedWeights pack_weights(const float* W, int64_t N, int64_t K, int64_t ldw, const std::string& what = "weight",
+                                  Precision precision = Precision::fp32) {
     PackedWeights p;
-    pack_weights(W, N, K, ldw, p, what);
+    pack_weights(W, N, K, ldw, p, what, precision);
     return p;
 }
 
@@ -204,6 +256,74 @@ inline MicroAvx2 avx2_kernel(int64_t mr) {
         default: return &micro_avx2<6>;
     }
 }
+
+// AVX512_BF16 microtile: C[0:MR, 0:16 NV] (init) += A2[0:MR, 0:kpc] * bf16 panels, A2 holding bf16 PAIRS
+// (row stride lda pairs), each panel pstride bf16 values apart. One vdpbf16ps adds two depths per lane.
+template <int MR, int NV>
+__attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16,fma"))) void micro_bf16(
+    int64_t kpc, const uint32_t* A2, int64_t lda, const uint16_t* B, int64_t pstride, TileInit init, const float* bias,
+    float* C, int64_t ldc) {
+    __m512 acc[MR][NV];
+    for (int i = 0; i < MR; ++i)
+        for (int v = 0; v < NV; ++v) {
+            if (init == TileInit::load)
+                acc[i][v] = _mm512_loadu_ps(C + i * ldc + 16 * v);
+            else if (init == TileInit::bias)
+                acc[i][v] = _mm512_loadu_ps(bias + 16 * v);
+            else
+                acc[i][v] = _mm512_setzero_ps();
+        }
+    for (int64_t kp = 0; kp < kpc; ++kp) {
+        __m512i b[NV];
+        for (int v = 0; v < NV; ++v) b[v] = _mm512_loadu_si512(B + v * pstride + kp * 32);
+        for (int i = 0; i < MR; ++i) {
+            const __m512i a = _mm512_set1_epi32(static_cast<int>(A2[i * lda + kp]));
+            for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_dpbf16_ps(acc[i][v], (__m512bh)a, (__m512bh)b[v]);
+        }
+    }
+    for (int i = 0; i < MR; ++i)
+        for (int v = 0; v < NV; ++v) _mm512_storeu_ps(C + i * ldc + 16 * v, acc[i][v]);
+}
+
+using MicroBf16 = void (*)(int64_t, const uint32_t*, int64_t, const uint16_t*, int64_t, TileInit, const float*, float*,
+                           int64_t);
+template <int MR>
+MicroBf16 bf16_for_panels(int nv) {
+    switch (nv) {
+        case 1: return &micro_bf16<MR, 1>;
+        case 2: return &micro_bf16<MR, 2>;
+        case 3: return &micro_bf16<MR, 3>;
+        default: return &micro_bf16<MR, 4>;
+    }
+}
+inline MicroBf16 bf16_kernel(int64_t mr, int64_t nv) {
+    switch (mr) {
+        case 1: return bf16_for_panels<1>(int(nv));
+        case 2: return bf16_for_panels<2>(int(nv));
+        case 3: return bf16_for_panels<3>(int(nv));
+        case 4: return bf16_for_panels<4>(int(nv));
+        case 5: return bf16_for_panels<5>(int(nv));
+        default: return bf16_for_panels<6>(int(nv));
+    }
+}
+
+// A [M, K] -> bf16 pairs A2 [M, Kp] (Kp = ceil(K / 2); an odd K's last pair has a zero second half), rounded
+// to nearest even as float_to_bf16.
+__attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16"))) inline void rows_to_bf16_pairs(
+    int64_t M, int64_t K, const float* A, int64_t lda, uint32_t* A2) {
+    const int64_t Kp = (K + 1) / 2;
+    for (int64_t i = 0; i < M; ++i) {
+        const float* a = A + i * lda;
+        uint16_t* d = reinterpret_cast<uint16_t*>(A2 + i * Kp);
+        int64_t k = 0;
+        for (; k + 32 <= K; k += 32) {
+            const __m512bh h = _mm512_cvtne2ps_pbh(_mm512_loadu_ps(a + k + 16), _mm512_loadu_ps(a + k));
+            _mm512_storeu_si512(d + k, (__m512i)h);
+        }
+        for (; k < K; ++k) d[k] = float_to_bf16(a[k]);
+        if (K % 2) d[K] = 0;
+    }
+}
 #endif
 
 // Row blocks of at most kMaxRows, balanced (61 rows -> 6 x 6 + 5 x 5). Block b covers rows
@@ -266,6 +386,60 @@ inline void packed_groups(KernelPath path, int64_t g0, int64_t g1, int64_t M, co
 #endif
 }
 
+// packed_groups for bf16 weights: A2 = A as bf16 pairs [M, Kp] (rows_to_bf16_pairs).
+inline void packed_groups_bf16(int64_t g0, int64_t g1, int64_t M, const uint32_t* A2, const PackedWeights& W,
+                               const float* bias, bool accumulate, float* C, int64_t ldc) {
+#if SPARSEPOSE_X86_KERNELS
+    const int64_t N = W.N, Kp = W.pair_count(), P = W.panel_count(), RB = row_blocks(M);
+    const int64_t pair_block = kDepthBlock / 2;
+    const uint16_t* panels = W.panels_bf16();
+    alignas(64) float tile[kMaxRows * kGroupPanels * kPanel];
+    alignas(64) float tile_bias[kGroupPanels * kPanel];
+    for (int64_t g = g0; g < g1; ++g) {
+        const int64_t p0 = g * kGroupPanels, np = std::min(kGroupPanels, P - p0);
+        const int64_t j0 = p0 * kPanel, nj = std::min(np * kPanel, N - j0);
+        const bool edge = nj < np * kPanel;
+        const float* gb = bias ? bias + j0 : nullptr;
+        if (edge && bias) {
+            std::memset(tile_bias, 0, sizeof(tile_bias));
+            std::memcpy(tile_bias, bias + j0, size_t(nj) * sizeof(float));
+            gb = tile_bias;
+        }
+        for (int64_t rb = 0; rb < RB; ++rb) {
+            const int64_t i0 = row_block_start(M, rb), mr = row_block_start(M, rb + 1) - i0;
+            float* c = C + i0 * ldc + j0;
+            int64_t cl = ldc;
+            if (edge) {
+                std::memset(tile, 0, sizeof(tile));
+                if (accumulate)
+                    for (int64_t i = 0; i < mr; ++i)
+                        std::memcpy(tile + i * np * kPanel, c + i * ldc, size_t(nj) * sizeof(float));
+                c = tile;
+                cl = np * kPanel;
+            }
+            for (int64_t q0 = 0; q0 < Kp; q0 += pair_block) {
+                const int64_t qc = std::min(pair_block, Kp - q0);
+                const TileInit init =
+                    q0 > 0 || accumulate ? TileInit::load : (gb ? TileInit::bias : TileInit::zero);
+                bf16_kernel(mr, np)(qc, A2 + i0 * Kp + q0, Kp, panels + (p0 * Kp + q0) * 2 * kPanel, Kp * 2 * kPanel,
+                                    init, gb, c, cl);
+            }
+            if (edge)
+                for (int64_t i = 0; i < mr; ++i)
+                    std::memcpy(C + (i0 + i) * ldc + j0, tile + i * np * kPanel, size_t(nj) * sizeof(float));
+        }
+    }
+#else
+    (void)g0, (void)g1, (void)M, (void)A2, (void)W, (void)bias, (void)accumulate, (void)C, (void)ldc;
+#endif
+}
+
+// The calling thread's buffer for A as bf16 pairs; grows to the largest product seen, then allocates no more.
+inline std::vector<uint32_t>& bf16_pair_buffer() {
+    thread_local std::vector<uint32_t> buffer;
+    return buffer;
+}
+
 }  // namespace detail
 
 // C [M, N] = A [M, K] W^T (+ bias [N]) (+ C when accumulate). W packed by pack_weights. C must not alias A.
@@ -277,6 +451,34 @@ inline void gemm_packed(int64_t M, const float* A, int64_t lda, const PackedWeig
         fail("gemm_packed: A [", M, ", ", W.K, "] (lda ", lda, ") times packed W^T [", W.K, ", ", W.N, "] into C (ldc ",
              ldc, "): bad size, stride or null pointer");
     if (M == 0) return;
+    if (W.precision == Precision::bf16) {
+        if (!cpu_supports_bf16() || path != KernelPath::avx512) require_bf16(path, "gemm_packed");
+        if (bias && accumulate) {
+            for (int64_t i = 0; i < M; ++i)
+                for (int64_t j = 0; j < W.N; ++j) C[i * ldc + j] += bias[j];
+            bias = nullptr;
+        }
+        std::vector<uint32_t>& A2 = detail::bf16_pair_buffer();
+        const size_t need = size_t(M * W.pair_count());
+        if (A2.size() < need) A2.resize(need);
+#if SPARSEPOSE_X86_KERNELS
+        detail::rows_to_bf16_pairs(M, W.K, A, lda, A2.data());
+#endif
+        const uint32_t* a2 = A2.data();
+        const int64_t groups = (W.panel_count() + kGroupPanels - 1) / kGroupPanels;
+        const double work = double(M) * double(W.N) * double(W.K);
+        const int threads = work >= 2 * kPackedParallelMinWork && groups > 1 && !in_parallel_region()
+                                ? int(std::min<int64_t>(num_threads(), groups))
+                                : 1;
+        if (threads <= 1) {
+            detail::packed_groups_bf16(0, groups, M, a2, W, bias, accumulate, C, ldc);
+            return;
+        }
+        parallel_chunks(groups, threads, [&](int64_t g) {
+            detail::packed_groups_bf16(g, g + 1, M, a2, W, bias, accumulate, C, ldc);
+        });
+        return;
+    }
     if (path == KernelPath::portable || !cpu_supports(path)) {
         if (path != KernelPath::portable) require_kernel_path(path, "gemm_packed");
         if (M == 1) {  // Eigen's GEMV on maps: allocation-free (gemm's one-row path is not)
