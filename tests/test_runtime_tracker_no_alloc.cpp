@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include <sparsepose/runtime/tracker_batch.hpp>
+
 #include "runtime_test_support.hpp"
 
 using namespace sparsepose;
@@ -78,6 +80,50 @@ TEST_CASE("tracker no-alloc: steady-state pushes allocate nothing") {
         g_counting = false;
         CHECK(g_news.load() >= 1);
         delete s;
+    }
+    set_num_threads(saved);
+}
+
+// TrackerBatch::push + reading the poses allocates nothing in its steady state either: 4 streams over the
+// same recording at different offsets, one pushed at 15 Hz (two ticks, two rounds per push), 1 and 2
+// threads. Expected: 0.
+TEST_CASE("tracker no-alloc: TrackerBatch steady-state pushes allocate nothing") {
+    const int saved = num_threads();
+    const rt_test::Recording rec = rt_test::amass_recording(200);
+    for (int threads : {1, 2}) {
+        CAPTURE(threads);
+        set_num_threads(threads);
+        const int64_t N = 4;
+        TrackerBatch batch(rt_test::source_dir() + "/data/models/tiny_tracker.safetensors", N);
+        double times[N];
+        DevicePose heads[N], lefts[N], rights[N];
+        auto push = [&](int64_t step) {
+            for (int64_t s = 0; s < N; ++s) {
+                const int64_t f = std::min<int64_t>(step + 10 * s, rec.n - 1);
+                times[s] = s == 3 ? double(step / 2 * 2) / 30.0 : double(step) / 30.0;
+                heads[s] = rec.device(f, 0);
+                lefts[s] = rec.device(f, 1);
+                rights[s] = rec.device(f, 2);
+            }
+            batch.push(times, heads, lefts, rights);
+        };
+        for (int64_t step = 0; step < 30; ++step) push(step);  // warm-up
+        g_news = 0;
+        g_eigen_violations = 0;
+        Eigen::internal::set_is_malloc_allowed(false);
+        g_counting = true;
+        double checksum = 0;
+        for (int64_t step = 30; step < 150; ++step) {
+            push(step);
+            for (int64_t s = 0; s < N; ++s) checksum += batch.pose(s).global_positions[20][1];
+        }
+        g_counting = false;
+        Eigen::internal::set_is_malloc_allowed(true);
+        CHECK(g_news.load() == 0);
+        CAPTURE(std::string(g_eigen_first));
+        CHECK(g_eigen_violations.load() == 0);
+        CHECK(std::isfinite(checksum));
+        CHECK(batch.pose(3).frames_seen == batch.pose(0).frames_seen - 1);  // t = 148/30 vs 149/30: one tick fewer
     }
     set_num_threads(saved);
 }
