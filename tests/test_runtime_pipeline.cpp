@@ -410,8 +410,18 @@ TEST_CASE("export: a sequence run + its sparse run -> one tracker model, CRC and
     q.prior_dir = pdir.string();
     q.out = (dir / "out" / "model.safetensors").string();
     q.log = &log;
+    q.metadata["source_commit"] = "0123abc";  // --meta: provenance entries are stored as given
     const runtime::ModelBundle b = runtime::export_model(q);
     CHECK(log.str().find("wrote") != std::string::npos);
+    CHECK(b.metadata.at("source_commit") == "0123abc");
+    {
+        runtime::ExportRequest clash = q;
+        clash.metadata["sequence_run"] = "elsewhere";  // export's own keys cannot be overridden
+        CHECK(error_of([&] { runtime::export_model(clash); }).find("--meta key 'sequence_run' is written by export itself") !=
+              std::string::npos);
+        clash.metadata = {{"tracker_format", "x"}};  // nor the format's reserved keys
+        CHECK(error_of([&] { runtime::export_model(clash); }).find("'tracker_format' is reserved") != std::string::npos);
+    }
     CHECK(b.metadata.at("sparse_model_crc32") == std::to_string(crc));
     CHECK(b.metadata.count("prior_model_crc32") == 1);
     // The exported file predicts exactly what the run's models predict.

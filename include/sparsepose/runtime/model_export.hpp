@@ -19,6 +19,7 @@ namespace sparsepose::runtime {
 
 struct ExportRequest {
     std::string seq_dir, sparse_dir, prior_dir, out;
+    std::map<std::string, std::string> metadata;  // extra __metadata__ entries (--meta KEY=VALUE): provenance
     std::ostream* log = &std::cout;
 };
 
@@ -46,6 +47,11 @@ inline ModelBundle export_model(const ExportRequest& q) {
         const train::RunModel pm = train::open_run(q.prior_dir, train::Stage::prior, "--prior");
         extra["prior_run"] = q.prior_dir;
         extra["prior_model_crc32"] = std::to_string(pm.crc32);
+    }
+    for (const auto& [k, v] : q.metadata) {
+        if (k.empty()) fail("export: --meta needs KEY=VALUE with a non-empty KEY");
+        if (extra.count(k)) fail("export: --meta key '", k, "' is written by export itself (", extra.at(k), ")");
+        extra[k] = v;
     }
     const std::filesystem::path op(q.out);
     if (op.has_parent_path()) std::filesystem::create_directories(op.parent_path());
