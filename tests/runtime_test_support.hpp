@@ -71,8 +71,10 @@ struct Recording {
 
 inline std::string source_dir() { return SPARSEPOSE_SOURCE_DIR; }
 
-inline Recording amass_recording(int64_t frames, int64_t first = 0) {
-    data::Motion m = data::load_amass(source_dir() + "/data/amass_smplh/skel__CMU_01_01.npz", "CMU_01_01");
+// FK of a bundled AMASS file (default: CMU 01_01, a training clip of the default split), resampled to 30 fps.
+inline Recording amass_recording(int64_t frames, int64_t first = 0,
+                                 const std::string& file = "data/amass_smplh/skel__CMU_01_01.npz") {
+    data::Motion m = data::load_amass(source_dir() + "/" + file, file);
     m = data::resample_interpolate(m, 30.0);
     const body::Skeleton sk = body::Skeleton::make(body::BodyModel::neutral);
     const double J0[3] = {sk.joint(0, 0), sk.joint(0, 1), sk.joint(0, 2)};

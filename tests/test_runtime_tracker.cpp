@@ -40,6 +40,10 @@ body::Mat3<double> rot_z(double deg) {
     R << std::cos(a), -std::sin(a), 0, std::sin(a), std::cos(a), 0, 0, 0, 1;
     return R;
 }
+// The shipped model's error bound on the test-split files below: eval's MPJPE of the demo's model on the
+// whole test split is 11-14 cm (docs/tracker.md); twice that is still a body, a broken model is far above it.
+inline constexpr double kShippedMpjpeCm = 25.0;
+
 double max_diff(const double* a, const double* b, int n) {
     double m = 0;
     for (int i = 0; i < n; ++i) m = std::max(m, std::fabs(a[i] - b[i]));
@@ -545,6 +549,46 @@ TEST_CASE("Tracker: bad options are errors naming the field") {
     o.calibration.user_height = 0.2;
     CHECK_THROWS_WITH_AS(Tracker(m.bundle, o), doctest::Contains("user_height 0.2 m"), Error);
     CHECK_THROWS_AS(Tracker("no_such_model.safetensors"), Error);
+}
+
+TEST_CASE("data/models/demo_tracker.safetensors: the shipped trained model tracks test-split recordings plausibly") {
+    // Expected values: the recordings' own FK truth (the bundled AMASS files, neutral body, as eval), the
+    // tracker fed the joints' poses at 30 fps in the internal frame. "Plausible": every frame valid and
+    // finite, the mean joint position error (MPJPE, cm) within kShippedMpjpeCm, and well below the
+    // random-weights tiny model's on the same input. Two test-split files of data/splits/default.json.
+    const std::string path = rt_test::source_dir() + "/data/models/demo_tracker.safetensors";
+    const ModelBundle b = load_model_bundle(path);
+    CHECK(b.metadata.count("source_commit") == 1);
+    CHECK(b.metadata.at("licence").find("AMASS") != std::string::npos);
+    CHECK(b.metadata.at("produced_by").find("make_demo_tracker.sh") != std::string::npos);
+    CHECK(b.sequence_window() == 60);
+    for (const char* file : {"data/amass_smplh/sup__dance_sync_poses__9666f22b.npz",
+                             "data/amass_smplh/sup__walking_01_poses__d60eda83.npz"}) {
+        CAPTURE(file);
+        const Recording rec = rt_test::amass_recording(600, 0, file);
+        auto mpjpe_cm = [&](Tracker& tr) {
+            double sum = 0;
+            for (int64_t f = 0; f < rec.n; ++f) {
+                const BodyPose& p = tr.push(double(f) / 30.0, rec.device(f, 0), rec.device(f, 1), rec.device(f, 2));
+                REQUIRE(p.valid);
+                for (int j = 0; j < 22; ++j) {
+                    double d2 = 0;
+                    for (int a = 0; a < 3; ++a) {
+                        REQUIRE(std::isfinite(p.global_positions[j][a]));
+                        d2 += (p.global_positions[j][a] - rec.pos(f, j)[a]) * (p.global_positions[j][a] - rec.pos(f, j)[a]);
+                    }
+                    sum += std::sqrt(d2);
+                }
+            }
+            return 100.0 * sum / double(rec.n * 22);
+        };
+        Tracker shipped(b);
+        Tracker random(rt_test::source_dir() + "/data/models/tiny_tracker.safetensors");
+        const double e = mpjpe_cm(shipped), r = mpjpe_cm(random);
+        MESSAGE(std::string(file) << ": " << rec.n << " frames, MPJPE " << e << " cm (random tiny model: " << r << " cm)");
+        CHECK(e < kShippedMpjpeCm);
+        CHECK(e < 0.6 * r);
+    }
 }
 
 TEST_CASE("data/models/tiny_tracker.safetensors is the tiny random-init model of runtime_test_support.hpp") {

@@ -274,6 +274,23 @@ TEST_CASE("checkpoint: manifest round trip (exact RNG states) and malformed mani
     bad = j;
     bad["rng"]["store"]["words"] = {1, 2, 3};
     CHECK(has(error_of([&] { checkpoint_from_json(bad, "m.json"); }), "rng.store: 'words' must list 4 integers"));
+    // Numbers that are not integers, or out of range: found by fuzz_checkpoint (a 110-digit "threads" is parsed
+    // as a double, and nlohmann's get<int>() of it was undefined behaviour); the crash input is in
+    // tests/fuzz/corpus/checkpoint/crash-threads-huge-number.
+    bad = j;
+    bad["threads"] = 4.4e107;
+    CHECK(has(error_of([&] { checkpoint_from_json(bad, "m.json"); }), "m.json: 'threads' must be an integer, got 4.4e+107"));
+    bad["threads"] = 0;
+    CHECK(has(error_of([&] { checkpoint_from_json(bad, "m.json"); }), "m.json: 'threads' is 0, outside 1 .. 65536"));
+    bad = j;
+    bad["step"] = 1e300;
+    CHECK(has(error_of([&] { checkpoint_from_json(bad, "m.json"); }), "m.json: 'step' must be an integer"));
+    bad = j;
+    bad["log_bytes"] = -5;
+    CHECK(has(error_of([&] { checkpoint_from_json(bad, "m.json"); }), "m.json: 'log_bytes' must be a non-negative integer"));
+    bad = j;
+    bad["rng"]["store"]["spare_bits"] = 0.5;
+    CHECK(has(error_of([&] { checkpoint_from_json(bad, "m.json"); }), "'spare_bits' must be a non-negative integer"));
 }
 
 TEST_CASE("logger: lines, read back, truncation on resume") {

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "../core/error.hpp"
+#include "../io/json_numbers.hpp"
 #include "sparse_signals.hpp"
 
 namespace sparsepose::data {
@@ -69,18 +70,21 @@ inline SequenceRecord sequence_record_from_json(const nlohmann::json& j, const s
     try {
         r.name = j.at("name").get<std::string>();
         r.split = j.at("split").get<std::string>();
-        r.frames = j.at("frames").get<int64_t>();
+        r.frames = io::json_integer(j.at("frames"), what + ": 'frames'", 0);
         r.fps = j.at("fps").get<double>();
         r.model = j.at("model").get<std::string>();
         r.gender = j.at("gender").get<std::string>();
         r.betas = j.at("betas").get<std::vector<double>>();
         r.source_fps = j.at("source_fps").get<double>();
-        r.source_frames = j.at("source_frames").get<int64_t>();
-        r.crc32 = j.at("crc32").get<uint32_t>();
+        r.source_frames = io::json_integer(j.at("source_frames"), what + ": 'source_frames'", 0);
+        r.crc32 = static_cast<uint32_t>(io::json_integer(j.at("crc32"), what + ": 'crc32'", 0, 0xffffffffLL));
         for (auto it = j.at("arrays").begin(); it != j.at("arrays").end(); ++it) {
             ArrayRef a;
-            a.offset = it.value().at("offset").get<uint64_t>();
-            a.shape = it.value().at("shape").get<std::vector<int64_t>>();
+            a.offset = io::json_unsigned(it.value().at("offset"), what + ": arrays." + it.key() + ".offset");
+            const nlohmann::json& shape = it.value().at("shape");
+            if (!shape.is_array()) fail(what, ": arrays.", it.key(), ".shape must be a list of integers");
+            for (const nlohmann::json& d : shape)
+                a.shape.push_back(io::json_integer(d, what + ": arrays." + it.key() + ".shape", 0));
             r.arrays[it.key()] = a;
         }
     } catch (const nlohmann::json::exception& e) {

@@ -28,6 +28,7 @@
 
 #include "../core/error.hpp"
 #include "../core/finite.hpp"
+#include "../io/json_numbers.hpp"
 #include "../core/rng.hpp"
 #include "../io/input_file.hpp"
 #include "../io/npz.hpp"  // crc32
@@ -100,13 +101,9 @@ inline Rng::State rng_from_json(const nlohmann::json& j, const std::string& wher
     try {
         const auto& w = j.at("words");
         if (!w.is_array() || w.size() != 4) fail(where, ": 'words' must list 4 integers");
-        for (size_t i = 0; i < 4; ++i) {
-            if (!w[i].is_number_unsigned() && !(w[i].is_number_integer() && w[i].get<int64_t>() >= 0))
-                fail(where, ": 'words' must list 4 unsigned integers");
-            s.words[i] = w[i].get<uint64_t>();
-        }
+        for (size_t i = 0; i < 4; ++i) s.words[i] = io::json_unsigned(w[i], where + ": 'words'[" + std::to_string(i) + "]");
         s.has_spare = j.at("has_spare").get<bool>();
-        const uint64_t bits = j.at("spare_bits").get<uint64_t>();
+        const uint64_t bits = io::json_unsigned(j.at("spare_bits"), where + ": 'spare_bits'");
         std::memcpy(&s.spare, &bits, 8);
     } catch (const nlohmann::json::exception& e) {
         fail(where, ": malformed RNG state (", e.what(), ")");
@@ -157,12 +154,12 @@ inline CheckpointState checkpoint_from_json(const nlohmann::json& j, const std::
     CheckpointState c;
     try {
         c.stage = j.at("stage").get<std::string>();
-        c.epoch = j.at("epoch").get<int64_t>();
-        c.batch = j.at("batch").get<int64_t>();
-        c.step = j.at("step").get<int64_t>();
+        c.epoch = io::json_integer(j.at("epoch"), where + ": 'epoch'", 0);
+        c.batch = io::json_integer(j.at("batch"), where + ": 'batch'", 0);
+        c.step = io::json_integer(j.at("step"), where + ": 'step'", 0);
         c.done = j.at("done").get<bool>();
-        c.log_bytes = j.at("log_bytes").get<uint64_t>();
-        c.threads = j.at("threads").get<int>();
+        c.log_bytes = io::json_unsigned(j.at("log_bytes"), where + ": 'log_bytes'");
+        c.threads = static_cast<int>(io::json_integer(j.at("threads"), where + ": 'threads'", 1, 1 << 16));
         c.elapsed_seconds = j.at("elapsed_seconds").get<double>();
         c.model_file = j.at("model_file").get<std::string>();
         c.optim_file = j.at("optim_file").get<std::string>();
