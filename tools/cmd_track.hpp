@@ -45,9 +45,9 @@ inline Command track_command() {
         "  --out FILE        .bvh: BVH in the internal Y-up frame, meters, 30 fps, the (scaled) SMPL skeleton\n"
         "                    (docs/bvh.md); .jsonl: a JSON pose stream in the input's frame (docs/pose_stream.md)\n"
         "  --threads N       threads of the model (default: all)\n"
-        "  --precision P     fp32 (default) or bf16: the model's weight products in bfloat16 with float32 sums,\n"
-        "                    about twice the speed on a CPU with AVX512_BF16 (an error without it); its measured\n"
-        "                    accuracy is in docs/tracker.md\n"
+        "  --precision P     fp32 (default) or bf16: the sparse encoder's weight products in bfloat16 with\n"
+        "                    float32 sums, on a CPU with AVX512_BF16 (an error without it); paper size: 13-14 ms\n"
+        "                    a frame against 23 at 1 thread (bench/README.md); accuracy: docs/tracker.md\n"
         "  --quiet           no summary line\n"
         "\n"
         "exit: 0 written, 2 bad usage or input (the message names the file, line and column of a bad CSV)\n";
