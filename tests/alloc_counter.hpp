@@ -71,3 +71,28 @@ void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::f
         if (!(x)) eigen_failed(__FILE__ ":" SPARSEPOSE_STR(__LINE__) " " #x); \
     } while (0)
 
+
+#include <Eigen/Core>
+
+namespace {
+// A steady-state window: from construction to stop() (or the end of the scope), every operator new and
+// every Eigen heap allocation is counted (g_news, g_eigen_violations), both counters starting at 0.
+struct AllocationWindow {
+    AllocationWindow() {
+        g_news = 0;
+        g_eigen_violations = 0;
+        Eigen::internal::set_is_malloc_allowed(false);
+        g_counting = true;
+    }
+    void stop() {
+        if (!open) return;
+        g_counting = false;
+        Eigen::internal::set_is_malloc_allowed(true);
+        open = false;
+    }
+    ~AllocationWindow() { stop(); }
+    AllocationWindow(const AllocationWindow&) = delete;
+    AllocationWindow& operator=(const AllocationWindow&) = delete;
+    bool open = true;
+};
+}  // namespace

@@ -35,6 +35,14 @@ sp_device_pose c_pose(const runtime::DevicePose& d) {
     p.tracked = d.tracked ? 1 : 0;
     return p;
 }
+// Frame f's three device poses as the C API takes them (d) and, read back through the quaternion, as the
+// C++ tracker takes them (dq): both trackers see exactly the same input.
+void frame_poses(const rt_test::Recording& rec, int64_t f, sp_device_pose d[3], runtime::DevicePose dq[3]) {
+    for (int k = 0; k < 3; ++k) {
+        d[k] = c_pose(rec.device(f, k));
+        dq[k] = runtime::DevicePose::from_quaternion(d[k].position, d[k].rotation_xyzw);
+    }
+}
 }  // namespace
 
 TEST_CASE("C API: struct layouts of docs/c_api.md") {
@@ -78,10 +86,7 @@ TEST_CASE("C API: options.precision: bf16 gives the C++ tracker's bf16 pose, or 
     for (int64_t f = 0; f < rec.n; ++f) {
         sp_device_pose d[3];
         runtime::DevicePose dq[3];
-        for (int k = 0; k < 3; ++k) {
-            d[k] = c_pose(rec.device(f, k));
-            dq[k] = runtime::DevicePose::from_quaternion(d[k].position, d[k].rotation_xyzw);
-        }
+        frame_poses(rec, f, d, dq);
         REQUIRE(sp_tracker_push(t, f / 30.0, &d[0], &d[1], &d[2]) == SP_OK);
         const runtime::BodyPose& p = ref.push(f / 30.0, dq[0], dq[1], dq[2]);
         REQUIRE(sp_tracker_get_pose(t, nullptr, nullptr, gp, nullptr, nullptr, &info) == SP_OK);
@@ -178,10 +183,7 @@ TEST_CASE("C API: the same pushes give the C++ tracker's pose") {
     for (int64_t f = 0; f < rec.n; ++f) {
         sp_device_pose d[3];
         runtime::DevicePose dq[3];
-        for (int k = 0; k < 3; ++k) {
-            d[k] = c_pose(rec.device(f, k));
-            dq[k] = runtime::DevicePose::from_quaternion(d[k].position, d[k].rotation_xyzw);
-        }
+        frame_poses(rec, f, d, dq);
         if (f == 5) d[1].tracked = dq[1].tracked = false;
         REQUIRE(sp_tracker_push(t, f / 30.0, &d[0], &d[1], &d[2]) == SP_OK);
         const runtime::BodyPose& p = ref.push(f / 30.0, dq[0], dq[1], dq[2]);

@@ -56,17 +56,13 @@ Counts steady_state_allocations(const model::Config& cfg, int threads,
         p.step(x.data());
     }
     Counts c;
-    g_news = 0;
-    g_eigen_violations = 0;
-    Eigen::internal::set_is_malloc_allowed(false);
-    g_counting = true;
+    AllocationWindow window;
     for (int64_t t = warm; t < warm + 200; ++t) {
         frame(t);
         const float* y = p.step(x.data());
         c.checksum += static_cast<double>(y[0]);
     }
-    g_counting = false;
-    Eigen::internal::set_is_malloc_allowed(true);
+    window.stop();
     c.news = g_news.load();
     c.eigen = g_eigen_violations.load();
     c.first = g_eigen_first;

@@ -50,10 +50,7 @@ TEST_CASE("tracker no-alloc: steady-state pushes allocate nothing") {
             return tr.push(t, dev[static_cast<size_t>(3 * f)], dev[static_cast<size_t>(3 * f + 1)], dev[static_cast<size_t>(3 * f + 2)]);
         };
         for (int64_t f = 0; f < 30; ++f) push(f, f / 30.0);  // warm-up
-        g_news = 0;
-        g_eigen_violations = 0;
-        Eigen::internal::set_is_malloc_allowed(false);
-        g_counting = true;
+        AllocationWindow window;
         double checksum = 0;
         int64_t frames = 0;
         int statuses = 0;
@@ -65,8 +62,7 @@ TEST_CASE("tracker no-alloc: steady-state pushes allocate nothing") {
             frames += p.model_frames_run;
             statuses |= 1 << static_cast<int>(p.inputs[1].status);
         }
-        g_counting = false;
-        Eigen::internal::set_is_malloc_allowed(true);
+        window.stop();
         CHECK(g_news.load() == 0);
         CAPTURE(std::string(g_eigen_first));
         CHECK(g_eigen_violations.load() == 0);
@@ -108,17 +104,13 @@ TEST_CASE("tracker no-alloc: TrackerBatch steady-state pushes allocate nothing")
             batch.push(times, heads, lefts, rights);
         };
         for (int64_t step = 0; step < 30; ++step) push(step);  // warm-up
-        g_news = 0;
-        g_eigen_violations = 0;
-        Eigen::internal::set_is_malloc_allowed(false);
-        g_counting = true;
+        AllocationWindow window;
         double checksum = 0;
         for (int64_t step = 30; step < 150; ++step) {
             push(step);
             for (int64_t s = 0; s < N; ++s) checksum += batch.pose(s).global_positions[20][1];
         }
-        g_counting = false;
-        Eigen::internal::set_is_malloc_allowed(true);
+        window.stop();
         CHECK(g_news.load() == 0);
         CAPTURE(std::string(g_eigen_first));
         CHECK(g_eigen_violations.load() == 0);

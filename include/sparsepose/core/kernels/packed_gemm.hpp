@@ -168,12 +168,11 @@ namespace detail {
 enum class TileInit { load, zero, bias };
 
 #if SPARSEPOSE_X86_KERNELS
-// AVX-512 microtile: C[0:MR, 0:16 NV] (init) += A[0:MR, 0:kc] * panels (NV panels at stride pstride floats).
+// The MR x NV zmm accumulators of an AVX-512 microtile (fp32 and bf16): started from C, the bias or zero,
+// and stored back to C [MR, 16 NV] (row stride ldc).
 template <int MR, int NV>
-__attribute__((target("avx512f,avx512bw,avx512vl,fma"))) void micro_avx512(int64_t kc, const float* A, int64_t lda,
-                                                                        const float* B, int64_t pstride, TileInit init,
-                                                                        const float* bias, float* C, int64_t ldc) {
-    __m512 acc[MR][NV];
+__attribute__((target("avx512f"), always_inline)) inline void start_tile(__m512 (&acc)[MR][NV], TileInit init,
+                                                                          const float* bias, const float* C, int64_t ldc) {
     for (int i = 0; i < MR; ++i)
         for (int v = 0; v < NV; ++v) {
             if (init == TileInit::load)
@@ -183,6 +182,21 @@ __attribute__((target("avx512f,avx512bw,avx512vl,fma"))) void micro_avx512(int64
             else
                 acc[i][v] = _mm512_setzero_ps();
         }
+}
+template <int MR, int NV>
+__attribute__((target("avx512f"), always_inline)) inline void store_tile(const __m512 (&acc)[MR][NV], float* C,
+                                                                          int64_t ldc) {
+    for (int i = 0; i < MR; ++i)
+        for (int v = 0; v < NV; ++v) _mm512_storeu_ps(C + i * ldc + 16 * v, acc[i][v]);
+}
+
+// AVX-512 microtile: C[0:MR, 0:16 NV] (init) += A[0:MR, 0:kc] * panels (NV panels at stride pstride floats).
+template <int MR, int NV>
+__attribute__((target("avx512f,avx512bw,avx512vl,fma"))) void micro_avx512(int64_t kc, const float* A, int64_t lda,
+                                                                        const float* B, int64_t pstride, TileInit init,
+                                                                        const float* bias, float* C, int64_t ldc) {
+    __m512 acc[MR][NV];
+    start_tile<MR, NV>(acc, init, bias, C, ldc);
     for (int64_t k = 0; k < kc; ++k) {
         __m512 b[NV];
         for (int v = 0; v < NV; ++v) b[v] = _mm512_loadu_ps(B + v * pstride + k * 16);
@@ -191,8 +205,7 @@ __attribute__((target("avx512f,avx512bw,avx512vl,fma"))) void micro_avx512(int64
             for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_fmadd_ps(a, b[v], acc[i][v]);
         }
     }
-    for (int i = 0; i < MR; ++i)
-        for (int v = 0; v < NV; ++v) _mm512_storeu_ps(C + i * ldc + 16 * v, acc[i][v]);
+    store_tile<MR, NV>(acc, C, ldc);
 }
 
 // AVX2 microtile: C[0:MR, 0:16] (init) += A[0:MR, 0:kc] * one panel.
@@ -227,35 +240,39 @@ using MicroAvx512 = void (*)(int64_t, const float*, int64_t, const float*, int64
                              int64_t);
 using MicroAvx2 = void (*)(int64_t, const float*, int64_t, const float*, TileInit, const float*, float*, int64_t);
 
-template <int MR>
-MicroAvx512 avx512_for_panels(int nv) {
+// The microkernel tables: Pick<F>(mr, nv) returns F<MR, NV>::fn for 1 <= mr <= 6 rows, 1 <= nv <= 4 panels.
+template <template <int, int> class F, int MR>
+typename F<1, 1>::Fn pick_panels(int64_t nv) {
     switch (nv) {
-        case 1: return &micro_avx512<MR, 1>;
-        case 2: return &micro_avx512<MR, 2>;
-        case 3: return &micro_avx512<MR, 3>;
-        default: return &micro_avx512<MR, 4>;
+        case 1: return F<MR, 1>::fn;
+        case 2: return F<MR, 2>::fn;
+        case 3: return F<MR, 3>::fn;
+        default: return F<MR, 4>::fn;
     }
 }
-inline MicroAvx512 avx512_kernel(int64_t mr, int64_t nv) {
+template <template <int, int> class F>
+typename F<1, 1>::Fn pick_microkernel(int64_t mr, int64_t nv) {
     switch (mr) {
-        case 1: return avx512_for_panels<1>(int(nv));
-        case 2: return avx512_for_panels<2>(int(nv));
-        case 3: return avx512_for_panels<3>(int(nv));
-        case 4: return avx512_for_panels<4>(int(nv));
-        case 5: return avx512_for_panels<5>(int(nv));
-        default: return avx512_for_panels<6>(int(nv));
+        case 1: return pick_panels<F, 1>(nv);
+        case 2: return pick_panels<F, 2>(nv);
+        case 3: return pick_panels<F, 3>(nv);
+        case 4: return pick_panels<F, 4>(nv);
+        case 5: return pick_panels<F, 5>(nv);
+        default: return pick_panels<F, 6>(nv);
     }
 }
-inline MicroAvx2 avx2_kernel(int64_t mr) {
-    switch (mr) {
-        case 1: return &micro_avx2<1>;
-        case 2: return &micro_avx2<2>;
-        case 3: return &micro_avx2<3>;
-        case 4: return &micro_avx2<4>;
-        case 5: return &micro_avx2<5>;
-        default: return &micro_avx2<6>;
-    }
-}
+template <int MR, int NV>
+struct Avx512Micro {
+    using Fn = MicroAvx512;
+    static constexpr Fn fn = &micro_avx512<MR, NV>;
+};
+template <int MR, int NV>
+struct Avx2Micro {  // one panel per call: NV is ignored
+    using Fn = MicroAvx2;
+    static constexpr Fn fn = &micro_avx2<MR>;
+};
+inline MicroAvx512 avx512_kernel(int64_t mr, int64_t nv) { return pick_microkernel<Avx512Micro>(mr, nv); }
+inline MicroAvx2 avx2_kernel(int64_t mr) { return pick_microkernel<Avx2Micro>(mr, 1); }
 
 // AVX512_BF16 microtile: C[0:MR, 0:16 NV] (init) += A2[0:MR, 0:kpc] * bf16 panels, A2 holding bf16 PAIRS
 // (row stride lda pairs), each panel pstride bf16 values apart. One vdpbf16ps adds two depths per lane.
@@ -264,15 +281,7 @@ __attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16,fma"))) void micro_b
     int64_t kpc, const uint32_t* A2, int64_t lda, const uint16_t* B, int64_t pstride, TileInit init, const float* bias,
     float* C, int64_t ldc) {
     __m512 acc[MR][NV];
-    for (int i = 0; i < MR; ++i)
-        for (int v = 0; v < NV; ++v) {
-            if (init == TileInit::load)
-                acc[i][v] = _mm512_loadu_ps(C + i * ldc + 16 * v);
-            else if (init == TileInit::bias)
-                acc[i][v] = _mm512_loadu_ps(bias + 16 * v);
-            else
-                acc[i][v] = _mm512_setzero_ps();
-        }
+    start_tile<MR, NV>(acc, init, bias, C, ldc);
     for (int64_t kp = 0; kp < kpc; ++kp) {
         __m512i b[NV];
         for (int v = 0; v < NV; ++v) b[v] = _mm512_loadu_si512(B + v * pstride + kp * 32);
@@ -281,31 +290,17 @@ __attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16,fma"))) void micro_b
             for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_dpbf16_ps(acc[i][v], (__m512bh)a, (__m512bh)b[v]);
         }
     }
-    for (int i = 0; i < MR; ++i)
-        for (int v = 0; v < NV; ++v) _mm512_storeu_ps(C + i * ldc + 16 * v, acc[i][v]);
+    store_tile<MR, NV>(acc, C, ldc);
 }
 
 using MicroBf16 = void (*)(int64_t, const uint32_t*, int64_t, const uint16_t*, int64_t, TileInit, const float*, float*,
                            int64_t);
-template <int MR>
-MicroBf16 bf16_for_panels(int nv) {
-    switch (nv) {
-        case 1: return &micro_bf16<MR, 1>;
-        case 2: return &micro_bf16<MR, 2>;
-        case 3: return &micro_bf16<MR, 3>;
-        default: return &micro_bf16<MR, 4>;
-    }
-}
-inline MicroBf16 bf16_kernel(int64_t mr, int64_t nv) {
-    switch (mr) {
-        case 1: return bf16_for_panels<1>(int(nv));
-        case 2: return bf16_for_panels<2>(int(nv));
-        case 3: return bf16_for_panels<3>(int(nv));
-        case 4: return bf16_for_panels<4>(int(nv));
-        case 5: return bf16_for_panels<5>(int(nv));
-        default: return bf16_for_panels<6>(int(nv));
-    }
-}
+template <int MR, int NV>
+struct Bf16Micro {
+    using Fn = MicroBf16;
+    static constexpr Fn fn = &micro_bf16<MR, NV>;
+};
+inline MicroBf16 bf16_kernel(int64_t mr, int64_t nv) { return pick_microkernel<Bf16Micro>(mr, nv); }
 
 // A [M, K] -> bf16 pairs A2 [M, Kp] (Kp = ceil(K / 2); an odd K's last pair has a zero second half), rounded
 // to nearest even as float_to_bf16.
@@ -331,104 +326,93 @@ __attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16"))) inline void rows
 inline int64_t row_blocks(int64_t M) { return (M + kMaxRows - 1) / kMaxRows; }
 inline int64_t row_block_start(int64_t M, int64_t b) { return M * b / row_blocks(M); }
 
-// Columns groups [g0, g1) of the product (group g = panels 4g .. 4g+3), every row block, every depth block.
-inline void packed_groups(KernelPath path, int64_t g0, int64_t g1, int64_t M, const float* A, int64_t lda,
-                          const PackedWeights& W, const float* bias, bool accumulate, float* C, int64_t ldc) {
-#if SPARSEPOSE_X86_KERNELS
-    const int64_t N = W.N, K = W.K, P = W.panel_count(), RB = row_blocks(M);
-    const float* panels = W.panels();
-    alignas(64) float tile[kMaxRows * kGroupPanels * kPanel];
-    alignas(64) float tile_bias[kGroupPanels * kPanel];
+// The microtiles of column groups [g0, g1) (group g = panels 4g .. 4g+3) for every row block: calls
+// tile(i0, mr, p0, np, bias_of_group, c, ldc_of_c) once per (group, row block), which runs the depth blocks
+// into c. The last group's partial panel is computed into a local tile (so the kernels always write whole
+// panels) and copied out; the bias is padded the same way. Shared by the fp32 and the bf16 products.
+template <class Tile>
+inline void for_each_microtile(int64_t g0, int64_t g1, int64_t M, int64_t N, int64_t P, const float* bias,
+                               bool accumulate, float* C, int64_t ldc, Tile&& tile) {
+    const int64_t RB = row_blocks(M);
+    alignas(64) float local[kMaxRows * kGroupPanels * kPanel];
+    alignas(64) float local_bias[kGroupPanels * kPanel];
     for (int64_t g = g0; g < g1; ++g) {
         const int64_t p0 = g * kGroupPanels, np = std::min(kGroupPanels, P - p0);
         const int64_t j0 = p0 * kPanel, nj = std::min(np * kPanel, N - j0);
-        const bool edge = nj < np * kPanel;  // the last group's last panel is partial: compute into `tile`
+        const bool edge = nj < np * kPanel;  // the last group's last panel is partial: compute into `local`
         const float* gb = bias ? bias + j0 : nullptr;
         if (edge && bias) {
-            std::memset(tile_bias, 0, sizeof(tile_bias));
-            std::memcpy(tile_bias, bias + j0, size_t(nj) * sizeof(float));
-            gb = tile_bias;
+            std::memset(local_bias, 0, sizeof(local_bias));
+            std::memcpy(local_bias, bias + j0, size_t(nj) * sizeof(float));
+            gb = local_bias;
         }
         for (int64_t rb = 0; rb < RB; ++rb) {
             const int64_t i0 = row_block_start(M, rb), mr = row_block_start(M, rb + 1) - i0;
             float* c = C + i0 * ldc + j0;
             int64_t cl = ldc;
             if (edge) {
-                std::memset(tile, 0, sizeof(tile));
+                std::memset(local, 0, sizeof(local));
                 if (accumulate)
                     for (int64_t i = 0; i < mr; ++i)
-                        std::memcpy(tile + i * np * kPanel, c + i * ldc, size_t(nj) * sizeof(float));
-                c = tile;
+                        std::memcpy(local + i * np * kPanel, c + i * ldc, size_t(nj) * sizeof(float));
+                c = local;
                 cl = np * kPanel;
             }
-            for (int64_t k0 = 0; k0 < K; k0 += kDepthBlock) {
-                const int64_t kc = std::min(kDepthBlock, K - k0);
-                const TileInit init =
-                    k0 > 0 || accumulate ? TileInit::load : (gb ? TileInit::bias : TileInit::zero);
-                const float* a = A + i0 * lda + k0;
-                const float* b = panels + p0 * K * kPanel + k0 * kPanel;
-                if (path == KernelPath::avx512) {
-                    avx512_kernel(mr, np)(kc, a, lda, b, K * kPanel, init, gb, c, cl);
-                } else {
-                    const MicroAvx2 f = avx2_kernel(mr);
-                    for (int64_t q = 0; q < np; ++q)
-                        f(kc, a, lda, b + q * K * kPanel, init, gb ? gb + q * kPanel : nullptr, c + q * kPanel, cl);
-                }
-            }
+            tile(i0, mr, p0, np, gb, c, cl);
             if (edge)
                 for (int64_t i = 0; i < mr; ++i)
-                    std::memcpy(C + (i0 + i) * ldc + j0, tile + i * np * kPanel, size_t(nj) * sizeof(float));
+                    std::memcpy(C + (i0 + i) * ldc + j0, local + i * np * kPanel, size_t(nj) * sizeof(float));
         }
     }
+}
+
+// Columns groups [g0, g1) of the product, every row block, every depth block (fp32 weights).
+inline void packed_groups(KernelPath path, int64_t g0, int64_t g1, int64_t M, const float* A, int64_t lda,
+                          const PackedWeights& W, const float* bias, bool accumulate, float* C, int64_t ldc) {
+#if SPARSEPOSE_X86_KERNELS
+    const int64_t K = W.K;
+    const float* panels = W.panels();
+    for_each_microtile(g0, g1, M, W.N, W.panel_count(), bias, accumulate, C, ldc,
+                       [&](int64_t i0, int64_t mr, int64_t p0, int64_t np, const float* gb, float* c, int64_t cl) {
+                           for (int64_t k0 = 0; k0 < K; k0 += kDepthBlock) {
+                               const int64_t kc = std::min(kDepthBlock, K - k0);
+                               const TileInit init =
+                                   k0 > 0 || accumulate ? TileInit::load : (gb ? TileInit::bias : TileInit::zero);
+                               const float* a = A + i0 * lda + k0;
+                               const float* b = panels + p0 * K * kPanel + k0 * kPanel;
+                               if (path == KernelPath::avx512) {
+                                   avx512_kernel(mr, np)(kc, a, lda, b, K * kPanel, init, gb, c, cl);
+                               } else {
+                                   const MicroAvx2 f = avx2_kernel(mr);
+                                   for (int64_t q = 0; q < np; ++q)
+                                       f(kc, a, lda, b + q * K * kPanel, init, gb ? gb + q * kPanel : nullptr,
+                                         c + q * kPanel, cl);
+                               }
+                           }
+                       });
 #else
     (void)path, (void)g0, (void)g1, (void)M, (void)A, (void)lda, (void)W, (void)bias, (void)accumulate, (void)C,
         (void)ldc;
 #endif
 }
 
-// packed_groups for bf16 weights: A2 = A as bf16 pairs [M, Kp] (rows_to_bf16_pairs).
+// packed_groups for bf16 weights: A2 = A as bf16 pairs [M, Kp] (rows_to_bf16_pairs); depth blocks of
+// kDepthBlock / 2 pairs.
 inline void packed_groups_bf16(int64_t g0, int64_t g1, int64_t M, const uint32_t* A2, const PackedWeights& W,
                                const float* bias, bool accumulate, float* C, int64_t ldc) {
 #if SPARSEPOSE_X86_KERNELS
-    const int64_t N = W.N, Kp = W.pair_count(), P = W.panel_count(), RB = row_blocks(M);
-    const int64_t pair_block = kDepthBlock / 2;
+    const int64_t Kp = W.pair_count(), pair_block = kDepthBlock / 2;
     const uint16_t* panels = W.panels_bf16();
-    alignas(64) float tile[kMaxRows * kGroupPanels * kPanel];
-    alignas(64) float tile_bias[kGroupPanels * kPanel];
-    for (int64_t g = g0; g < g1; ++g) {
-        const int64_t p0 = g * kGroupPanels, np = std::min(kGroupPanels, P - p0);
-        const int64_t j0 = p0 * kPanel, nj = std::min(np * kPanel, N - j0);
-        const bool edge = nj < np * kPanel;
-        const float* gb = bias ? bias + j0 : nullptr;
-        if (edge && bias) {
-            std::memset(tile_bias, 0, sizeof(tile_bias));
-            std::memcpy(tile_bias, bias + j0, size_t(nj) * sizeof(float));
-            gb = tile_bias;
-        }
-        for (int64_t rb = 0; rb < RB; ++rb) {
-            const int64_t i0 = row_block_start(M, rb), mr = row_block_start(M, rb + 1) - i0;
-            float* c = C + i0 * ldc + j0;
-            int64_t cl = ldc;
-            if (edge) {
-                std::memset(tile, 0, sizeof(tile));
-                if (accumulate)
-                    for (int64_t i = 0; i < mr; ++i)
-                        std::memcpy(tile + i * np * kPanel, c + i * ldc, size_t(nj) * sizeof(float));
-                c = tile;
-                cl = np * kPanel;
-            }
-            for (int64_t q0 = 0; q0 < Kp; q0 += pair_block) {
-                const int64_t qc = std::min(pair_block, Kp - q0);
-                const TileInit init =
-                    q0 > 0 || accumulate ? TileInit::load : (gb ? TileInit::bias : TileInit::zero);
-                bf16_kernel(mr, np)(qc, A2 + i0 * Kp + q0, Kp, panels + (p0 * Kp + q0) * 2 * kPanel, Kp * 2 * kPanel,
-                                    init, gb, c, cl);
-            }
-            if (edge)
-                for (int64_t i = 0; i < mr; ++i)
-                    std::memcpy(C + (i0 + i) * ldc + j0, tile + i * np * kPanel, size_t(nj) * sizeof(float));
-        }
-    }
+    for_each_microtile(g0, g1, M, W.N, W.panel_count(), bias, accumulate, C, ldc,
+                       [&](int64_t i0, int64_t mr, int64_t p0, int64_t np, const float* gb, float* c, int64_t cl) {
+                           for (int64_t q0 = 0; q0 < Kp; q0 += pair_block) {
+                               const int64_t qc = std::min(pair_block, Kp - q0);
+                               const TileInit init =
+                                   q0 > 0 || accumulate ? TileInit::load : (gb ? TileInit::bias : TileInit::zero);
+                               bf16_kernel(mr, np)(qc, A2 + i0 * Kp + q0, Kp, panels + (p0 * Kp + q0) * 2 * kPanel,
+                                                   Kp * 2 * kPanel, init, gb, c, cl);
+                           }
+                       });
 #else
     (void)g0, (void)g1, (void)M, (void)A2, (void)W, (void)bias, (void)accumulate, (void)C, (void)ldc;
 #endif
