@@ -116,6 +116,15 @@ target_include_directories(sparsepose_c PUBLIC
 target_compile_definitions(sparsepose_c PRIVATE SPARSEPOSE_C_BUILD)
 set_target_properties(sparsepose_c PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON
                       VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR} EXPORT_NAME sparsepose_c)
+if(WIN32)
+  # sparsepose_c.dll, the name the C# declarations of docs/c_api.md import (MinGW would add "lib").
+  set_target_properties(sparsepose_c PROPERTIES PREFIX "")
+  if(MINGW)
+    # One DLL to drop into a Unity project: the C++ runtime, OpenMP and winpthreads linked in statically,
+    # so it imports only KERNEL32.dll and msvcrt.dll (scripts/cross.sh checks this).
+    target_link_options(sparsepose_c PRIVATE -static)
+  endif()
+endif()
 
 if(SPARSEPOSE_BUILD_TESTS)
   enable_testing()

@@ -3,13 +3,16 @@
 # is missing, then builds and tests five ways:
 #   1. g++ Release: every test (unit, long, allocation counting), the tool, the examples and the benchmarks;
 #   2. the installed package: `cmake --install` to a staging prefix, then examples/consumer (C++) and
-#      examples/c_tracker (plain C, the sparsepose_c shared library) build against find_package(sparsepose) and run;
+#      examples/c_tracker (plain C, the sparsepose_c shared library) build against find_package(sparsepose) and run,
+#      and the C# program of examples/csharp (Mono) is checked against the C program's output;
 #   3. clang++ Release: the umbrella header (every header in one translation unit), the core suites, and
 #      the fuzz targets: all of them in one program with ASan + UBSan that replays every committed corpus
 #      once (tests/fuzz/fuzz_replay.cpp), and one as a libFuzzer program (fuzz_npy, its corpus replayed
 #      with -runs=0), so the libFuzzer build keeps working;
 #   4. g++ with AddressSanitizer + UndefinedBehaviorSanitizer at -O1: every unit test;
-#   5. g++ without OpenMP (single-threaded): the umbrella header and the core suites.
+#   5. g++ without OpenMP (single-threaded): the umbrella header and the core suites; then the C library and
+#      the C examples cross-compiled for Windows x86-64 (MinGW-w64) and ARM64 Linux, the ARM build run under
+#      qemu-aarch64 (scripts/cross.sh).
 # Ends with one line "N passed, N failed" over all ctest runs. Exit status 0 only if everything passed.
 #
 # CI allows 90 minutes on 2 cores and we keep it under 25. Compiling is nearly all of the cost, so each leg
@@ -80,6 +83,24 @@ c_tracker() {
     "$out/c_tracker/c_tracker" data/models/tiny_tracker.safetensors 2 | tail -1
 }
 
+# The C# program of examples/csharp (docs/c_api.md's P/Invoke declarations, under Mono) on two recordings,
+# each checked number for number against the C program examples/c_tracker/track_csv.c (built by c_tracker
+# above) with the same arguments: the bundled OpenXR CSV, and a Unity-frame stream with the VR offsets that
+# `sparsepose devices` writes from an AMASS file. The shipped trained model, so the poses are real motion.
+csharp() {
+  local model=data/models/demo_tracker.safetensors unity="$out/cmu_01_01_unity_vr.csv"
+  mcs -nologo -warnaserror -out:"$out/TrackCsv.exe" examples/csharp/SparsePose.cs examples/csharp/TrackCsv.cs &&
+    "$out/gcc/tools/sparsepose" devices data/amass_smplh/skel__CMU_01_01.npz --frame unity --offsets vr \
+      --out "$unity" --quiet || return 1
+  local args
+  for args in "tests/data/track/cmu_01_01_openxr.csv openxr none" "$unity unity vr"; do
+    # shellcheck disable=SC2086  # args: three words
+    "$out/c_tracker/c_track_csv" "$model" $args > "$out/c_track_csv.txt" &&
+      LD_LIBRARY_PATH="$PWD/$out/stage/lib" mono "$out/TrackCsv.exe" "$model" $args --expect "$out/c_track_csv.txt" ||
+      return 1
+  done
+}
+
 # The unit suites as one executable of two units (SPARSEPOSE_TEST_BATCHES=2, as in the sanitizer leg): the
 # least compiling for the same tests, and the two halves are also the two-unit check of the umbrella header.
 # -O2 instead of CMake's -O3: the same tests, 8 % less compile time (measured on tests_io); nothing here
@@ -95,6 +116,7 @@ leg_gcc() {
     if cmake --install "$out/gcc" --prefix "$PWD/$out/stage" >/dev/null; then
       check consumer consumer
       check c_tracker c_tracker
+      check csharp csharp
     else
       echo "install FAILED"; leg_fail=$((leg_fail + 1))
     fi
@@ -144,6 +166,9 @@ leg_noomp() {
     echo "=== test without OpenMP (core)"
     run_ctest "$out/noomp" -E _NOT_BUILT
   fi
+  # The shortest leg also cross-compiles the C library and the C examples (scripts/cross.sh).
+  check cross-win64 bash scripts/cross.sh win64 "$out/cross-win64"
+  check cross-arm64 bash scripts/cross.sh arm64 "$out/cross-arm64"
 }
 
 # run_leg NAME: runs leg_NAME in the background, its output to $out/NAME.log, its counts to $out/NAME.counts.

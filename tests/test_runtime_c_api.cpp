@@ -7,8 +7,14 @@
 #include <cmath>
 
 #include <cstddef>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <fstream>
+#include <sstream>
 #include <string>
+#include <vector>
+#include <sparsepose/runtime/device_recording.hpp>
 #include <sparsepose/runtime/sparsepose_c.h>
 #include <sparsepose/version.hpp>
 
@@ -349,5 +355,87 @@ TEST_CASE("C API: sp_tracker_calibrate equals Tracker::calibrate; a moving user 
     CHECK(w == SP_WARNING_LOW_PUSH_RATE);
     CHECK(sp_tracker_get_warnings(nullptr, &w) == SP_ERROR_INVALID_ARGUMENT);
     sp_tracker_destroy(t);
+}
+
+// tests/data/track/cmu_01_01_openxr.demo_tracker.txt is what examples/c_tracker/track_csv.c prints for the
+// shipped model on the bundled OpenXR recording; scripts/cross.sh compares the ARM64 build's output (run
+// under qemu) with it. This test keeps it true: the same calls, the same lines, within 1e-6 (the reference
+// was written with the AVX-512 kernels; other kernel paths round differently by about 1e-7 m).
+// SPARSEPOSE_WRITE_C_REFERENCE=1 rewrites it (after a change of the shipped model).
+TEST_CASE("C API: the shipped model on the bundled OpenXR recording gives the committed reference output") {
+    const std::string dir = rt_test::source_dir();
+    const std::string csv_path = dir + "/tests/data/track/cmu_01_01_openxr.csv";
+    const std::string ref_path = dir + "/tests/data/track/cmu_01_01_openxr.demo_tracker.txt";
+    sp_tracker_options o;
+    sp_tracker_options_default(&o);
+    o.frame = SP_FRAME_OPENXR;
+    o.offsets = SP_OFFSETS_NONE;
+    sp_tracker* t = sp_tracker_create((dir + "/data/models/demo_tracker.safetensors").c_str(), &o);
+    REQUIRE_MESSAGE(t != nullptr, sp_last_error());
+    // The recording's sample lines, parsed as the C program parses them (strtod of the 25 fields).
+    std::ifstream csv(csv_path);
+    REQUIRE(csv.good());
+    std::string line;
+    std::vector<std::vector<double>> rows;
+    bool header = false;
+    while (std::getline(csv, line)) {
+        if (line.empty() || line[0] == '#') continue;
+        if (!header) { header = true; continue; }
+        std::vector<double> v;
+        for (const std::string& field : runtime::detail::split_csv(line)) v.push_back(std::strtod(field.c_str(), nullptr));
+        REQUIRE(v.size() == 25);
+        double positions[SP_NUM_JOINTS * 3], root[3];
+        sp_pose_info info;
+        sp_device_pose d[3];
+        for (int k = 0; k < 3; ++k) {
+            for (int c = 0; c < 3; ++c) d[k].position[c] = v[1 + 8 * k + c];
+            for (int c = 0; c < 4; ++c) d[k].rotation_xyzw[c] = v[4 + 8 * k + c];
+            d[k].tracked = v[8 + 8 * k] != 0.0;
+            d[k].reserved = 0;
+        }
+        REQUIRE(sp_tracker_push(t, v[0], &d[0], &d[1], &d[2]) == SP_OK);
+        REQUIRE(sp_tracker_get_pose(t, nullptr, nullptr, positions, nullptr, root, &info) == SP_OK);
+        std::vector<double> row = {static_cast<double>(rows.size()), info.time, static_cast<double>(info.valid),
+                                   static_cast<double>(info.model_frames_run)};
+        row.insert(row.end(), root, root + 3);
+        row.insert(row.end(), positions, positions + SP_NUM_JOINTS * 3);
+        rows.push_back(row);
+    }
+    sp_tracker_destroy(t);
+    REQUIRE(rows.size() == 90);
+    if (std::getenv("SPARSEPOSE_WRITE_C_REFERENCE")) {
+        std::ifstream old(ref_path);
+        std::string comments, l;
+        while (std::getline(old, l) && !l.empty() && l[0] == '#') comments += l + "\n";
+        std::ofstream out(ref_path, std::ios::trunc);
+        out << comments;
+        char buf[40];
+        for (const auto& row : rows) {
+            for (size_t k = 0; k < row.size(); ++k) {
+                std::snprintf(buf, sizeof buf, k < 4 && k != 1 ? "%.0f" : "%.17g", row[k]);
+                out << (k ? " " : "") << buf;
+            }
+            out << "\n";
+        }
+    }
+    std::ifstream ref(ref_path);
+    REQUIRE_MESSAGE(ref.good(), "cannot open " << ref_path);
+    size_t n = 0;
+    double worst = 0;
+    while (std::getline(ref, line)) {
+        if (line.empty() || line[0] == '#') continue;
+        REQUIRE(n < rows.size());
+        std::istringstream in(line);
+        std::vector<double> r;
+        for (double x; in >> x;) r.push_back(x);
+        REQUIRE(r.size() == rows[n].size());
+        for (size_t k = 0; k < r.size(); ++k) worst = std::max(worst, std::abs(r[k] - rows[n][k]));
+        ++n;
+    }
+    CHECK(n == rows.size());
+    MESSAGE("largest difference from the committed reference: " << worst << " m");
+    CHECK(worst <= 1e-6);
+    // Every push gives a valid pose (the head is tracked throughout).
+    for (const auto& row : rows) CHECK(row[2] == 1.0);
 }
 }  // namespace test_runtime_c_api
