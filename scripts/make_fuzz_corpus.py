@@ -186,7 +186,8 @@ def main():
     put("config", "deep.json", "[" * 200 + "]" * 200)
     # ---- split ----
     for f in sorted(os.listdir(os.path.join(ROOT, "data", "splits"))):
-        copy("split", os.path.join("data", "splits", f))
+        if f.endswith(".json"):
+            copy("split", os.path.join("data", "splits", f))
     put("split", "small.json", json.dumps({"about": "x", "train": ["a.npz"], "validation": ["b.npz"], "test": ["pack.npz:x"]}))
     put("split", "duplicate_list.json", '{"train": ["a.npz"], "validation": [], "test": [], "train": ["b.npz"]}')
     put("split", "name_twice.json", json.dumps({"train": ["a.npz"], "validation": ["a.npz"], "test": []}))
@@ -220,6 +221,29 @@ def main():
     put("viewer_motion", "index_fps_60.bin", pair(json.dumps({"sequences": [{"file": "pred.npz", "fps": 60}]}).encode(), pred))
     put("viewer_motion", "index_fps_minus_5.bin", pair(json.dumps({"sequences": [{"file": "pred.npz", "fps": -5}]}).encode(), pred))
     put("viewer_motion", "small_pred.bin", pair(b"", npz([("pred_joints", npy("<f4", (2, 22, 3), [0.1] * 132))])))
+    # ---- pose streams (the viewer's .jsonl input, `track --out X.jsonl`) ----
+    names = ["pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2", "left_ankle",
+             "right_ankle", "spine3", "left_foot", "right_foot", "neck", "left_collar", "right_collar", "head",
+             "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist"]
+    parents = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19]
+
+    def stream(frame, times, pos=None):
+        h = {"format": "sparsepose-pose-stream", "version": 1, "joints": names, "parents": parents, "frame": frame,
+             "units": "m", "quaternion": "xyzw"}
+        lines = [json.dumps(h, separators=(",", ":"))]
+        for i, t in enumerate(times):
+            p = pos if pos is not None else [[0.01 * j, 1.0 + 0.02 * j + 0.001 * i, 0.0] for j in range(22)]
+            lines.append(json.dumps({"t": t, "root": p[0], "rot": [[0, 0, 0, 1]] * 22, "pos": p}, separators=(",", ":")))
+        return "\n".join(lines) + "\n"
+    for frame in ("y_up", "internal", "amass", "openxr", "unity"):
+        put("pose_stream", "good_%s.jsonl" % frame, stream(frame, [0.0, 1 / 30, 2 / 30]))
+    put("pose_stream", "header_only.jsonl", stream("unity", []))
+    put("pose_stream", "repeated_time.jsonl", stream("openxr", [0.0, 0.0]))
+    put("pose_stream", "unknown_frame.jsonl", stream("z_down", [0.0]))
+    put("pose_stream", "rate_1e6.jsonl", stream("amass", [0.0, 1e-6, 2e-6]))
+    put("pose_stream", "short_pos.jsonl", stream("y_up", [0.0]).replace('"pos":[[0.0,1.0,0.0],', '"pos":[[0.0,1.0],', 1))
+    put("pose_stream", "huge_values.jsonl", stream("openxr", [0.0, 0.1], [[1e308, -1e308, 1e308]] * 22))
+    put("pose_stream", "crlf.jsonl", stream("unity", [0.0, 0.5]).replace("\n", "\r\n"))
 
 
 if __name__ == "__main__":

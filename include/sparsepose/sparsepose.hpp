@@ -47,6 +47,7 @@
 #include "runtime/tracker.hpp"
 #include "runtime/tracker_batch.hpp"
 #include "runtime/device_recording.hpp"
+#include "runtime/viewer_inputs.hpp"
 // The rest of the library, by area (test_two_tu compiles this header in two translation units, and a test
 // checks that every header is listed here).
 #include "body/gradcheck_cases.hpp"
@@ -84,6 +85,7 @@
 #include "data/windows.hpp"
 #include "data/y_up.hpp"
 #include "eval/evaluate.hpp"
+#include "eval/pipeline_predictor.hpp"
 #include "eval/fid.hpp"
 #include "eval/foot_sliding.hpp"
 #include "eval/joint_sets.hpp"
@@ -150,6 +152,7 @@
 // Added by the merges of session 3.
 #include "core/kernels.hpp"
 #include "core/kernels/activation.hpp"
+#include "core/kernels/bf16.hpp"
 #include "core/kernels/attention.hpp"
 #include "core/kernels/cpu.hpp"
 #include "core/kernels/gemv.hpp"
@@ -160,4 +163,5 @@
 #include "core/thread_pool.hpp"
 #include "eval/kinetic_features.hpp"
 #include "io/input_file.hpp"
+#include "io/json_numbers.hpp"
 #include "train/train_finetune.hpp"

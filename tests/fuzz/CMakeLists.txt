@@ -10,7 +10,8 @@
 #    (labels "unit" and "fuzz"). This is how CI replays the corpora, in its clang++ leg (scripts/test.sh),
 #    which also builds one libFuzzer program (fuzz_npy) so that build keeps working.
 set(SPARSEPOSE_FUZZ_TARGETS
-  safetensors npy npz amass bvh device_csv config split dataset tracker_model checkpoint log clip viewer_motion)
+  safetensors npy npz amass bvh device_csv config split dataset tracker_model checkpoint log clip viewer_motion
+  pose_stream)
 
 if(SPARSEPOSE_BUILD_FUZZERS)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")

@@ -1,21 +1,27 @@
 #pragma once
-// One self-contained HTML page that plays a predicted and a true skeleton side by side
-// (`sparsepose view`, docs/viewer.md). No external file, font or network access: inline CSS, inline
-// JavaScript drawing on a <canvas>, the motion embedded as JSON.
+// One self-contained HTML page that plays a predicted and a true skeleton (`sparsepose view`,
+// docs/viewer.md). No external file, font or network access: inline CSS, inline JavaScript drawing on a
+// <canvas>, the motion embedded as JSON.
 //
 // Input: a ViewerPair (io/viewer_motion.hpp): positions [frames, J, 3] meters Y up for both sides,
 // the shared tree, per-frame errors in cm.
-// Page: left panel = prediction in orange rgb(230, 85, 13) (#e6550d), right panel = ground truth in
-// blue rgb(49, 130, 189) (#3182bd), bones 5 px wide, joints 4 px dots, grey floor line. Orthographic
-// view from the front (+z, the body's forward in the SMPL frame) turned 25 degrees about Y; each
-// panel is centred on its root's horizontal position every frame (so walking stays in view), heights
-// are kept, one scale for both panels. Controls: play/pause, a frame slider, the frame's time and
-// error (mean joint distance, cm); a notice line (frame counts that differed). URL "#frame=N" opens
-// at frame N.
+// Page: the prediction in orange rgb(230, 85, 13) (#e6550d), the ground truth in blue rgb(49, 130, 189)
+// (#3182bd), bones 5 px wide, joints 4 px dots, a grey floor circle. Two layouts: side by side (left
+// panel prediction, right panel truth, each centred on its own root's horizontal position every frame,
+// so walking stays in view) and Overlay (one panel, the prediction drawn over the truth, both placed
+// relative to the truth's root, so a drift of the prediction shows). Orthographic camera that orbits:
+// yaw about the vertical (start 25 degrees from the front, +z being the SMPL body's forward) and pitch
+// (start 0, limited to +-80 degrees), changed by dragging on the canvas (pointer events: 0.5 degree per
+// pixel) or the Reset view button; one scale for both sides, all frames and every camera angle (the
+// largest distance of a joint from the view centre). Controls: play/pause, a frame slider, Overlay, the
+// frame's time and error (mean joint distance, cm); a notice line (frame counts that differed). URL
+// "#frame=N&yaw=D&pitch=D&overlay=1" (any subset) opens there.
 // Self-check (what tests/viewer_browser_test.sh reads with chromium --dump-dom): on load the page
 // renders, counts the canvas pixels of each skeleton colour, moves the slider (an `input` event) to
-// another frame, compares pixel hashes and writes the JSON result into <pre id="selfcheck"> and
-// "ok" / "error" into <span id="status">; window.onerror and console.error are recorded there too.
+// another frame, drags the camera (pointerdown / pointermove / pointerup on the canvas), switches to
+// Overlay and back, compares pixel hashes after each, and writes the JSON result into
+// <pre id="selfcheck"> and "ok" / "error" into <span id="status">; window.onerror and console.error are
+// recorded there too. The view the page opened with is restored afterwards.
 // Positions are written with 4 decimals (0.1 mm).
 #include <cmath>
 #include <cstdio>
@@ -93,6 +99,8 @@ body { font-family: sans-serif; margin: 16px; background: #fafafa; color: #222; 
 #selfcheck { display: none; }
 #controls { margin-top: 8px; }
 #slider { width: 600px; vertical-align: middle; }
+#view { cursor: grab; touch-action: none; }
+.hint { color: #666; font-size: 90%; }
 </style>
 </head>
 <body>
@@ -102,7 +110,10 @@ body { font-family: sans-serif; margin: 16px; background: #fafafa; color: #222; 
 <canvas id="view" width="960" height="540"></canvas>
 <div id="controls"><button id="play">Play</button>
 <input id="slider" type="range" min="0" max="0" value="0" step="1">
+<label><input id="overlay" type="checkbox"> Overlay</label>
+<button id="resetview">Reset view</button>
 <span id="info"></span></div>
+<p class="hint">Drag on the picture to turn the camera (left / right: around the body, up / down: from above or below).</p>
 <p>mean error over all frames: <span id="mean"></span> cm (mean joint distance)</p>
 <pre id="selfcheck" data-status="not-run">self-check did not run</pre>
 <p>self-check: <span id="status">not-run</span></p>
@@ -122,68 +133,106 @@ body { font-family: sans-serif; margin: 16px; background: #fafafa; color: #222; 
   slider.max = String(N - 1);
   document.getElementById("mean").textContent = D.mean_error_cm.toFixed(2);
   document.getElementById("notice").textContent = D.notice;
-  var yaw = 25 * Math.PI / 180, cy = Math.cos(yaw), sy = Math.sin(yaw);
   var sides = [D.pred, D.truth];
+  var DEG = Math.PI / 180;
+  var view = { yaw: 25 * DEG, pitch: 0, overlay: false };
 
-  function project(a, f, j) {  // -> [u, y], centred on the root horizontally
-    var b = (f * J + j) * 3, r = f * J * 3;
-    var x = a[b] - a[r], z = a[b + 2] - a[r + 2];
-    return [x * cy - z * sy, a[b + 1]];
+  // Joint j of side s at frame f relative to the view centre: horizontally the root of side `anchor`
+  // (its own root side by side, the truth's in Overlay), vertically the middle of the motion's heights.
+  function rel(s, f, j, anchor) {
+    var a = sides[s], r = sides[anchor], b = (f * J + j) * 3, o = f * J * 3;
+    return [a[b] - r[o], a[b + 1] - ymid, a[b + 2] - r[o + 2]];
   }
-  // One scale for the whole sequence and both sides.
-  var umax = 0.1, ymin = Infinity, ymax = -Infinity;
+  // Orthographic camera: yaw about +Y, then pitch about the camera's horizontal axis. -> [u, v] (v up).
+  function project(p) {
+    var cy = Math.cos(view.yaw), sy = Math.sin(view.yaw), cp = Math.cos(view.pitch), sp = Math.sin(view.pitch);
+    var u = p[0] * cy - p[2] * sy, depth = p[0] * sy + p[2] * cy;
+    return [u, p[1] * cp - depth * sp];
+  }
+  // One scale for all frames, both sides, both layouts and every camera angle: the largest distance of
+  // a joint from its view centre (the root in Overlay may be the other side's).
+  var ymin = Infinity, ymax = -Infinity;
   for (var s = 0; s < 2; ++s)
     for (var f = 0; f < N; ++f)
       for (var j = 0; j < J; ++j) {
-        var q = project(sides[s], f, j);
-        umax = Math.max(umax, Math.abs(q[0]));
-        ymin = Math.min(ymin, q[1]);
-        ymax = Math.max(ymax, q[1]);
+        var y = sides[s][(f * J + j) * 3 + 1];
+        ymin = Math.min(ymin, y);
+        ymax = Math.max(ymax, y);
       }
-  if (!(ymax > ymin)) { ymin -= 1; ymax += 1; }
-  var scale = Math.min(0.85 * (W / 2) / (2 * umax), 0.8 * H / (ymax - ymin));
-  var ground = H - 0.08 * H;
+  var ymid = 0.5 * (ymin + ymax), radius = 0.1;
+  for (var s2 = 0; s2 < 2; ++s2)
+    for (var f2 = 0; f2 < N; ++f2)
+      for (var j2 = 0; j2 < J; ++j2)
+        for (var anchor = 0; anchor < 2; ++anchor) {
+          var q = rel(s2, f2, j2, anchor);
+          radius = Math.max(radius, Math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]));
+        }
+  var scale = 0.46 * Math.min(W / 2, H) / radius;
 
   var current = 0;
+  function drawFloor(cx, cyScreen, r) {  // the floor (y = ymin) as a circle of radius r around the root
+    ctx.strokeStyle = "#bbbbbb";
+    ctx.lineWidth = 1;
+    ctx.beginPath();
+    for (var k = 0; k <= 48; ++k) {
+      var a = 2 * Math.PI * k / 48;
+      var q = project([r * Math.cos(a), ymin - ymid, r * Math.sin(a)]);
+      var x = cx + q[0] * scale, y = cyScreen - q[1] * scale;
+      if (k === 0) ctx.moveTo(x, y); else ctx.lineTo(x, y);
+    }
+    ctx.stroke();
+  }
+  function drawSkeleton(s, f, anchor, cx, cyScreen) {
+    var c = COLORS[s], css = "rgb(" + c[0] + "," + c[1] + "," + c[2] + ")";
+    var pts = [];
+    for (var j = 0; j < J; ++j) {
+      var q = project(rel(s, f, j, anchor));
+      pts.push([cx + q[0] * scale, cyScreen - q[1] * scale]);
+    }
+    ctx.strokeStyle = css;
+    ctx.fillStyle = css;
+    ctx.lineWidth = 5;
+    ctx.lineCap = "round";
+    ctx.beginPath();
+    for (var j2 = 0; j2 < J; ++j2) {
+      if (P[j2] < 0) continue;
+      ctx.moveTo(pts[P[j2]][0], pts[P[j2]][1]);
+      ctx.lineTo(pts[j2][0], pts[j2][1]);
+    }
+    ctx.stroke();
+    for (var j3 = 0; j3 < J; ++j3) {
+      ctx.beginPath();
+      ctx.arc(pts[j3][0], pts[j3][1], 4, 0, 2 * Math.PI);
+      ctx.fill();
+    }
+  }
   function draw(f) {
     ctx.fillStyle = "#ffffff";
     ctx.fillRect(0, 0, W, H);
     ctx.fillStyle = "#555555";
     ctx.font = "16px sans-serif";
-    ctx.fillText("prediction", 12, 24);
-    ctx.fillText("ground truth", W / 2 + 12, 24);
-    ctx.strokeStyle = "#bbbbbb";
-    ctx.lineWidth = 1;
-    ctx.beginPath();
-    ctx.moveTo(W / 2, 0); ctx.lineTo(W / 2, H);
-    ctx.moveTo(20, ground + 0.5); ctx.lineTo(W / 2 - 20, ground + 0.5);
-    ctx.moveTo(W / 2 + 20, ground + 0.5); ctx.lineTo(W - 20, ground + 0.5);
-    ctx.stroke();
-    for (var s = 0; s < 2; ++s) {
-      var c = COLORS[s], css = "rgb(" + c[0] + "," + c[1] + "," + c[2] + ")";
-      var cx = W / 4 + s * W / 2;
-      var pts = [];
-      for (var j = 0; j < J; ++j) {
-        var q = project(sides[s], f, j);
-        pts.push([cx + q[0] * scale, ground - (q[1] - ymin) * scale]);
-      }
-      ctx.strokeStyle = css;
-      ctx.fillStyle = css;
-      ctx.lineWidth = 5;
-      ctx.lineCap = "round";
+    var floorR = 0.5 * radius;
+    if (view.overlay) {
+      ctx.fillText("prediction over ground truth", 12, 24);
+      drawFloor(W / 2, H / 2, floorR);
+      drawSkeleton(1, f, 1, W / 2, H / 2);
+      drawSkeleton(0, f, 1, W / 2, H / 2);
+    } else {
+      ctx.fillText("prediction", 12, 24);
+      ctx.fillText("ground truth", W / 2 + 12, 24);
+      ctx.strokeStyle = "#bbbbbb";
+      ctx.lineWidth = 1;
       ctx.beginPath();
-      for (var j2 = 0; j2 < J; ++j2) {
-        if (P[j2] < 0) continue;
-        ctx.moveTo(pts[P[j2]][0], pts[P[j2]][1]);
-        ctx.lineTo(pts[j2][0], pts[j2][1]);
-      }
+      ctx.moveTo(W / 2, 0); ctx.lineTo(W / 2, H);
       ctx.stroke();
-      for (var j3 = 0; j3 < J; ++j3) {
-        ctx.beginPath();
-        ctx.arc(pts[j3][0], pts[j3][1], 4, 0, 2 * Math.PI);
-        ctx.fill();
+      for (var s = 0; s < 2; ++s) {
+        drawFloor(W / 4 + s * W / 2, H / 2, floorR);
+        drawSkeleton(s, f, s, W / 4 + s * W / 2, H / 2);
       }
     }
+    ctx.fillStyle = "#555555";
+    ctx.fillText("yaw " + Math.round(view.yaw / DEG) + "\u00b0, pitch " + Math.round(view.pitch / DEG) + "\u00b0",
+                 12, H - 12);
   }
   function show(f) {
     current = Math.max(0, Math.min(N - 1, f | 0));
@@ -208,6 +257,31 @@ body { font-family: sans-serif; margin: 16px; background: #fafafa; color: #222; 
     if (playing) { t0 = 0; f0 = current; window.requestAnimationFrame(tick); }
   });
 
+  // The orbit camera: dragging turns it by 0.5 degree per pixel (pitch limited to +-80 degrees).
+  var overlayBox = document.getElementById("overlay");
+  function setView(yaw, pitch, overlay) {
+    view.yaw = yaw;
+    view.pitch = Math.max(-80 * DEG, Math.min(80 * DEG, pitch));
+    view.overlay = !!overlay;
+    overlayBox.checked = view.overlay;
+    show(current);
+  }
+  var drag = null;
+  canvas.addEventListener("pointerdown", function (e) {
+    drag = { x: e.clientX, y: e.clientY, yaw: view.yaw, pitch: view.pitch };
+    if (canvas.setPointerCapture && e.pointerId !== undefined) { try { canvas.setPointerCapture(e.pointerId); } catch (err) {} }
+    canvas.style.cursor = "grabbing";
+  });
+  canvas.addEventListener("pointermove", function (e) {
+    if (!drag) return;
+    setView(drag.yaw + 0.5 * DEG * (e.clientX - drag.x), drag.pitch + 0.5 * DEG * (e.clientY - drag.y), view.overlay);
+  });
+  function endDrag() { drag = null; canvas.style.cursor = "grab"; }
+  canvas.addEventListener("pointerup", endDrag);
+  canvas.addEventListener("pointercancel", endDrag);
+  overlayBox.addEventListener("change", function () { setView(view.yaw, view.pitch, overlayBox.checked); });
+  document.getElementById("resetview").addEventListener("click", function () { setView(25 * DEG, 0, view.overlay); });
+
   function countColours() {
     var d = ctx.getImageData(0, 0, W, H).data, n = [0, 0];
     for (var i = 0; i < d.length; i += 4)
@@ -223,9 +297,18 @@ body { font-family: sans-serif; margin: 16px; background: #fafafa; color: #222; 
     return h.toString(16);
   }
 
-  var m = /frame=(\d+)/.exec(window.location.hash || "");
-  var start = m ? parseInt(m[1], 10) : 0;
-  show(start);
+  // "#frame=N&yaw=D&pitch=D&overlay=1", any subset.
+  function hashValue(key) {
+    var m = new RegExp("(?:^|[#&])" + key + "=(-?[0-9.]+)").exec(window.location.hash || "");
+    return m ? parseFloat(m[1]) : null;
+  }
+  var hashYaw = hashValue("yaw"), hashPitch = hashValue("pitch");
+  view.yaw = hashYaw !== null ? hashYaw * DEG : view.yaw;
+  view.pitch = hashPitch !== null ? Math.max(-80, Math.min(80, hashPitch)) * DEG : view.pitch;
+  view.overlay = hashValue("overlay") === 1;
+  overlayBox.checked = view.overlay;
+  var start = hashValue("frame");
+  show(start !== null ? start : 0);
 
   (function selfcheck() {
     var r = { frames: N, joints: J, frame: current };
@@ -241,8 +324,35 @@ body { font-family: sans-serif; margin: 16px; background: #fafafa; color: #222; 
     r.changed = r.hash0 !== r.hash1;
     slider.value = String(back);
     slider.dispatchEvent(new Event("input"));
+    // A drag of 120 px right and 40 px down on the canvas must turn the camera and change the picture.
+    var opened = { yaw: view.yaw, pitch: view.pitch, overlay: view.overlay };
+    var before = pixelHash(), box = canvas.getBoundingClientRect();
+    var x0 = box.left + box.width / 2, y0 = box.top + box.height / 2;
+    function pointer(type, x, y) {
+      canvas.dispatchEvent(new PointerEvent(type, { clientX: x, clientY: y, bubbles: true, pointerId: 1, isPrimary: true }));
+    }
+    pointer("pointerdown", x0, y0);
+    pointer("pointermove", x0 + 60, y0 + 20);
+    pointer("pointermove", x0 + 120, y0 + 40);
+    pointer("pointerup", x0 + 120, y0 + 40);
+    r.drag_yaw_deg = Math.round((view.yaw - opened.yaw) / DEG);
+    r.drag_pitch_deg = Math.round((view.pitch - opened.pitch) / DEG);
+    r.drag_changed = pixelHash() !== before;
+    var cd = countColours();
+    r.drag_pred_pixels = cd[0]; r.drag_truth_pixels = cd[1];
+    setView(opened.yaw, opened.pitch, opened.overlay);
+    // Overlay switched on (a click on the checkbox) and off again: both pictures differ.
+    before = pixelHash();
+    overlayBox.click();
+    r.overlay_on = view.overlay !== opened.overlay;
+    r.overlay_changed = pixelHash() !== before;
+    var co = countColours();
+    r.overlay_pred_pixels = view.overlay ? co[0] : c0[0]; r.overlay_truth_pixels = view.overlay ? co[1] : c0[1];
+    overlayBox.click();
+    r.view_restored = view.overlay === opened.overlay && pixelHash() === before;
     r.errors = window.__errors.slice();
-    r.status = (r.errors.length === 0 && r.pred_pixels > 0 && r.truth_pixels > 0) ? "ok" : "error";
+    r.status = (r.errors.length === 0 && r.pred_pixels > 0 && r.truth_pixels > 0 && r.drag_changed &&
+                r.overlay_on && r.overlay_changed && r.view_restored) ? "ok" : "error";
     var el = document.getElementById("selfcheck");
     el.textContent = JSON.stringify(r);
     el.setAttribute("data-status", r.status);

@@ -35,6 +35,7 @@
 #include <sstream>
 #include <string>
 #include <vector>
+#include <utility>
 
 #include "../body/forward_kinematics.hpp"
 #include "../core/error.hpp"
@@ -248,6 +249,31 @@ struct MotionDeviceOptions {
     double fps = kModelFps;                        // output rate; 0 = the motion's own rate (no resampling)
 };
 
+// The joints of a motion in the internal frame, as `sparsepose prepare` and `track FILE.npz` see them: the
+// whole-body Z-up -> Y-up change first (about the body's rest pelvis), then resampling to `fps` (0: the
+// motion's own rate), then FK with `skeleton`.
+struct MotionJoints {
+    double fps = 0;
+    int64_t frames = 0;
+    std::vector<double> global_rotations;  // [frames, 22, 3, 3] row-major
+    std::vector<double> global_positions;  // [frames, 22, 3] meters
+};
+
+inline MotionJoints motion_joints(data::Motion m, const body::Skeleton& skeleton, double fps) {
+    if (!(fps >= 0) || !std::isfinite(fps)) fail("motion_joints: fps ", fps, " is not >= 0");
+    const double J0[3] = {skeleton.joint(0, 0), skeleton.joint(0, 1), skeleton.joint(0, 2)};
+    if (m.frame != data::WorldFrame::y_up) data::to_y_up(m, J0);  // first, as `sparsepose prepare` does
+    if (fps > 0) m = data::resample_interpolate(m, fps);
+    MotionJoints out;
+    out.fps = m.fps;
+    out.frames = m.frames();
+    out.global_rotations.resize(static_cast<size_t>(out.frames * body::kNumJoints * 9));
+    out.global_positions.resize(static_cast<size_t>(out.frames * body::kNumJoints * 3));
+    body::forward_kinematics_axis_angle<double>(m.poses.data(), data::kPoseWidth, m.trans.data(), out.frames, skeleton.data(),
+                                                out.global_rotations.data(), out.global_positions.data());
+    return out;
+}
+
 // The device stream of a motion (see the header comment): sample k at t = k / fps. For joint pose
 // (p_j, R_j) in the internal frame and offset (t_o, R_o) (calibration.hpp: R_j = R_d R_o, p_j = p_d + R_d t_o):
 //   R_d = R_j R_o^T,  p_d = p_j - R_d t_o,  then p_d.y += floor_height and p = C^T p_d, R = C^T R_d C.
@@ -255,14 +281,11 @@ inline std::vector<DeviceSample> motion_device_samples(data::Motion m, const bod
                                                        const MotionDeviceOptions& o = {}) {
     if (!std::isfinite(o.floor_height)) fail("motion_device_samples: floor_height is not finite");
     if (!(o.fps >= 0) || !std::isfinite(o.fps)) fail("motion_device_samples: fps ", o.fps, " is not >= 0");
-    const double J0[3] = {skeleton.joint(0, 0), skeleton.joint(0, 1), skeleton.joint(0, 2)};
-    if (m.frame != data::WorldFrame::y_up) data::to_y_up(m, J0);  // first, as `sparsepose prepare` does
-    if (o.fps > 0) m = data::resample_interpolate(m, o.fps);
-    const double rate = m.fps;
-    const int64_t n = m.frames();
-    std::vector<double> G(static_cast<size_t>(n * body::kNumJoints * 9)), P(static_cast<size_t>(n * body::kNumJoints * 3));
-    body::forward_kinematics_axis_angle<double>(m.poses.data(), data::kPoseWidth, m.trans.data(), n, skeleton.data(), G.data(),
-                                                P.data());
+    const MotionJoints joints = motion_joints(std::move(m), skeleton, o.fps);
+    const double rate = joints.fps;
+    const int64_t n = joints.frames;
+    const std::vector<double>& G = joints.global_rotations;
+    const std::vector<double>& P = joints.global_positions;
     const FrameMap map(o.frame);
     RigidPose offset[3];
     for (int k = 0; k < 3; ++k) {
