@@ -143,7 +143,7 @@ TEST_CASE("Tracker timing: the jump limit scales with the time since the last go
     }
 }
 
-TEST_CASE("Tracker warnings: a push rate below 10 Hz, the head below the floor, the head tilted for seconds") {
+TEST_CASE("Tracker warnings: a push rate below 10 Hz, the head below the floor, the head tilted for seconds, a jumping head") {
     namespace t = test_runtime_tracker_timing;
     using namespace sparsepose;
     using namespace sparsepose::runtime;
@@ -203,5 +203,25 @@ TEST_CASE("Tracker warnings: a push rate below 10 Hz, the head below the floor, 
         CHECK(bad.first_time[2] > 2.0);
         CHECK_FALSE(good.any());
         CHECK(tracker_warning_text(kWarningHeadTilted).find("frame") != std::string::npos);
+    }
+    SUBCASE("a headset that teleports: most samples rejected as jumps") {
+        // The motion moved 1 m further along x every tick from t = 0.5 s (30 m/s, beyond the default jump limit of
+        // 0.5 m per 1/30 s): the head is rejected, re-acquired after hold_seconds, rejected again. A single
+        // teleport of 0.2 s (5 m away, then back) is a glitch and does not warn.
+        for (const bool glitch : {false, true}) {
+            CAPTURE(glitch);
+            Tracker tr(tm.bundle);
+            WarningTally tally;
+            for (int i = 0; i < 90; ++i) {
+                const double time = i / 30.0;
+                cm.at(time, d);
+                const double shift = glitch ? (time >= 1.0 && time < 1.2 ? 5.0 : 0.0) : (i >= 15 ? i - 15.0 : 0.0);
+                for (int k = 0; k < 3; ++k) d[k].position[0] += shift;
+                tally.add(tr.push(time, d[0], d[1], d[2]).warnings, time);
+            }
+            CHECK((tally.count[3] > 0) == !glitch);
+            if (!glitch) CHECK(tally.first_time[3] >= 1.0);  // the verdict of the first whole second
+        }
+        CHECK(tracker_warning_text(kWarningHeadJumps).find("meters") != std::string::npos);
     }
 }

@@ -137,6 +137,7 @@ SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_get_pose(const sp_tracke
 #define SP_WARNING_LOW_PUSH_RATE 1u   /* pushes more than 0.1 s apart (below 10 Hz) */
 #define SP_WARNING_HEAD_BELOW_FLOOR 2u /* the head below the floor for over 0.25 s: floor height or frame wrong */
 #define SP_WARNING_HEAD_TILTED 4u      /* the head over 60 degrees from upright for over 2 s: frame / axes wrong? */
+#define SP_WARNING_HEAD_JUMPS 8u       /* most of the head's samples in a second rejected as jumps: teleports / units? */
 
 /* The warnings of the last push (SP_WARNING_* bits; 0 = none) into *warnings. */
 SPARSEPOSE_C_API sp_status SPARSEPOSE_C_CALL sp_tracker_get_warnings(const sp_tracker* tracker, uint32_t* warnings);

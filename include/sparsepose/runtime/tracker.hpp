@@ -147,25 +147,29 @@ enum TrackerWarning : uint32_t {
     kWarningHeadBelowFloor = 1u << 1, // the head joint has been below the floor for over kHeadBelowFloorSeconds
     kWarningHeadTilted = 1u << 2,     // the head's up axis has been over kHeadTiltDegrees from vertical for over
                                       // kHeadTiltSeconds (a wrong --frame or device axes: Z-up data read as Y-up, ...)
+    kWarningHeadJumps = 1u << 3,      // in the last whole second (kHeadJumpSeconds) more than half of the tracked
+                                      // head's samples were rejected as jumps (kReasonJump): it moves faster than
+                                      // limits.max_jump_m allows (a recording that teleports, units not meters)
 };
 // Counts the warnings of a stream of pushes (recorders, `sparsepose track`): how many pushes raised each
 // bit and the time of the first one.
 struct WarningTally {
-    static constexpr int kBits = 3;
-    int64_t count[kBits] = {0, 0, 0};
-    double first_time[kBits] = {0, 0, 0};
+    static constexpr int kBits = 4;
+    int64_t count[kBits] = {0, 0, 0, 0};
+    double first_time[kBits] = {0, 0, 0, 0};
     void add(uint32_t warnings, double t) {
         for (int b = 0; b < kBits; ++b)
             if (warnings & (1u << b)) {
                 if (count[b]++ == 0) first_time[b] = t;
             }
     }
-    bool any() const { return count[0] + count[1] + count[2] > 0; }
+    bool any() const { return count[0] + count[1] + count[2] + count[3] > 0; }
 };
 
 inline constexpr double kHeadBelowFloorSeconds = 0.25;
 inline constexpr double kHeadTiltDegrees = 60.0;
 inline constexpr double kHeadTiltSeconds = 2.0;
+inline constexpr double kHeadJumpSeconds = 1.0;
 
 // One line per warning bit set in `w`.
 inline std::string tracker_warning_text(uint32_t w) {
@@ -181,6 +185,10 @@ inline std::string tracker_warning_text(uint32_t w) {
         add("the head has been tilted more than 60 degrees from upright for over 2 s: unless the user is lying down or on "
             "all fours, the input's frame (--frame / TrackerOptions::frame) or the headset's axes do not match the data "
             "(e.g. Z-up data read as Y-up)");
+    if (w & kWarningHeadJumps)
+        add("more than half of the tracked headset's samples in a second were rejected as jumps (it moves faster than "
+            "the jump limit, max_jump_m per 1/30 s): the tracker holds its last good pose, so the body lags; check that "
+            "positions are in meters and that the recording does not teleport");
     return s;
 }
 // "warning: <text> (N pushes, the first at t = T s)" lines for a tally, each prefixed by `prefix`.
@@ -282,7 +290,9 @@ public:
         have_sample_ = false;
         have_prev_frame_ = false;
         frames_seen_ = 0;
-        below_floor_since_ = tilted_since_ = -1;
+        below_floor_since_ = tilted_since_ = jump_second_start_ = -1;
+        jump_second_pushes_ = jump_second_rejected_ = 0;
+        head_jumping_ = false;
         for (auto& d : dev_) d = DeviceState{};
         init_pose_identity();
     }
@@ -628,7 +638,6 @@ private:
     void check_plausibility(double t, const RigidPose& head) {
         if (have_sample_ && t - t_prev_ > 1.0 / options_.limits.min_push_rate_hz && t - t_prev_ <= options_.limits.max_gap_seconds)
             pose_.warnings |= kWarningLowPushRate;
-        if (pose_.inputs[0].status != InputStatus::used) return;  // judge only fresh head samples
         auto sustained = [t](bool cond, double& since, double seconds) {
             if (!cond) {
                 since = -1;
@@ -637,6 +646,24 @@ private:
             if (since < 0) since = t;
             return t - since > seconds;
         };
+        // Jumps are judged per whole second of pushes (a held head is re-acquired after hold_seconds, so
+        // a teleporting stream alternates rejected and accepted samples): the verdict of one second
+        // holds through the next.
+        const InputReport& head_input = pose_.inputs[0];
+        if (jump_second_start_ < 0 || t - jump_second_start_ >= kHeadJumpSeconds) {
+            if (jump_second_start_ >= 0 && t - jump_second_start_ < 2 * kHeadJumpSeconds)
+                head_jumping_ = jump_second_rejected_ >= 3 && 2 * jump_second_rejected_ > jump_second_pushes_;
+            else
+                head_jumping_ = false;  // a gap: no verdict
+            jump_second_start_ = t;
+            jump_second_pushes_ = jump_second_rejected_ = 0;
+        }
+        if (!(head_input.reasons & kReasonNotTracked)) {
+            ++jump_second_pushes_;
+            if (head_input.reasons & kReasonJump) ++jump_second_rejected_;
+        }
+        if (head_jumping_) pose_.warnings |= kWarningHeadJumps;
+        if (head_input.status != InputStatus::used) return;  // judge only fresh head samples
         if (sustained(head.p.y() < 0, below_floor_since_, kHeadBelowFloorSeconds)) pose_.warnings |= kWarningHeadBelowFloor;
         const double up_y = head.R(1, 1);  // the head's up axis (R e_y), its vertical component
         if (sustained(up_y < std::cos(kHeadTiltDegrees * 3.14159265358979323846 / 180.0), tilted_since_, kHeadTiltSeconds))
@@ -701,6 +728,9 @@ private:
     bool have_prev_frame_ = false;
     int64_t frames_seen_ = 0;
     double below_floor_since_ = -1, tilted_since_ = -1;  // when the head went below the floor / tilted (-1: it is not)
+    double jump_second_start_ = -1;                      // the second of pushes being counted for kWarningHeadJumps
+    int jump_second_pushes_ = 0, jump_second_rejected_ = 0;
+    bool head_jumping_ = false;                          // the last whole second's verdict
     int64_t stream_ = 0;  // this tracker's stream of *pipeline_
     std::vector<PendingTick> pending_;  // the ticks of the current push
     float x32_[data::kSparseSignalSize] = {};
