@@ -244,6 +244,8 @@ TEST_CASE("eval options on the command line: --legs-set, --average, --min-histor
     // Kinetic features: no 60-frame window in a 58-frame sequence.
     CHECK(base["kinetic"]["windows"] == 0);
     CHECK(base["kinetic"]["fid_k"].is_null());
+    CHECK(base["geometric"]["windows"] == 0);
+    CHECK(base["geometric"]["fid_g"].is_null());
     CHECK(has(error_of([&] { cli::eval_command().run({"--run", dir + "/seq", "--data", data, "--legs-set", "hips"}); }),
               "--legs-set must be knees-ankles or paper-code, got 'hips'"));
     CHECK(has(error_of([&] { cli::eval_command().run({"--run", dir + "/seq", "--data", data, "--average", "mean"}); }),

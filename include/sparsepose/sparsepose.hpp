@@ -161,6 +161,7 @@
 #include "core/kernels/packed_gemm.hpp"
 #include "core/kernels/softmax.hpp"
 #include "core/thread_pool.hpp"
+#include "eval/geometric_features.hpp"
 #include "eval/kinetic_features.hpp"
 #include "io/input_file.hpp"
 #include "io/json_numbers.hpp"

@@ -87,7 +87,8 @@ inline LoadedRun load_sequence_run(const std::string& run_dir, const std::string
 
 }  // namespace detail
 
-// The metrics JSON of the eval command: {"models": [{"name", "frames", "metrics", "full_history"}]}.
+// The metrics JSON of the eval command: {"models": [{"name", "frames", "metrics", "full_history", "kinetic",
+// "geometric"}]}.
 inline std::string eval_json(const std::vector<ModelResult>& results, const std::string& split) {
     std::ostringstream os;
     os << "{\"format\": \"sparsepose-eval\", \"version\": 1, \"split\": " << nlohmann::json(split).dump() << ", \"models\": [";
@@ -95,7 +96,8 @@ inline std::string eval_json(const std::vector<ModelResult>& results, const std:
         const auto& r = results[i];
         os << (i ? ",\n  " : "\n  ") << "{\"name\": " << nlohmann::json(r.name).dump() << ", \"frames\": " << r.all.frames
            << ", \"full_history_frames\": " << r.full_history.frames << ",\n   \"metrics\": " << r.all.to_json()
-           << ",\n   \"full_history\": " << r.full_history.to_json() << ",\n   \"kinetic\": " << to_json(r.kinetic) << "}";
+           << ",\n   \"full_history\": " << r.full_history.to_json() << ",\n   \"kinetic\": " << to_json(r.kinetic)
+           << ",\n   \"geometric\": " << to_json(r.geometric, "g") << "}";
     }
     os << "\n]}\n";
     return os.str();

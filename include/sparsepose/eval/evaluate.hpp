@@ -38,6 +38,7 @@
 #include "../model/motion_prior.hpp"
 #include "../model/sequence_model.hpp"
 #include "../model/sparse_encoder.hpp"
+#include "geometric_features.hpp"
 #include "kinetic_features.hpp"
 #include "metrics.hpp"
 
@@ -199,8 +200,9 @@ struct EvalOptions {
     MetricsOptions metrics;              // fps is taken from each sequence
     int full_history = kMotionWindow;    // frames of history of the "full_history" column (60; --min-history)
     Averaging averaging = Averaging::frames;  // --average per-frame | per-sequence
-    // FID_k / Div_k (kinetic_features.hpp): the kMotionWindow-frame windows ending at frames t >= 59 with
-    // t % feature_stride == 0, of the head-aligned predicted and the true world positions; 0 = off.
+    // FID_k / Div_k (kinetic_features.hpp) and FID_g / Div_g (geometric_features.hpp): the kMotionWindow-frame
+    // windows ending at frames t >= 59 with t % feature_stride == 0, of the head-aligned predicted and the
+    // true world positions; 0 = off.
     int feature_stride = 1;
     bool keep_predictions = false;       // keep every sequence's predicted motion in the result
     // Called after each sequence (done, total, name); may be empty.
@@ -216,7 +218,8 @@ struct ModelResult {
     std::string name;
     MetricsReport all;           // every frame
     MetricsReport full_history;  // frames with a full history (EvalOptions::full_history frames)
-    FeatureDistribution kinetic; // FID_k and Div_k over the 60-frame windows
+    FeatureDistribution kinetic;    // FID_k and Div_k over the 60-frame windows
+    FeatureDistribution geometric;  // FID_g and Div_g over the same windows
     std::vector<SequencePrediction> predictions;  // when keep_predictions
 };
 
@@ -227,7 +230,7 @@ inline ModelResult evaluate(const std::string& name, const Predictor& predictor,
     if (options.full_history < 1) fail("eval: the full-history length must be >= 1 frame, got ", options.full_history);
     if (options.feature_stride < 0) fail("eval: feature_stride must be >= 0, got ", options.feature_stride);
     MetricsAccumulator all(options.averaging), full(options.averaging);
-    std::vector<Eigen::VectorXd> kin_pred, kin_true;
+    std::vector<Eigen::VectorXd> kin_pred, kin_true, geo_pred, geo_true;
     ModelResult r;
     r.name = name;
     for (size_t i = 0; i < seqs.size(); ++i) {
@@ -253,8 +256,12 @@ inline ModelResult evaluate(const std::string& name, const Predictor& predictor,
             const int64_t W = kMotionWindow, frame = kNumJoints * 3;
             for (int64_t t = W - 1; t < s.frames(); ++t)
                 if (t % options.feature_stride == 0) {
-                    kin_pred.push_back(kinetic_features(pred.positions.data() + (t - W + 1) * frame, W, s.fps));
-                    kin_true.push_back(kinetic_features(s.truth.positions.data() + (t - W + 1) * frame, W, s.fps));
+                    const double* p = pred.positions.data() + (t - W + 1) * frame;
+                    const double* q = s.truth.positions.data() + (t - W + 1) * frame;
+                    kin_pred.push_back(kinetic_features(p, W, s.fps));
+                    kin_true.push_back(kinetic_features(q, W, s.fps));
+                    geo_pred.push_back(geometric_features(p, W, s.fps));
+                    geo_true.push_back(geometric_features(q, W, s.fps));
                 }
         }
         if (options.keep_predictions) r.predictions.push_back({s.name, std::move(pred)});
@@ -263,10 +270,12 @@ inline ModelResult evaluate(const std::string& name, const Predictor& predictor,
     r.all = all.report();
     r.full_history = full.report();
     r.kinetic = feature_distribution(kin_pred, kin_true);
+    r.geometric = feature_distribution(geo_pred, geo_true);
     return r;
 }
 
-// One line per model: FID_k and Div_k over the 60-frame windows (and the true motion's Div_k).
+// One line per model: FID_k and Div_k over the 60-frame windows (and the true motion's Div_k), then the same
+// of FID_g and Div_g.
 inline void print_feature_distributions(std::ostream& os, const std::vector<ModelResult>& results) {
     auto num = [](const std::optional<double>& v, int prec) {
         if (!v) return std::string("n/a");
@@ -278,6 +287,10 @@ inline void print_feature_distributions(std::ostream& os, const std::vector<Mode
     for (const auto& r : results)
         os << "  " << r.name << ": FID_k " << num(r.kinetic.fid, 3) << ", Div_k " << num(r.kinetic.diversity, 3) << " / "
            << num(r.kinetic.diversity_true, 3) << " (" << r.kinetic.windows << " windows)\n";
+    os << "Geometric features (no network; docs/metrics.md): FID_g, Div_g (predicted / true), the same windows\n";
+    for (const auto& r : results)
+        os << "  " << r.name << ": FID_g " << num(r.geometric.fid, 3) << ", Div_g " << num(r.geometric.diversity, 3)
+           << " / " << num(r.geometric.diversity_true, 3) << " (" << r.geometric.windows << " windows)\n";
 }
 
 }  // namespace sparsepose::eval

@@ -23,6 +23,7 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "../core/error.hpp"
@@ -118,10 +119,11 @@ inline FeatureDistribution feature_distribution(const std::vector<Eigen::VectorX
 }
 
 // {"windows": N, "fid_k": x | null, "div_k": x | null, "div_k_true": x | null}
-inline std::string to_json(const FeatureDistribution& d) {
+// {"windows", "fid_<s>", "div_<s>", "div_<s>_true"}; suffix "k" (kinetic) or "g" (geometric_features.hpp).
+inline std::string to_json(const FeatureDistribution& d, const std::string& suffix = "k") {
     auto num = [](const std::optional<double>& v) { return v ? format_json_number(*v) : std::string("null"); };
-    return "{\"windows\": " + std::to_string(d.windows) + ", \"fid_k\": " + num(d.fid) + ", \"div_k\": " + num(d.diversity) +
-           ", \"div_k_true\": " + num(d.diversity_true) + "}";
+    return "{\"windows\": " + std::to_string(d.windows) + ", \"fid_" + suffix + "\": " + num(d.fid) + ", \"div_" + suffix +
+           "\": " + num(d.diversity) + ", \"div_" + suffix + "_true\": " + num(d.diversity_true) + "}";
 }
 
 }  // namespace sparsepose::eval
