@@ -6,6 +6,7 @@
 #include <sparsepose/runtime/device_recording.hpp>
 #include <string>
 
+#include "body_option.hpp"
 #include "cli.hpp"
 #include "device_options.hpp"
 
@@ -46,12 +47,7 @@ inline Command devices_command() {
         o.floor_height = args.number("floor", 0.0);
         o.fps = args.number("fps", 0.0);
         if (!(o.fps >= 0)) throw UsageError("--fps must be >= 0");
-        body::BodyModel b;
-        try {
-            b = body::parse_body_model(args.value_or("body", "neutral"));
-        } catch (const Error& e) {
-            throw UsageError(std::string("--body: ") + e.what());
-        }
+        const body::BodyModel b = body_option(args);
         const auto s = runtime::write_motion_devices_csv(input, out, body::Skeleton::make(b), o, offsets);
         if (!args.flag("quiet"))
             std::cout << "devices: " << input << " -> " << s.size() << " samples -> " << out << " (frame "

@@ -5,6 +5,7 @@
 #include <sparsepose/io/viewer_motion.hpp>
 #include <sparsepose/runtime/viewer_inputs.hpp>
 
+#include "body_option.hpp"
 #include "cli.hpp"
 
 namespace sparsepose::cli {
@@ -47,12 +48,7 @@ inline Command view_command() {
         opt.npz_fps = args.number("fps", 0.0);
         if (!(opt.bvh_scale > 0)) throw UsageError("--bvh-scale must be positive");
         if (args.value("fps") && !(opt.npz_fps > 0)) throw UsageError("--fps must be positive");
-        body::BodyModel b;
-        try {
-            b = body::parse_body_model(args.value_or("body", "neutral"));
-        } catch (const Error& e) {
-            throw UsageError(std::string("--body: ") + e.what());
-        }
+        const body::BodyModel b = body_option(args);
         const body::Skeleton skeleton = body::Skeleton::make(b);
         io::ViewerPair pair =
             io::match_viewer_motions(runtime::load_viewer_input(pred, io::ViewerRole::pred, opt, skeleton),

@@ -44,6 +44,7 @@
 #include "model/ablations.hpp"
 #include "runtime/coordinates.hpp"
 #include "runtime/calibration.hpp"
+#include "runtime/tracker_warnings.hpp"
 #include "runtime/tracker.hpp"
 #include "runtime/tracker_batch.hpp"
 #include "runtime/device_recording.hpp"

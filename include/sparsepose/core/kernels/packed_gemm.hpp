@@ -167,6 +167,13 @@ namespace detail {
 // How the first depth block starts the C tile: from C (accumulate), from zero, or from the bias.
 enum class TileInit { load, zero, bias };
 
+// How a microtile starts a depth block: its first block writes C (from the bias, or zero) unless the
+// product accumulates into C; every later block adds to what the earlier ones stored.
+inline TileInit depth_block_init(bool first_block, bool accumulate, const float* bias) {
+    if (!first_block || accumulate) return TileInit::load;
+    return bias ? TileInit::bias : TileInit::zero;
+}
+
 #if SPARSEPOSE_X86_KERNELS
 // The MR x NV zmm accumulators of an AVX-512 microtile (fp32 and bf16): started from C, the bias or zero,
 // and stored back to C [MR, 16 NV] (row stride ldc).
@@ -376,8 +383,7 @@ inline void packed_groups(KernelPath path, int64_t g0, int64_t g1, int64_t M, co
                        [&](int64_t i0, int64_t mr, int64_t p0, int64_t np, const float* gb, float* c, int64_t cl) {
                            for (int64_t k0 = 0; k0 < K; k0 += kDepthBlock) {
                                const int64_t kc = std::min(kDepthBlock, K - k0);
-                               const TileInit init =
-                                   k0 > 0 || accumulate ? TileInit::load : (gb ? TileInit::bias : TileInit::zero);
+                               const TileInit init = depth_block_init(k0 == 0, accumulate, gb);
                                const float* a = A + i0 * lda + k0;
                                const float* b = panels + p0 * K * kPanel + k0 * kPanel;
                                if (path == KernelPath::avx512) {
@@ -407,8 +413,7 @@ inline void packed_groups_bf16(int64_t g0, int64_t g1, int64_t M, const uint32_t
                        [&](int64_t i0, int64_t mr, int64_t p0, int64_t np, const float* gb, float* c, int64_t cl) {
                            for (int64_t q0 = 0; q0 < Kp; q0 += pair_block) {
                                const int64_t qc = std::min(pair_block, Kp - q0);
-                               const TileInit init =
-                                   q0 > 0 || accumulate ? TileInit::load : (gb ? TileInit::bias : TileInit::zero);
+                               const TileInit init = depth_block_init(q0 == 0, accumulate, gb);
                                bf16_kernel(mr, np)(qc, A2 + i0 * Kp + q0, Kp, panels + (p0 * Kp + q0) * 2 * kPanel,
                                                    Kp * 2 * kPanel, init, gb, c, cl);
                            }
