@@ -15,10 +15,10 @@ git diff --quiet HEAD -- include tools configs data/splits 2>/dev/null || dirty=
 if [ "${1:-}" != "--reuse" ]; then
   bash scripts/demo.sh --out sparsepose-demo --force
 fi
-[ -d sparsepose-demo/runs/sequence ] || { echo "make_demo_tracker: sparsepose-demo/runs/sequence is missing (run without --reuse)" >&2; exit 2; }
+[ -d sparsepose-demo/runs/ours/seed1/sequence ] || { echo "make_demo_tracker: sparsepose-demo/runs/ours/seed1/sequence is missing (run without --reuse)" >&2; exit 2; }
 # Relative run paths: they are recorded in the metadata, and the file must not name this machine's folders.
-build-demo/tools/sparsepose export --seq sparsepose-demo/runs/sequence --sparse sparsepose-demo/runs/sparse \
-  --prior sparsepose-demo/runs/prior --out "$out" \
+build-demo/tools/sparsepose export --seq sparsepose-demo/runs/ours/seed1/sequence --sparse sparsepose-demo/runs/ours/seed1/sparse \
+  --prior sparsepose-demo/runs/ours/seed1/prior --out "$out" \
   --meta "source_commit=$commit$dirty" \
   --meta "produced_by=bash scripts/make_demo_tracker.sh (sparsepose demo: configs/small.json on the bundled data and split, then sparsepose export)" \
   --meta "licence=trained on AMASS motion capture: AMASS non-commercial licence (data/README.md)"

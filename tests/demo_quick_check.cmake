@@ -1,5 +1,6 @@
-# ctest demo_quick: runs `sparsepose demo --quick --out OUT --force` from the source directory, then checks
-# that the demo wrote every file it promises and that metrics.json has the eval command's keys.
+# ctest demo_quick: runs `sparsepose demo --quick --out OUT --force` (the default rows, 2 seeds each) from the
+# source directory, then checks that the demo wrote every file it promises, that metrics.json has the eval
+# command's keys for every run, and that tables.json holds Tables 1 and 4 with every row's two seeds.
 #   cmake -DTOOL=<sparsepose> -DSRC=<source dir> -DOUT=<output dir> -P demo_quick_check.cmake
 execute_process(COMMAND ${TOOL} demo --quick --force --quiet --out ${OUT} WORKING_DIRECTORY ${SRC}
                 RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
@@ -7,15 +8,40 @@ message("${out}")
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "sparsepose demo --quick exited with ${rc}:\n${err}")
 endif()
-foreach(f demo.json metrics.json dataset/dataset.json dataset/sequences.bin
-          runs/prior/model.safetensors runs/prior_md/model.safetensors runs/sparse/model.safetensors
-          runs/sequence/model.safetensors runs/no_motion_prior/model.safetensors
-          runs/sequence/log.jsonl runs/sequence/curves.svg
-          predictions/sequence/index.json predictions/no_motion_prior/index.json predictions/mean-pose/index.json)
+foreach(f demo.json metrics.json tables.json dataset/dataset.json dataset/sequences.bin runs/prior_md/model.safetensors
+          runs/ours/seed1/prior/model.safetensors runs/ours/seed1/sparse/model.safetensors
+          runs/ours/seed1/sequence/model.safetensors runs/ours/seed2/sequence/model.safetensors
+          runs/no_motion_prior/seed2/sequence/model.safetensors runs/avatarposer/seed1/avatarposer/model.safetensors
+          runs/vaehmd_pose/seed2/model.safetensors runs/vaehmd/seed2/vaehmd/model.safetensors
+          runs/ours/seed1/sequence/log.jsonl runs/ours/seed1/sequence/curves.svg
+          predictions/ours-seed1/index.json predictions/no_motion_prior-seed2/index.json
+          predictions/avatarposer-seed1/index.json predictions/vaehmd-seed2/index.json predictions/mean-pose/index.json)
   if(NOT EXISTS ${OUT}/${f})
     message(FATAL_ERROR "demo --quick did not write ${OUT}/${f}")
   endif()
 endforeach()
+file(READ ${OUT}/tables.json t)
+foreach(table_rows "table1;4" "table4;2")
+  list(GET table_rows 0 table)
+  list(GET table_rows 1 expected)
+  string(JSON n LENGTH "${t}" ${table} rows)
+  if(NOT n EQUAL expected)
+    message(FATAL_ERROR "tables.json: ${table} has ${n} rows, expected ${expected}")
+  endif()
+endforeach()
+string(JSON label GET "${t}" table1 rows 1 label)
+string(JSON seeds LENGTH "${t}" table1 rows 1 seeds)
+string(JSON mean_type TYPE "${t}" table1 rows 1 every_frame mpjpe_cm mean)
+if(NOT label STREQUAL "AvatarPoser" OR NOT seeds EQUAL 2 OR NOT mean_type STREQUAL "NUMBER")
+  message(FATAL_ERROR "tables.json: Table 1 row 2 is '${label}' with ${seeds} seeds and an MPJPE mean of type ${mean_type}")
+endif()
+string(JSON label GET "${t}" table4 rows 1 label)
+if(NOT label STREQUAL "No Motion Prior")
+  message(FATAL_ERROR "tables.json: Table 4 row 2 is '${label}', expected No Motion Prior")
+endif()
+if(NOT out MATCHES "Table 1, ours against the baselines" OR NOT out MATCHES "Table 4, ablations")
+  message(FATAL_ERROR "the demo did not print Tables 1 and 4")
+endif()
 file(GLOB npz ${OUT}/predictions/mean-pose/*.npz)
 list(LENGTH npz n)
 if(n LESS 1)
@@ -23,8 +49,8 @@ if(n LESS 1)
 endif()
 file(READ ${OUT}/metrics.json j)
 string(JSON models LENGTH "${j}" models)
-if(NOT models EQUAL 3)
-  message(FATAL_ERROR "metrics.json has ${models} models, expected 3 (sequence, no_motion_prior, mean-pose)")
+if(NOT models EQUAL 9)
+  message(FATAL_ERROR "metrics.json has ${models} models, expected 9 (4 default rows x 2 seeds, mean-pose)")
 endif()
 math(EXPR last "${models} - 1")
 foreach(i RANGE ${last})

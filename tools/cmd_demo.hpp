@@ -13,17 +13,22 @@ namespace sparsepose::cli {
 inline Command demo_command() {
     Command c;
     c.name = "demo";
-    c.summary = "prepare the bundled data, train every stage, evaluate (Table 1) in one go";
+    c.summary = "prepare the bundled data, train the rows of the paper's Tables 1 and 4, evaluate, print both tables";
     c.help =
-        "usage: sparsepose demo [--out DIR] [--quick] [--force] [--threads N]\n"
-        "                       [--data data] [--split data/splits/default.json] [--config configs/small.json]\n"
+        "usage: sparsepose demo [--out DIR] [--rows default|all|ROW,ROW,...] [--seeds N] [--quick] [--force]\n"
+        "                       [--threads N] [--data data] [--split data/splits/default.json]\n"
+        "                       [--config configs/small.json]\n"
         "\n"
-        "Run from the repository root. Prepares the bundled AMASS data, trains the small configs of the motion\n"
-        "prior, a second prior with another seed (Motion Distance / FID), the sparse encoder, the sequence\n"
-        "model and the No Motion Prior ablation, evaluates them with the mean-pose baseline on the test split\n"
-        "and prints the comparison. Target: 10 minutes on 2 cores (measured: 5.3 min); --quick: the same files\n"
-        "in under a minute.\n"
+        "Run from the repository root. Prepares the bundled AMASS data, trains every requested row of the\n"
+        "paper's Tables 1 and 4 from the small config (each with N seeds, and a second motion prior with its\n"
+        "own seed for Motion Distance / FID), evaluates every run with the mean-pose baseline on the test split\n"
+        "and prints both tables: per row the mean over the seeds and their spread (max - min).\n"
+        "Target for the default rows: 10 minutes on 2 cores after the build.\n"
         "\n"
+        "  --rows SPEC      default: ours, avatarposer, vaehmd, no_motion_prior; all: every row, that is also\n"
+        "                   avatarposer60, vaehmd60 (Table 1) and no_motion_loss, finetuned_prior,\n"
+        "                   different_prior (Table 4); or a comma-separated list of those (ours is always in)\n"
+        "  --seeds N        independently trained runs per row (default 2): seed + 100 (k - 1), k = 1..N\n"
         "  --out DIR        output directory (default ./sparsepose-demo); refused if it exists, unless --force\n"
         "                   (which replaces a previous demo directory only)\n"
         "  --quick          one short epoch per stage (a smoke test; the numbers mean nothing)\n"
@@ -33,13 +38,17 @@ inline Command demo_command() {
         "\n"
         "exit: 0 done (whatever the comparison shows), 2 bad usage or bad input\n";
     c.run = [](const std::vector<std::string>& argv) -> int {
-        Args args(argv, {"out", "threads", "data", "split", "config"}, {"quick", "force", "quiet"});
+        Args args(argv, {"out", "threads", "data", "split", "config", "rows", "seeds"}, {"quick", "force", "quiet"});
         if (!args.positional().empty()) throw UsageError("unexpected argument '" + args.positional()[0] + "'");
         demo::DemoRequest q;
         q.out_dir = args.value_or("out", q.out_dir);
         q.data_dir = args.value_or("data", q.data_dir);
         q.split = args.value_or("split", q.split);
         q.config = args.value_or("config", q.config);
+        q.rows = demo::parse_demo_rows(args.value_or("rows", "default"));
+        const long long seeds = args.integer("seeds", 2);
+        if (seeds < 1 || seeds > 20) throw UsageError("--seeds must be between 1 and 20");
+        q.seeds = static_cast<int>(seeds);
         q.quick = args.flag("quick");
         q.force = args.flag("force");
         q.progress = !args.flag("quiet");

@@ -1,67 +1,222 @@
 #pragma once
-// The demo: the whole pipeline on the bundled data, in-process, through the same library functions
-// `sparsepose prepare`, `sparsepose train` and `sparsepose eval` use:
-//   1. prepare data/ with data/splits/default.json               -> OUT/dataset/
-//   2. train (configs/small.json): prior, a second prior (seed + 1, for Motion Distance / FID), the sparse
-//      encoder, the sequence model, and the No Motion Prior ablation (model/ablations.hpp: no motion
-//      embedding and no motion loss, as configs/small_no_motion_prior.json)   -> OUT/runs/<name>/
-//   3. evaluate sequence, no_motion_prior and the mean-pose baseline on the test split
-//      -> the Table-1-style comparison on stdout, OUT/metrics.json, OUT/predictions/<model>/
+// The demo: the paper's Tables 1 and 4 on the bundled data, in-process, through the same library
+// functions `sparsepose prepare`, `sparsepose train` and `sparsepose eval` use:
+//   1. prepare data/ with data/splits/default.json                          -> OUT/dataset/
+//   2. train every requested row (demo_rows: Table 1's ours, AvatarPoser (-60), VAE-HMD (-60); Table 4's
+//      ablations) from the given config (configs/small.json) and its row variants (model/table1_rows.hpp,
+//      model/ablations.hpp), each with --seeds N seeds, plus a second prior (its own seed) for Motion
+//      Distance / FID                                                        -> OUT/runs/<row>/seed<k>/<stage>/
+//      Rows of one seed share what the paper's rows share: the ablations that change only the sequence
+//      stage (no_motion_loss, finetuned_prior) start from that seed's prior and sparse encoder of ours;
+//      vaehmd and vaehmd60 share that seed's pose VAE.
+//   3. evaluate every run on the test split (the mean-pose baseline beside them), then print Tables 1 and 4:
+//      per row the mean over its seeds and their spread (eval/paper_tables.hpp)
+//      -> stdout, OUT/metrics.json (every run), OUT/tables.json (the tables), OUT/predictions/<run>/
+// Every row is trained the same way: the stage blocks of one config, the checkpoint with the best
+// validation loss kept (train.*.keep), the same augmentation; one exception: With Finetuned Motion Prior,
+// whose steps cost about 60 times more, sees every 10th sequence window (kFinetunedStrideFactor). Seed k of a row trains with the config's
+// seed + 100 (k - 1); the second prior with the config's seed + 1.
 // --quick: the same files from 1 epoch of every stage over every 30th window (a smoke test).
-// Measured on the 2-core VM at 1 thread (the default) beside a one-core build: the demo 320.6 s, --quick
-// 27.5 s (48 s beside a 2-thread build).
 // `sparsepose demo` is this call.
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <set>
 #include <string>
+#include <vector>
 
 #include "data/prepare.hpp"
 #include "eval/comparison.hpp"
+#include "eval/paper_tables.hpp"
 #include "model/ablations.hpp"
+#include "model/table1_rows.hpp"
 #include "train/train.hpp"
 
 namespace sparsepose::demo {
 
 inline constexpr const char* kDemoMarker = "demo.json";
+inline constexpr const char* kTablesFile = "tables.json";
+
+// Every row the demo can train, in the order of the tables (Table 1, then Table 4 without its first row).
+inline const std::vector<std::string>& demo_rows() {
+    static const std::vector<std::string> rows = {"ours",          "avatarposer",    "avatarposer60",  "vaehmd",
+                                                  "vaehmd60",      "no_motion_prior", "no_motion_loss", "finetuned_prior",
+                                                  "different_prior"};
+    return rows;
+}
+// The rows of the plain demo: ours, the paper's two baselines at their published windows, and the one
+// ablation that removes the motion prior.
+inline std::vector<std::string> default_demo_rows() { return {"ours", "avatarposer", "vaehmd", "no_motion_prior"}; }
+
+inline bool is_table1_row(const std::string& row) {
+    for (const auto& r : model::table1_rows())
+        if (r == row) return true;
+    return false;
+}
+inline std::string row_label(const std::string& row) {
+    return is_table1_row(row) ? model::table1_label(row) : model::ablation_label(row);
+}
+
+// "all" | "default" | a comma-separated list of demo_rows() -> the rows in table order ("ours" is always
+// trained: both tables compare against it).
+inline std::vector<std::string> parse_demo_rows(const std::string& spec) {
+    if (spec == "all") return demo_rows();
+    if (spec == "default") return default_demo_rows();
+    std::set<std::string> asked{"ours"};
+    size_t start = 0;
+    while (start <= spec.size()) {
+        const size_t comma = spec.find(',', start);
+        const std::string name = spec.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+        bool known = false;
+        for (const auto& r : demo_rows()) known = known || r == name;
+        if (!known) {
+            std::string all;
+            for (const auto& r : demo_rows()) all += (all.empty() ? "" : ", ") + r;
+            fail("demo: --rows: unknown row '", name, "' (expected all, default or a comma-separated list of ", all, ")");
+        }
+        asked.insert(name);
+        if (comma == std::string::npos) break;
+        start = comma + 1;
+    }
+    std::vector<std::string> rows;
+    for (const auto& r : demo_rows())
+        if (asked.count(r)) rows.push_back(r);
+    return rows;
+}
+
+// The config a row trains with: "base" (the given config) or a variant of it.
+inline std::string row_config_key(const std::string& row) {
+    if (row == "ours" || row == "avatarposer" || row == "vaehmd") return "base";
+    return row;
+}
+
+// The seed of a row's k-th run (k from 1) and of the Motion Distance prior.
+inline uint64_t row_seed(uint64_t config_seed, int k) { return config_seed + 100u * static_cast<uint64_t>(k - 1); }
+inline uint64_t motion_distance_seed(uint64_t config_seed) { return config_seed + 1u; }
+
+// One `sparsepose train` run of the plan.
+struct PlannedTrainRun {
+    std::string dir;     // relative to OUT/runs
+    std::string stage;   // the CLI's stage name (train::parse_stage)
+    std::string config;  // a row_config_key
+    std::string prior, sparse;  // dirs of earlier runs of the plan ("" = none)
+    uint64_t seed = 0;
+};
+// One evaluated run: row, seed index, the run dir (relative to OUT/runs), its name in the eval output.
+struct PlannedEvalRun {
+    std::string row;
+    int seed_index = 1;
+    std::string dir, name;
+};
+struct DemoPlan {
+    std::vector<PlannedTrainRun> train;  // in dependency order, each run once
+    std::vector<PlannedEvalRun> eval;    // row-major, seeds within a row
+    std::set<std::string> configs;       // the config keys the plan uses
+};
+
+// The training and evaluation runs of `rows` x `seeds` (plus the Motion Distance prior "prior_md").
+inline DemoPlan demo_plan(const std::vector<std::string>& rows, int seeds, uint64_t config_seed) {
+    if (seeds < 1) fail("demo: --seeds must be >= 1, got ", seeds);
+    DemoPlan p;
+    std::set<std::string> planned;
+    auto add = [&](const std::string& dir, const char* stage, const std::string& config, const std::string& prior,
+                   const std::string& sparse, uint64_t seed) {
+        if (planned.insert(dir).second) p.train.push_back({dir, stage, config, prior, sparse, seed});
+        p.configs.insert(config);
+        return dir;
+    };
+    add("prior_md", "prior", "base", "", "", motion_distance_seed(config_seed));
+    for (const auto& row : rows) {
+        for (int k = 1; k <= seeds; ++k) {
+            const uint64_t seed = row_seed(config_seed, k);
+            const std::string sk = "/seed" + std::to_string(k);
+            const std::string cfg = row_config_key(row);
+            // ours of this seed: the prior and sparse encoder the sequence-stage ablations start from
+            auto ours_upstream = [&](std::string& prior, std::string& sparse) {
+                prior = add("ours" + sk + "/prior", "prior", "base", "", "", seed);
+                sparse = add("ours" + sk + "/sparse", "sparse", "base", prior, "", seed);
+            };
+            std::string prior, sparse, evaluated;
+            if (row == "ours" || row == "finetuned_prior") {
+                ours_upstream(prior, sparse);
+                evaluated = add(row + sk + "/sequence", "seq", cfg, prior, sparse, seed);
+            } else if (row == "no_motion_loss") {  // no motion loss: the prior is not needed
+                ours_upstream(prior, sparse);
+                evaluated = add(row + sk + "/sequence", "seq", cfg, "", sparse, seed);
+            } else if (row == "no_motion_prior") {
+                evaluated = add(row + sk + "/sequence", "seq", cfg, "", "", seed);
+            } else if (row == "different_prior") {
+                prior = add(row + sk + "/prior", "prior", cfg, "", "", seed);
+                sparse = add(row + sk + "/sparse", "sparse", cfg, prior, "", seed);
+                evaluated = add(row + sk + "/sequence", "seq", cfg, prior, sparse, seed);
+            } else if (row == "avatarposer" || row == "avatarposer60") {
+                evaluated = add(row + sk + "/avatarposer", "avatarposer", cfg, "", "", seed);
+            } else if (row == "vaehmd" || row == "vaehmd60") {
+                prior = add("vaehmd_pose" + sk, "vaehmd-pose", "base", "", "", seed);
+                evaluated = add(row + sk + "/vaehmd", "vaehmd", cfg, prior, "", seed);
+            } else {
+                fail("demo: no plan for row '", row, "'");
+            }
+            p.eval.push_back({row, k, evaluated, row + "-seed" + std::to_string(k)});
+        }
+    }
+    return p;
+}
 
 struct DemoRequest {
     std::string out_dir = "sparsepose-demo";
     std::string data_dir = "data";
     std::string split = "data/splits/default.json";
     std::string config = "configs/small.json";
+    std::vector<std::string> rows = default_demo_rows();
+    int seeds = 2;
     bool quick = false, force = false, progress = true;
     std::ostream* out = &std::cout;
 };
 
+// The demo's With Finetuned Motion Prior row sees every 10th of the other rows' sequence windows.
+inline constexpr int kFinetunedStrideFactor = 10;
+
 namespace detail {
 
-// The demo's stage configs: the given config as is (+ quick caps), and its No Motion Prior variant.
-inline nlohmann::json demo_config_json(const std::string& path, bool quick, bool no_motion_prior) {
+inline nlohmann::json read_json_file(const std::string& path) {
     nlohmann::json j;
-    {
-        std::ifstream in(path);
-        if (!in) fail("demo: cannot open the config ", path);
-        try {
-            in >> j;
-        } catch (const std::exception& e) {
-            fail("demo: ", path, " is not valid JSON (", e.what(), ")");
-        }
+    std::ifstream in(path);
+    if (!in) fail("demo: cannot open the config ", path);
+    try {
+        in >> j;
+    } catch (const std::exception& e) {
+        fail("demo: ", path, " is not valid JSON (", e.what(), ")");
     }
-    // Table 4's No Motion Prior row exactly as configs/<size>_no_motion_prior.json: no embedding, no motion loss.
-    if (no_motion_prior) j = model::ablation_config(j, "no_motion_prior");
+    return j;
+}
+
+// The config of one row variant: the given config changed as model/table1_rows.hpp or model/ablations.hpp
+// say (exactly as the shipped configs/<size>_<row>.json), plus the quick caps.
+inline nlohmann::json demo_config_json(const std::string& path, const std::string& key, bool quick) {
+    nlohmann::json j = read_json_file(path);
+    if (key != "base") j = is_table1_row(key) ? model::table1_config(j, key) : model::ablation_config(j, key);
+    if (key == "finetuned_prior" && !quick) {
+        // Each of its steps runs the sparse encoder for every frame of every window (60 x the encoder work of
+        // a sparse-stage step, no latent cache): over all the windows of the other rows it would take hours
+        // on 2 cores, so the demo trains it on every kFinetunedStrideFactor-th of their windows.
+        nlohmann::json& st = j["train"]["sequence"];
+        st["window_stride"] = st.value("window_stride", 1) * kFinetunedStrideFactor;
+    }
     if (quick) {
-        for (const char* s : {"prior", "sparse", "sequence"}) {
-            nlohmann::json& st = j["train"][s];
-            st["epochs"] = 1;
-            st["window_stride"] = 30;
-            st["validate"] = false;
-            st["keep"] = "last";  // no validation to choose by
-            if (std::string(s) == "sequence") st["latent_yaw_copies"] = 1;
-        }
+        if (j.contains("train") && j["train"].is_object())
+            for (auto& [name, st] : j["train"].items()) {
+                st["epochs"] = 1;
+                st["window_stride"] = 30;
+                st["validate"] = false;
+                st["keep"] = "last";  // no validation to choose by
+                if (name == "sequence") st["latent_yaw_copies"] = 1;
+            }
         j["name"] = j.value("name", std::string("config")) + "-quick";
     }
     model::parse_config(j, path);  // validate before anything runs
@@ -84,6 +239,13 @@ inline void run_demo(const DemoRequest& q) {
     for (const auto& [what, p] : {std::pair<const char*, std::string>{"--data", q.data_dir}, {"--split", q.split}, {"--config", q.config}})
         if (!fs::exists(p))
             fail("demo: ", what, " ", p, " does not exist (run the demo from the repository root, or give ", what, ")");
+    if (q.rows.empty() || q.rows.front() != "ours") fail("demo: the rows must start with ours (parse_demo_rows)");
+    const model::Config given = model::read_config(q.config);
+    const DemoPlan plan = demo_plan(q.rows, q.seeds, given.seed);
+    // Every variant config is made and validated before anything is written.
+    std::map<std::string, nlohmann::json> config_json;
+    for (const auto& key : plan.configs) config_json[key] = detail::demo_config_json(q.config, key, q.quick);
+
     // The output directory: refused when it exists, unless --force (then only a previous demo's is deleted).
     if (fs::exists(q.out_dir)) {
         if (!q.force) fail("demo: ", q.out_dir, " already exists; use --force to replace it, or --out DIR");
@@ -97,17 +259,22 @@ inline void run_demo(const DemoRequest& q) {
     fs::create_directories(q.out_dir + "/runs");
     const std::string O = q.out_dir;
     nlohmann::json marker = {{"format", "sparsepose-demo"},
-                             {"version", 1},
+                             {"version", 2},
                              {"quick", q.quick},
                              {"data", q.data_dir},
                              {"split", q.split},
                              {"config", q.config},
+                             {"rows", q.rows},
+                             {"seeds", q.seeds},
                              {"threads", num_threads()},
                              {"licence",
                               "the bundled motion data are AMASS / CMU / ACCAD and other AMASS subsets under the AMASS "
                               "non-commercial licence; the weights trained on them carry it too (data/README.md)"}};
     detail::write_json_file(O + "/" + kDemoMarker, marker);
-    out << "sparsepose demo" << (q.quick ? " --quick" : "") << ": " << num_threads() << " thread(s), output in " << O << "/\n";
+    std::string row_list;
+    for (const auto& r : q.rows) row_list += (row_list.empty() ? "" : ", ") + r;
+    out << "sparsepose demo" << (q.quick ? " --quick" : "") << ": rows " << row_list << "; " << q.seeds << " seed(s) each; "
+        << num_threads() << " thread(s), output in " << O << "/\n";
 
     // 1. prepare
     out << "\n[1/3] prepare " << q.data_dir << " (" << q.split << ")\n" << std::flush;
@@ -119,55 +286,48 @@ inline void run_demo(const DemoRequest& q) {
         << std::defaultfloat;
 
     // 2. train
-    const std::string cfg = O + "/configs/" + fs::path(q.config).stem().string() + (q.quick ? "-quick" : "") + ".json";
-    const std::string cfg_nomp = O + "/configs/" + fs::path(q.config).stem().string() + (q.quick ? "-quick" : "") +
-                                 "-no-motion-prior.json";
-    detail::write_json_file(cfg, detail::demo_config_json(q.config, q.quick, false));
-    detail::write_json_file(cfg_nomp, detail::demo_config_json(q.config, q.quick, true));
-    const model::Config base = model::read_config(cfg);
-    struct StageRun {
-        const char* name;
-        train::Stage stage;
-        std::string config, prior, sparse;
-        std::optional<uint64_t> seed;
-    };
+    const std::string stem = fs::path(q.config).stem().string() + (q.quick ? "-quick" : "");
+    std::map<std::string, std::string> config_path;
+    for (const auto& [key, j] : config_json) {
+        config_path[key] = O + "/configs/" + stem + (key == "base" ? "" : "-" + key) + ".json";
+        detail::write_json_file(config_path[key], j);
+    }
     const std::string R = O + "/runs/";
-    const std::vector<StageRun> runs = {
-        {"prior", train::Stage::prior, cfg, "", "", std::nullopt},
-        {"prior_md", train::Stage::prior, cfg, "", "", base.seed + 1},
-        {"sparse", train::Stage::sparse, cfg, R + "prior", "", std::nullopt},
-        {"sequence", train::Stage::sequence, cfg, R + "prior", R + "sparse", std::nullopt},
-        {"no_motion_prior", train::Stage::sequence, cfg_nomp, "", "", std::nullopt},
-    };
     nlohmann::json timings = nlohmann::json::object();
-    int k = 0;
-    for (const auto& s : runs) {
+    size_t k = 0;
+    for (const auto& s : plan.train) {
         ++k;
-        out << "\n[2/3] train " << s.name << " (" << train::stage_name(s.stage) << " stage, " << k << "/" << runs.size()
-            << ")\n" << std::flush;
+        out << "\n[2/3] train " << s.dir << " (" << s.stage << " stage, seed " << s.seed << ", " << k << "/"
+            << plan.train.size() << ")\n" << std::flush;
         train::TrainOptions o;
-        o.stage = s.stage;
-        o.config_path = s.config;
+        o.stage = train::parse_stage(s.stage);
+        o.config_path = config_path.at(s.config);
         o.data_dir = O + "/dataset";
-        o.out_dir = R + s.name;
-        o.prior_dir = s.prior;
-        o.sparse_dir = s.sparse;
+        o.out_dir = R + s.dir;
+        o.prior_dir = s.prior.empty() ? "" : R + s.prior;
+        o.sparse_dir = s.sparse.empty() ? "" : R + s.sparse;
         o.seed = s.seed;
         o.progress = q.progress;
         o.out = &out;
+        fs::create_directories(fs::path(o.out_dir).parent_path());
         const auto ts = std::chrono::steady_clock::now();
         const train::TrainResult tr = train::run(o);
-        if (!tr.loop.finished) fail("demo: training ", s.name, " did not finish");
+        if (!tr.loop.finished) fail("demo: training ", s.dir, " did not finish");
         const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count();
-        timings[s.name] = secs;
-        out << "  " << s.name << ": " << tr.loop.steps << " steps in " << std::fixed << std::setprecision(1) << secs << " s -> "
+        timings[s.dir] = secs;
+        out << "  " << s.dir << ": " << tr.loop.steps << " steps in " << std::fixed << std::setprecision(1) << secs << " s -> "
             << tr.loop.model_path << "\n" << std::defaultfloat;
     }
 
     // 3. evaluate
     out << "\n[3/3] evaluate on the test split\n" << std::flush;
     eval::EvalRequest e;
-    e.runs = {R + "sequence", R + "no_motion_prior", eval::kMeanPoseRun};
+    for (const auto& r : plan.eval) {
+        e.runs.push_back(R + r.dir);
+        e.names.push_back(r.name);
+    }
+    e.runs.push_back(eval::kMeanPoseRun);
+    e.names.push_back("mean-pose");
     e.data_dir = O + "/dataset";
     e.md_encoder = R + "prior_md";
     e.motion_stride = q.quick ? 10 : 2;
@@ -176,16 +336,43 @@ inline void run_demo(const DemoRequest& q) {
     e.progress = q.progress;
     e.out = &out;
     const auto te = std::chrono::steady_clock::now();
-    eval::run_eval(e);
+    const std::vector<eval::ModelResult> results = eval::run_eval(e);
     timings["eval"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - te).count();
+
+    // The tables: rows in table order, each with its seeds.
+    std::vector<eval::PaperTableRow> table1, table4;
+    for (const auto& row : q.rows) {
+        eval::PaperTableRow t{row, row_label(row), {}};
+        for (size_t i = 0; i < plan.eval.size(); ++i)
+            if (plan.eval[i].row == row) t.seeds.push_back(&results[i]);
+        if (row == "ours" || is_table1_row(row)) table1.push_back(t);
+        if (row == "ours" || !is_table1_row(row)) table4.push_back(t);
+    }
+    table1.push_back({"mean-pose", "Mean pose (not in the paper)", {&results.back()}});
+    nlohmann::json tables = {{"format", "sparsepose-demo-tables"},
+                             {"version", 1},
+                             {"seeds", q.seeds},
+                             {"spread", "max - min over the seeds"},
+                             {"table1", eval::paper_table_json(table1)},
+                             {"table4", eval::paper_table_json(table4)}};
+    detail::write_json_file(O + "/" + kTablesFile, tables);
+    for (const bool full : {false, true}) {
+        out << "\n";
+        eval::print_paper_table(out, "Table 1, ours against the baselines", table1, full);
+        if (table4.size() > 1) {
+            out << "\n";
+            eval::print_paper_table(out, "Table 4, ablations", table4, full);
+        }
+    }
     timings["total"] = elapsed();
     marker["seconds"] = timings;
     detail::write_json_file(O + "/" + kDemoMarker, marker);
 
     out << "\nDone in " << std::fixed << std::setprecision(1) << elapsed() << " s. Everything is in " << O << "/:\n"
-        << "  metrics.json            the table above as JSON (every frame: \"metrics\"; full history: \"full_history\")\n"
-        << "  predictions/<model>/    predicted and true motion of every test sequence (docs/predictions_format.md)\n"
-        << "  runs/<run>/             weights (model.safetensors), log.jsonl, curves.svg, config.json, run.json\n"
+        << "  tables.json             Tables 1 and 4 as JSON (per row: mean, spread and every seed's value)\n"
+        << "  metrics.json            every run's metrics (every frame: \"metrics\"; full history: \"full_history\")\n"
+        << "  predictions/<run>/      predicted and true motion of every test sequence (docs/predictions_format.md)\n"
+        << "  runs/<row>/seed<k>/     weights (model.safetensors, best.json), log.jsonl, curves.svg, config.json, run.json\n"
         << "  dataset/                the prepared dataset;  configs/  the configs used;  demo.json  timings\n"
         << "The bundled data and the weights trained on them carry the AMASS non-commercial licence.\n"
         << std::defaultfloat;
