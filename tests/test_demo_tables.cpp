@@ -151,3 +151,18 @@ TEST_CASE("Table 1 variants: the 60-frame rows set the baseline's window, the ot
                       doctest::Contains("no model.vaehmd block"));
     CHECK_THROWS_WITH(model::table1_label("avatarposer80"), doctest::Contains("unknown Table 1 row"));
 }
+
+TEST_CASE("shipped Table 1 variant configs = table1_config of configs/small.json and configs/paper.json") {
+    for (const std::string size : {"small", "paper"}) {
+        const std::string base_path = sparsepose_test::source_dir().string() + "/configs/" + size + ".json";
+        const nlohmann::json base = nlohmann::json::parse(std::ifstream(base_path));
+        for (const std::string row : {"avatarposer60", "vaehmd60"}) {
+            const std::string path = sparsepose_test::source_dir().string() + "/configs/" + size + "_" + row + ".json";
+            INFO(path);
+            const nlohmann::json shipped = nlohmann::json::parse(std::ifstream(path));
+            CHECK(shipped == model::table1_config(base, row));
+            const model::Config c = model::read_config(path);  // parses and validates
+            CHECK(c.name == size + "_" + row);
+        }
+    }
+}
