@@ -84,7 +84,7 @@ sparsepose_add_test(tests_data AREA HALF a SOURCES test_data_amass.cpp test_data
                     test_data_sparse_signals.cpp test_data_bad_input.cpp test_data_split_folders.cpp)
 sparsepose_add_test(tests_model AREA HALF b SOURCES test_model.cpp test_eval.cpp test_eval_evaluate.cpp test_train.cpp
                     test_train_run_safety.cpp test_model_ablations.cpp test_eval_kinetic.cpp
-                    test_eval_geometric.cpp)
+                    test_eval_geometric.cpp test_model_avatarposer.cpp)
 sparsepose_add_test(tests_runtime AREA HALF a SOURCES test_runtime_pipeline.cpp test_runtime_tracker.cpp
                     test_runtime_c_api.cpp test_runtime_tracker_timing.cpp test_runtime_calibrate.cpp
                     test_runtime_viewer_inputs.cpp)
@@ -92,7 +92,7 @@ if(TARGET tests_runtime)
   target_link_libraries(tests_runtime PRIVATE sparsepose_c)  # the C API test
 endif()
 sparsepose_add_test(tests_tools AREA HALF b SOURCES test_cmd_fk.cpp test_cmd_track.cpp test_cmd_devices.cpp
-                    test_fixtures_tool.cpp test_repo_citations.cpp test_repo_csharp.cpp)
+                    test_fixtures_tool.cpp test_repo_citations.cpp test_repo_csharp.cpp test_cmd_avatarposer.cpp)
 # Training runs and the full copies beside the repository: Release builds only.
 sparsepose_add_test(tests_long SOURCES test_train_long.cpp test_model_paper.cpp test_data_amass_shared.cpp
                     test_cmd_track_eval.cpp LABELS long)

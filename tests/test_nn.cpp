@@ -506,10 +506,13 @@ TEST_CASE("inference under NoGradGuard records nothing on the tape; with grad mo
     Tape<float>::active().clear();
 }
 
-// Expected values: the same layer's full forward (and its gradients), restricted to the first rows.
-TEST_CASE("transformer encoder forward_first equals the first rows of forward, values and gradients") {
+// Expected values: the same layer's full forward (and its gradients), restricted to the first (forward_first)
+// or the last (forward_last) rows.
+TEST_CASE("transformer encoder forward_first / forward_last equal those rows of forward, values and gradients") {
+    for (bool last : {false, true})
     for (bool norm_first : {false, true})
         for (bool padded : {false, true}) {
+            CAPTURE(last);
             CAPTURE(norm_first);
             CAPTURE(padded);
             ParameterStore<double> store;
@@ -532,7 +535,8 @@ TEST_CASE("transformer encoder forward_first equals the first rows of forward, v
             auto run = [&](bool first) {
                 store.zero_grad();
                 Var<double> x = Var<double>::leaf(x0.clone());
-                Var<double> y = first ? enc.forward_first(x, 2, mask) : slice(enc.forward(x, mask), 1, 0, 2);
+                Var<double> y = first ? (last ? enc.forward_last(x, 2, mask) : enc.forward_first(x, 2, mask))
+                                      : slice(enc.forward(x, mask), 1, last ? 7 : 0, last ? 9 : 2);
                 backward(y, up);
                 return std::make_tuple(y.value().clone(), x.grad().clone(), store.grads().clone());
             };
@@ -555,5 +559,7 @@ TEST_CASE("transformer encoder forward_first equals the first rows of forward, v
     AttentionMask<float> causal;
     causal.causal = true;
     CHECK_THROWS_WITH_AS(layer.forward_first(x, 1, causal), doctest::Contains("key padding mask only"), Error);
+    CHECK_THROWS_WITH_AS(layer.forward_last(x, 0), doctest::Contains("forward_last needs 1 <= rows <= T = 3, got 0"), Error);
+    CHECK_THROWS_WITH_AS(layer.forward_last(x, 1, causal), doctest::Contains("key padding mask only"), Error);
 }
 }  // namespace test_nn

@@ -1,5 +1,5 @@
 #pragma once
-// sparsepose eval: trained sequence-stage runs (and the mean-pose baseline) on the test split of a prepared
+// sparsepose eval: trained sequence-stage runs, AvatarPoser runs (and the mean-pose baseline) on the test split of a prepared
 // dataset -> a Table-1-style comparison on stdout, the metrics JSON, optionally every predicted motion.
 // The work is eval::run_eval (eval/comparison.hpp); this file parses the arguments.
 #include <sparsepose/core/parallel.hpp>
@@ -14,7 +14,7 @@ namespace sparsepose::cli {
 inline Command eval_command() {
     Command c;
     c.name = "eval";
-    c.summary = "evaluate trained runs and the mean-pose baseline on a test split (Table 1)";
+    c.summary = "evaluate trained runs (ours, AvatarPoser) and the mean-pose baseline on a test split (Table 1)";
     c.help =
         "usage: sparsepose eval --run RUN_DIR [--run RUN_DIR ...] --data DIR [--split test]\n"
         "                       [--md-encoder PRIOR_RUN] [--md-stride 1] [--sparse SPARSE_RUN]\n"
@@ -30,13 +30,16 @@ inline Command eval_command() {
         "  --run R          a finished sequence-stage run directory (`sparsepose train seq`; its name is the\n"
         "                   directory name), or baseline:mean-pose: the mean training pose (mean local\n"
         "                   rotations of the train split, Gram-Schmidt; the root's heading follows the headset)\n"
-        "                   with the root placed so that the head joint sits at the tracked head. Repeatable.\n"
+        "                   with the root placed so that the head joint sits at the tracked head; or a finished\n"
+        "                   `sparsepose train avatarposer` run (recognised by its model kind): frame t from the last\n"
+        "                   model.avatarposer.window frames of X, padded by repeating the first frame (fp32 only).\n"
+        "                   Repeatable.\n"
         "  --data DIR       a prepared dataset (`sparsepose prepare`)\n"
         "  --split S        train | validation | test (default test)\n"
         "  --md-encoder R   a second prior run (another seed or config) whose full motion encoder gives\n"
         "                   Motion Distance and the FID; without it both are n/a\n"
         "  --md-stride K    encode the windows ending at every K-th frame (default 1)\n"
-        "  --sparse R       the sparse encoder run for every run (default: the one in RUN_DIR/run.json)\n"
+        "  --sparse R       the sparse encoder run for every sequence run (default: the one in RUN_DIR/run.json)\n"
         "  --json FILE      write {\"models\": [{\"name\", \"frames\", \"metrics\": {...}, \"full_history\": {...}}]}\n"
         "                   (null where a metric is not available)\n"
         "  --save-predictions DIR   per model DIR/<model>/<i>_<sequence>.npz with the predicted and true local\n"

@@ -1,5 +1,5 @@
 #pragma once
-// sparsepose train prior|sparse|seq: one training stage (include/sparsepose/train/train.hpp).
+// sparsepose train prior|sparse|seq|avatarposer: one training stage (include/sparsepose/train/train.hpp).
 #include <cstdio>
 #include <iostream>
 #include <sparsepose/train/train.hpp>
@@ -11,9 +11,9 @@ namespace sparsepose::cli {
 inline Command train_command() {
     Command c;
     c.name = "train";
-    c.summary = "train a stage: the motion prior, the sparse encoder or the sequence model";
+    c.summary = "train a stage: the motion prior, the sparse encoder, the sequence model, or the AvatarPoser baseline";
     c.help =
-        "usage: sparsepose train prior|sparse|seq --config CFG.json --data DIR --out RUN_DIR\n"
+        "usage: sparsepose train prior|sparse|seq|avatarposer --config CFG.json --data DIR --out RUN_DIR\n"
         "                        [--prior RUN_DIR] [--sparse RUN_DIR] [--clip FILE] [--resume] [--force]\n"
         "                        [--threads N] [--seed N] [--max-steps N] [--quiet]\n"
         "\n"
@@ -23,6 +23,9 @@ inline Command train_command() {
         "  seq     the LSTM sequence model (Eq. 15) with the prior and the sparse encoder frozen\n"
         "          (--prior for the motion loss, --sparse for the motion embeddings; the No Motion Prior\n"
         "          ablation is a config with model.sequence.motion_embedding false and needs no --sparse)\n"
+        "  avatarposer  the AvatarPoser baseline of Table 1 (a transformer over the last\n"
+        "          model.avatarposer.window frames of X; needs no other run; the config's model.avatarposer\n"
+        "          and train.avatarposer blocks; evaluated by `sparsepose eval --run RUN_DIR` like seq runs)\n"
         "\n"
         "  --config FILE    run config (configs/tiny.json, small.json, paper.json)\n"
         "  --data DIR       a prepared dataset (sparsepose prepare)\n"
@@ -43,16 +46,17 @@ inline Command train_command() {
         "  sparsepose train sparse --config configs/small.json --data prepared --out runs/sparse --prior runs/prior\n"
         "  sparsepose train seq    --config configs/small.json --data prepared --out runs/seq \\\n"
         "                          --prior runs/prior --sparse runs/sparse\n"
+        "  sparsepose train avatarposer --config configs/small.json --data prepared --out runs/avatarposer\n"
         "\n"
         "exit: 0 trained (or stopped at --max-steps), 2 bad usage or bad input\n";
     c.run = [](const std::vector<std::string>& argv) -> int {
         Args args(argv, {"config", "data", "out", "prior", "sparse", "clip", "threads", "seed", "max-steps"},
                   {"resume", "force", "quiet"});
-        if (args.positional().empty()) throw UsageError("missing the stage (prior, sparse or seq)");
+        if (args.positional().empty()) throw UsageError("missing the stage (prior, sparse, seq or avatarposer)");
         if (args.positional().size() > 1) throw UsageError("unexpected argument '" + args.positional()[1] + "'");
         const std::string s = args.positional()[0];
-        if (s != "prior" && s != "sparse" && s != "seq")
-            throw UsageError("unknown stage '" + s + "' (expected prior, sparse or seq)");
+        if (s != "prior" && s != "sparse" && s != "seq" && s != "avatarposer")
+            throw UsageError("unknown stage '" + s + "' (expected prior, sparse, seq or avatarposer)");
         train::TrainOptions o;
         o.stage = train::parse_stage(s);
         o.config_path = args.required("config");

@@ -6,6 +6,9 @@
 // "inputs.sparse" path of RUN_DIR/run.json (as given to `sparsepose train seq --sparse`; tried as given,
 // then relative to RUN_DIR's parent), checked against the "sparse_model_crc32" of the run's weights; or
 // EvalRequest::sparse_dir for every run. kMeanPoseRun is the mean-pose baseline (model/baselines.hpp).
+// A finished `train avatarposer` run (RUN_DIR/model.safetensors of kind avatarposer, recognised by that
+// kind) is the AvatarPoser baseline, evaluated causally by eval/avatarposer_predictor.hpp (no sparse run;
+// fp32 only: the tracker's per-frame path has the sequence model alone).
 // Every run is evaluated causally by eval::evaluate (evaluate.hpp); the results are printed as tables
 // (rows = models, columns = the metrics of docs/metrics.md), and optionally written as the metrics JSON
 // and as prediction files (predictions_writer.hpp).
@@ -26,6 +29,7 @@
 #include "../model/model_io.hpp"
 #include "../train/run_dir.hpp"
 #include "../train/sequence_run.hpp"
+#include "avatarposer_predictor.hpp"
 #include "evaluate.hpp"
 #include "pipeline_predictor.hpp"
 #include "predictions_writer.hpp"
@@ -82,6 +86,28 @@ inline LoadedRun load_sequence_run(const std::string& run_dir, const std::string
         model::load_model(files.sparse->path, *r.sparse);
     }
     r.predictor = std::make_unique<SequenceModelPredictor<float>>(*r.seq, r.sparse.get(), files.seq.config.window);
+    return r;
+}
+
+// The model kind of a run directory's model.safetensors ("" when it has none: the run loaders then say why).
+inline std::string run_model_kind(const std::string& run_dir) {
+    const std::string path = run_dir + "/" + train::kModelFile;
+    if (!std::filesystem::is_regular_file(path)) return "";
+    return model::weights_kind(io::weights_info(io::SafetensorsFile::open(path)));
+}
+
+// A loaded AvatarPoser run and its predictor.
+struct LoadedAvatarPoser {
+    std::unique_ptr<model::AvatarPoser<float>> model;
+    std::unique_ptr<AvatarPoserPredictor<float>> predictor;
+};
+
+inline LoadedAvatarPoser load_avatarposer_run(const std::string& run_dir) {
+    const train::RunModel run = train::open_run(run_dir, train::Stage::avatarposer, "--run");
+    LoadedAvatarPoser r;
+    r.model = std::make_unique<model::AvatarPoser<float>>(run.config);
+    model::load_model(run.path, *r.model);
+    r.predictor = std::make_unique<AvatarPoserPredictor<float>>(*r.model);
     return r;
 }
 
@@ -182,6 +208,14 @@ inline std::vector<ModelResult> run_eval(const EvalRequest& q) {
         if (q.runs[i] == kMeanPoseRun) {
             const model::MeanPoseBaseline b = model::MeanPoseBaseline::fit(ds.load_split("train"));
             Predictor p = [&b](const EvalSequence& s) { return b.predict(s.sparse); };
+            r = evaluate(names[i], p, seqs, skeleton, opt);
+        } else if (detail::run_model_kind(q.runs[i]) == model::AvatarPoser<float>::kKind) {
+            if (q.precision != kernels::Precision::fp32)
+                fail("eval: --precision ", kernels::precision_name(q.precision), " runs the tracker's per-frame path, which has "
+                     "the sequence model only; the AvatarPoser run ", q.runs[i], " evaluates in fp32 (drop --precision)");
+            const detail::LoadedAvatarPoser ap = detail::load_avatarposer_run(q.runs[i]);
+            const AvatarPoserPredictor<float>* pp = ap.predictor.get();
+            Predictor p = [pp](const EvalSequence& s) { return (*pp)(s); };
             r = evaluate(names[i], p, seqs, skeleton, opt);
         } else {
             const detail::LoadedRun lr = detail::load_sequence_run(q.runs[i], q.sparse_dir);

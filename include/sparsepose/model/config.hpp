@@ -10,7 +10,9 @@
 //                "prior":  {"d_model", "layers", "heads", "feedforward", "dropout", "activation"},
 //                "sparse": {the same keys},
 //                "embedding_dim": 64,
-//                "sequence": {"hidden", "layers", "dropout", "motion_embedding"} },
+//                "sequence": {"hidden", "layers", "dropout", "motion_embedding"},
+//                "avatarposer": {"d_model", "layers", "heads", "feedforward", "dropout", "window",
+//                                "head_hidden"} (optional: the AvatarPoser baseline, model/avatarposer.hpp) },
 //     "loss":  { "rot", "pos", "vel", "motion", "prior_rot", "prior_pos", "prior_vel", "clip_text",
 //                "clip_image", "sparse_latent", "sparse_recon", "kl", "warmup" },
 //     "train": { ... } }
@@ -23,6 +25,7 @@
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 
 #include "../body/skeleton.hpp"
@@ -81,12 +84,39 @@ struct SequenceConfig {
 enum class PriorType { motionclip, actor_vae };
 inline const char* prior_type_name(PriorType t) { return t == PriorType::actor_vae ? "actor_vae" : "motionclip"; }
 
+// The AvatarPoser baseline (Table 1; Jiang et al. 2022, model/avatarposer.hpp): a linear embedding of X_t,
+// a post-norm ReLU transformer encoder over the last `window` frames (no positional encoding) and two
+// heads on the last token. Published sizes: d 256, 3 layers, 8 heads, feed-forward 2048 (PyTorch's
+// default), dropout 0.1, window 40 ("AvatarPoser-60": 60), heads d -> 256 -> ReLU -> 6 | 126.
+struct AvatarPoserConfig {
+    int64_t d_model = 256;
+    int64_t layers = 3;
+    int64_t heads = 8;
+    int64_t feedforward = 2048;
+    double dropout = 0.1;
+    int64_t window = 40;        // T: frame t is predicted from frames t-T+1..t
+    int64_t head_hidden = 256;  // hidden width of both heads (fixed at 256 in the official code)
+
+    nn::TransformerLayerConfig layer() const {
+        nn::TransformerLayerConfig c;
+        c.d_model = d_model;
+        c.nhead = heads;
+        c.dim_feedforward = feedforward;
+        c.dropout = dropout;
+        c.activation = nn::Activation::relu;  // nn.TransformerEncoderLayer's default
+        c.norm_first = false;
+        c.layer_norm_eps = 1e-5;
+        return c;
+    }
+};
+
 struct ModelConfig {
     PriorType prior_type = PriorType::motionclip;
     TransformerConfig prior;
     TransformerConfig sparse;
     int64_t embedding_dim = 64;  // E_t = Linear(d_model -> embedding_dim)(M*_t)
     SequenceConfig sequence;
+    std::optional<AvatarPoserConfig> avatarposer;  // absent unless the config has model.avatarposer
 };
 
 // Loss coefficients. Sequence stage (Eq. 15): rot, pos, vel, motion. Prior stage (Eq. 8): prior_rot,
@@ -184,6 +214,27 @@ inline SequenceConfig parse_sequence(JsonObjectReader r) {
     return c;
 }
 
+inline AvatarPoserConfig parse_avatarposer(JsonObjectReader r) {
+    AvatarPoserConfig c;
+    c.d_model = r.integer("d_model", c.d_model);
+    check_size(r, "d_model", c.d_model, kMaxModelWidth);
+    c.layers = r.integer("layers", c.layers);
+    check_size(r, "layers", c.layers, kMaxLayers);
+    c.heads = r.integer("heads", c.heads);
+    check_size(r, "heads", c.heads, kMaxHeads);
+    if (c.d_model % c.heads != 0) r.fail_at("heads", c.heads, " does not divide d_model ", c.d_model);
+    c.feedforward = r.integer("feedforward", c.feedforward);
+    check_size(r, "feedforward", c.feedforward, kMaxFeedforward);
+    c.dropout = r.number("dropout", c.dropout);
+    check_dropout(r, "dropout", c.dropout);
+    c.window = r.integer("window", c.window);
+    if (c.window < 1 || c.window > kMaxWindow) r.fail_at("window", c.window, " must be in [1, ", kMaxWindow, "]");
+    c.head_hidden = r.integer("head_hidden", c.head_hidden);
+    check_size(r, "head_hidden", c.head_hidden, kMaxModelWidth);
+    r.finish();
+    return c;
+}
+
 inline ModelConfig parse_model(JsonObjectReader r) {
     ModelConfig m;
     const std::string type = r.text("prior_type", prior_type_name(m.prior_type));
@@ -198,8 +249,17 @@ inline ModelConfig parse_model(JsonObjectReader r) {
     m.embedding_dim = r.integer("embedding_dim", m.embedding_dim);
     check_size(r, "embedding_dim", m.embedding_dim, kMaxModelWidth);
     m.sequence = parse_sequence(r.object("sequence"));
-    const double params = rough_transformer_parameters(m.prior, 3) + rough_transformer_parameters(m.sparse, 1) +
-                          rough_lstm_parameters(m.sequence);
+    if (r.has("avatarposer")) m.avatarposer = parse_avatarposer(r.object("avatarposer"));
+    double params = rough_transformer_parameters(m.prior, 3) + rough_transformer_parameters(m.sparse, 1) +
+                    rough_lstm_parameters(m.sequence);
+    if (m.avatarposer) {
+        const AvatarPoserConfig& a = *m.avatarposer;
+        TransformerConfig t;
+        t.d_model = a.d_model;
+        t.layers = a.layers;
+        t.feedforward = a.feedforward;
+        params += rough_transformer_parameters(t, 1) + static_cast<double>(a.head_hidden) * static_cast<double>(a.d_model + 132);
+    }
     if (params > kMaxParameters)
         fail(r.file(), ": ", r.path().empty() ? std::string("model") : r.path(), ": the models would have about ", params,
              " parameters, more than the limit of ", kMaxParameters, " (reduce d_model, feedforward or layers)");
@@ -294,12 +354,18 @@ inline nlohmann::json to_json(const TransformerConfig& c) {
 inline nlohmann::json to_json(const SequenceConfig& c) {
     return {{"hidden", c.hidden}, {"layers", c.layers}, {"dropout", c.dropout}, {"motion_embedding", c.motion_embedding}};
 }
+inline nlohmann::json to_json(const AvatarPoserConfig& c) {
+    return {{"d_model", c.d_model},   {"layers", c.layers}, {"heads", c.heads},          {"feedforward", c.feedforward},
+            {"dropout", c.dropout},   {"window", c.window}, {"head_hidden", c.head_hidden}};
+}
 inline nlohmann::json to_json(const ModelConfig& m) {
-    return {{"prior_type", prior_type_name(m.prior_type)},
-            {"prior", to_json(m.prior)},
-            {"sparse", to_json(m.sparse)},
-            {"embedding_dim", m.embedding_dim},
-            {"sequence", to_json(m.sequence)}};
+    nlohmann::json j = {{"prior_type", prior_type_name(m.prior_type)},
+                        {"prior", to_json(m.prior)},
+                        {"sparse", to_json(m.sparse)},
+                        {"embedding_dim", m.embedding_dim},
+                        {"sequence", to_json(m.sequence)}};
+    if (m.avatarposer) j["avatarposer"] = to_json(*m.avatarposer);  // only when the config has one
+    return j;
 }
 inline nlohmann::json to_json(const LossConfig& c) {
     return {{"rot", c.rot},

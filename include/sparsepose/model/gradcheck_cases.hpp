@@ -159,6 +159,12 @@ inline void add_model_gradcheck_cases(std::vector<GradcheckCase>& table) {
                                    [none](const GcVars& v) { return rotation_loss(v[0], v[1], none); }, 12, 1));
     }
 
+    // ---- L1 (AvatarPoser's loss terms) ----
+    table.push_back(model_case("l1_loss", "tiny [2, 3, 5]", pos_pair(Shape{2, 3, 5}),
+                               [](const GcVars& v) { return l1_loss(v[0], v[1]); }, 30, 2));
+    table.push_back(model_case("l1_loss", "large threaded [16, 64, 66]", pos_pair(Shape{16, 64, 66}),
+                               [](const GcVars& v) { return l1_loss(v[0], v[1]); }, 8, 2));
+
     // ---- latent losses ----
     auto latents = [](int64_t B, int64_t D) {
         return [=](Rng& r) { return GcInputs{{"a", random_tensor(r, Shape{B, D})}, {"b", random_tensor(r, Shape{B, D})}}; };
@@ -292,6 +298,37 @@ inline void add_model_gradcheck_cases(std::vector<GradcheckCase>& table) {
                                           : "No Motion Prior ablation, dropout 0.2 (training), S 6",
                                    make, fn, 4, 4, kWholeModelAtol));
     }
+
+    // ---- the AvatarPoser baseline: model (training, dropout) and its objective ----
+    using ApH = detail::Holder<AvatarPoser<double>>;
+    auto avatarposer = [&table, sk](const char* label, bool objective, double dropout, int64_t layers) {
+        auto h = std::make_shared<ApH>();
+        auto truth = std::make_shared<Tensor<double>>();
+        auto make = [h, truth, dropout, layers](Rng& r) {
+            AvatarPoserConfig c;
+            c.d_model = 8;
+            c.layers = layers;
+            c.heads = 2;
+            c.feedforward = 16;
+            c.dropout = dropout;
+            c.window = 5;
+            c.head_hidden = 6;
+            h->model = std::make_unique<AvatarPoser<double>>(c, 3);
+            h->model->set_training(dropout > 0);
+            *truth = detail::random_poses(r, Shape{2, kPoseDim});
+            GcInputs in{{"x", random_tensor(r, Shape{2, 5, kSparseDim})}};
+            detail::randomize_parameters(h->model->store(), r, &in);
+            return in;
+        };
+        auto fn = [h, truth, sk, objective](const GcVars& v) {
+            h->model->store().rng().reseed(99);
+            return objective ? avatarposer_objective(*h->model, v[0], *truth, sk).total : h->model->forward(v[0]);
+        };
+        table.push_back(model_case(objective ? "avatarposer_objective" : "model.AvatarPoser", label, make, fn, 4, 4,
+                                   kWholeModelAtol));
+    };
+    avatarposer("d 8, 2 layers, 2 heads, ff 16, heads 6, T 5, dropout 0.2 (training)", false, 0.2, 2);
+    avatarposer("0.02 L1 root + L1 joints + L1 FK positions, 1 layer, eval mode, B 2, T 5", true, 0.0, 1);
 
     // ---- stage objectives (model + loss composition) ----
     LossConfig all;  // every term on, so every path is checked

@@ -16,6 +16,8 @@
 //   joint_position_loss  mean over (b, t, j) of ||p_hat_j - p_j||_2                       (L_pos)
 //   joint_velocity_loss  the same on frame differences p_t - p_{t-1} (per frame, not per second); a pair
 //                        counts with weight w_t w_{t-1} (both frames counted)             (L_vel)
+//   l1_loss              mean over every element of |pred - truth| (PyTorch's nn.L1Loss(), reduction mean;
+//                        AvatarPoser's loss terms)
 //   position_loss        joint_position_loss of FK(pred 6D) vs FK(true 6D): body/forward_kinematics_6d with
 //                        zero translation (root-relative positions, pelvis at J_0), the rest joints given
 //   velocity_loss        joint_velocity_loss of the same FK positions
@@ -46,6 +48,14 @@
 //                       over the last min(S, encoder window) frames of the window (one motion window per
 //                       training window at S = T = 60)
 //                       terms: rot, pos, vel, motion
+//   avatarposer_objective  AvatarPoser's official loss (models/model_avatarposer.py optimize_parameters,
+//                       G_lossfn_type "l1"): 0.02 L1(root 6D) + L1(joints 1..21 6D) + L1(FK joint positions),
+//                       on the last frame of each window (the frame the model predicts); raw outputs against
+//                       the true 6D; positions: pose_positions (zero translation, root orientation applied,
+//                       pelvis at J_0), i.e. ROOT-RELATIVE, as the official fk_module (body_model(pose_body,
+//                       root_orient).Jtr, no trans). The official Jtr has SMPL-H's 52 joints (hands at
+//                       zero pose); ours has the 22 body joints.
+//                       terms: root, rot, pos
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -57,6 +67,7 @@
 #include "../body/forward_kinematics.hpp"
 #include "../body/rotation_ops.hpp"
 #include "../core/ops.hpp"
+#include "avatarposer.hpp"
 #include "clip_targets.hpp"
 #include "config.hpp"
 #include "motion_encoder.hpp"
@@ -161,6 +172,15 @@ Var<T> joint_velocity_loss(const Var<T>& pred, const Var<T>& truth, const Tensor
     const Var<T> dv = sub(sub(slice(pred, 1, 1, Tn), slice(pred, 1, 0, Tn - 1)),
                           sub(slice(truth, 1, 1, Tn), slice(truth, 1, 0, Tn - 1)));
     return detail::weighted_mean(mean(l2_norm_rows(dv), 2), pair);
+}
+
+// op: l1_loss
+// pred, truth: any one shape with at least one element  ->  []   mean |pred - truth| (nn.L1Loss())
+template <class T>
+Var<T> l1_loss(const Var<T>& pred, const Var<T>& truth) {
+    detail::check_pair("l1_loss", pred, truth);
+    if (pred.numel() < 1) fail("l1_loss: needs at least one element, got ", pred.shape().str());
+    return mean_all(abs(sub(pred, truth)));
 }
 
 // FK positions of 6D poses: x [B, T, 132] -> [B, T, 22, 3], zero translation (root-relative, pelvis at J_0).
@@ -435,6 +455,30 @@ LossTerms<T> sequence_objective(const Model& model,
                  motion_loss(*motion_encoder, slice(pred, 1, S - W, S), slice(target, 1, S - W, S)));
     }
     detail::finish_terms(out, "sequence_objective");
+    return out;
+}
+
+// AvatarPoser's weight of the root (global orientation) term (the official 0.02).
+inline constexpr double kAvatarPoserRootWeight = 0.02;
+
+// op: avatarposer_objective
+// x: [B, T, 54] normalized sparse signals of the windows  truth: [B, 132] true local 6D of each window's
+// last frame  ->  0.02 L1(root) + L1(rot) + L1(pos) (see the top)
+template <class T>
+LossTerms<T> avatarposer_objective(const AvatarPoser<T>& model, const Var<T>& x, const Tensor<T>& truth,
+                                   const body::Skeleton& skeleton) {
+    if (truth.rank() != 2 || truth.dim(1) != kPoseDim || x.rank() != 3 || truth.dim(0) != x.dim(0))
+        fail("avatarposer_objective: truth must be [B, 132] matching x ", x.shape().str(), ", got ", truth.shape().str());
+    const int64_t B = truth.dim(0);
+    const Var<T> pred = model.forward(x);  // [B, 132]
+    const Var<T> target = Var<T>::constant(truth);
+    LossTerms<T> out;
+    out.prediction = pred;
+    out.push("root", kAvatarPoserRootWeight, l1_loss(slice(pred, 1, 0, kRootDim), slice(target, 1, 0, kRootDim)));
+    out.push("rot", 1.0, l1_loss(slice(pred, 1, kRootDim, kPoseDim), slice(target, 1, kRootDim, kPoseDim)));
+    const Shape one_frame{B, 1, kPoseDim};
+    out.push("pos", 1.0, l1_loss(pose_positions(reshape(pred, one_frame), skeleton),
+                                 pose_positions(reshape(target, one_frame), skeleton)));
     return out;
 }
 

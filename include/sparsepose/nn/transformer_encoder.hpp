@@ -85,6 +85,30 @@ public:
         return norm2_.forward(add(y, drop_.forward(feed_forward(y))));
     }
 
+    // The last `rows` positions of forward(x) only: x [B, T, E] -> [B, rows, E], 1 <= rows <= T. Exact, as
+    // forward_first (a caller that reads only the last position: AvatarPoser's last token). Key padding
+    // masks only.
+    Var<T> forward_last(const Var<T>& x, int64_t rows, const AttentionMask<T>& mask = AttentionMask<T>()) const {
+        if (x.rank() != 3 || x.dim(2) != cfg_.d_model)
+            fail("TransformerEncoderLayer '", this->prefix(), "': input must be [B, T, ", cfg_.d_model, "], got ",
+                 x.shape().str());
+        if (rows < 1 || rows > x.dim(1))
+            fail("TransformerEncoderLayer '", this->prefix(), "': forward_last needs 1 <= rows <= T = ", x.dim(1),
+                 ", got ", rows);
+        if (mask.attn.defined() || mask.causal)
+            fail("TransformerEncoderLayer '", this->prefix(), "': forward_last takes a key padding mask only");
+        if (rows == x.dim(1)) return forward(x, mask);
+        const int64_t n = x.dim(1);
+        if (cfg_.norm_first) {
+            Var<T> h = norm1_.forward(x);
+            Var<T> y = add(slice(x, 1, n - rows, n), drop_.forward(self_attn_.forward(slice(h, 1, n - rows, n), h, h, mask)));
+            return add(y, drop_.forward(feed_forward(norm2_.forward(y))));
+        }
+        Var<T> q = slice(x, 1, n - rows, n);
+        Var<T> y = norm1_.forward(add(q, drop_.forward(self_attn_.forward(q, x, x, mask))));
+        return norm2_.forward(add(y, drop_.forward(feed_forward(y))));
+    }
+
     const TransformerLayerConfig& config() const { return cfg_; }
 
     TransformerEncoderLayerWeights<T> weights() const {
@@ -135,6 +159,15 @@ public:
         Var<T> h = x;
         for (size_t i = 0; i + 1 < layers_.size(); ++i) h = layers_[i]->forward(h, mask);
         h = layers_.back()->forward_first(h, rows, mask);
+        return norm_ ? norm_->forward(h) : h;
+    }
+
+    // The last `rows` positions of forward(x): x [B, T, E] -> [B, rows, E] (the last layer computes only
+    // those; exact).
+    Var<T> forward_last(const Var<T>& x, int64_t rows, const AttentionMask<T>& mask = AttentionMask<T>()) const {
+        Var<T> h = x;
+        for (size_t i = 0; i + 1 < layers_.size(); ++i) h = layers_[i]->forward(h, mask);
+        h = layers_.back()->forward_last(h, rows, mask);
         return norm_ ? norm_->forward(h) : h;
     }
 

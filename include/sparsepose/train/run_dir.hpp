@@ -38,6 +38,7 @@
 #endif
 
 #include "../core/error.hpp"
+#include "../model/avatarposer.hpp"
 #include "../model/model_io.hpp"
 #include "../model/motion_prior.hpp"
 #include "../model/sequence_model.hpp"
@@ -153,9 +154,13 @@ private:
 };
 
 inline const char* model_kind_of(Stage s) {
-    return s == Stage::prior ? model::MotionPrior<float>::kKind
-           : s == Stage::sparse ? model::SparseMotionEncoder<float>::kKind
-                                : model::SequenceModel<float>::kKind;
+    switch (s) {
+        case Stage::prior: return model::MotionPrior<float>::kKind;
+        case Stage::sparse: return model::SparseMotionEncoder<float>::kKind;
+        case Stage::sequence: return model::SequenceModel<float>::kKind;
+        case Stage::avatarposer: return model::AvatarPoser<float>::kKind;
+    }
+    return "?";
 }
 
 // Missing, or empty but for the lock file.

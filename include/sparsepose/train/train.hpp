@@ -12,7 +12,8 @@
 //   4. RUN_DIR (run_dir.hpp prepare_run_dir: refused unless --resume / --force)
 //   5. the stage task (sequence stage: the latent cache) and the loop (trainer.hpp)
 // Stages and what they need: prior: nothing; sparse: --prior; seq: --prior when loss.motion > 0,
-// --sparse when model.sequence.motion_embedding is true (a run given but not needed is ignored, noted).
+// --sparse when model.sequence.motion_embedding is true (a run given but not needed is ignored, noted);
+// avatarposer (the Table 1 baseline, train_avatarposer.hpp): nothing, but the config's model.avatarposer.
 // train.sequence.finetune_sparse: the sequence stage trains the sparse encoder too (train_finetune.hpp).
 #include <iostream>
 #include <memory>
@@ -25,6 +26,7 @@
 #include "../version.hpp"
 #include "run_dir.hpp"
 #include "stage_data.hpp"
+#include "train_avatarposer.hpp"
 #include "train_config.hpp"
 #include "train_prior.hpp"
 #include "train_finetune.hpp"
@@ -62,6 +64,7 @@ inline TrainResult run(const TrainOptions& o) {
     if (o.seed) config.seed = *o.seed;
     const TrainConfig tc = parse_train_config(config);
     const StageConfig& sc = tc.stage(o.stage);
+    if (o.stage == Stage::avatarposer) model::AvatarPoser<Real>::require_config(config);  // its sizes, before anything
     if (o.threads > 0) set_num_threads(o.threads);
     const int threads = num_threads();
     auto note = [&out](const std::string& s) { out << s << "\n" << std::flush; };
@@ -96,11 +99,13 @@ inline TrainResult run(const TrainOptions& o) {
             note("note: --sparse is not used by this run; ignored");
         }
     }
-    if (!o.clip_path.empty() && o.stage == Stage::sequence)
-        fail("train seq: --clip is for the prior and sparse stages (the sequence losses have no CLIP terms)");
+    if (!o.clip_path.empty() && (o.stage == Stage::sequence || o.stage == Stage::avatarposer))
+        fail("train ", o.stage == Stage::sequence ? "seq" : "avatarposer",
+             ": --clip is for the prior and sparse stages (this stage's losses have no CLIP terms)");
 
     // 3. data
-    const StageData data(o.data_dir, config, sc.window_stride);
+    const int64_t window = o.stage == Stage::avatarposer ? config.model.avatarposer->window : config.window;
+    const StageData data(o.data_dir, config, sc.window_stride, window);
     std::unique_ptr<model::ClipTargets> clip;
     if (!o.clip_path.empty()) {
         clip = std::make_unique<model::ClipTargets>(model::ClipTargets::read(o.clip_path));
@@ -139,12 +144,13 @@ inline TrainResult run(const TrainOptions& o) {
 
     // 5. the task and the loop
     out << "train " << stage_name(o.stage) << ": " << data.num_windows(false) << " train windows, "
-        << data.num_windows(true) << " validation windows of " << config.window << " frames (stride " << sc.window_stride
+        << data.num_windows(true) << " validation windows of " << data.window() << " frames (stride " << sc.window_stride
         << "), batch " << sc.batch << ", " << sc.epochs << " epoch(s), " << threads << " thread(s)\n"
         << std::flush;
     std::unique_ptr<StageTask> task;
     if (o.stage == Stage::prior) task = std::make_unique<PriorTask>(config, sc, data, clip.get());
     else if (o.stage == Stage::sparse) task = std::make_unique<SparseTask>(config, sc, data, *prior_run, clip.get());
+    else if (o.stage == Stage::avatarposer) task = std::make_unique<AvatarPoserTask>(config, sc, data);
     else if (sc.finetune_sparse)
         task = std::make_unique<FinetuneTask>(config, sc, data, prior_run ? &*prior_run : nullptr, *sparse_run);
     else

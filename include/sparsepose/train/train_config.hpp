@@ -6,7 +6,8 @@
 //     "prior":    {"epochs", "batch", "lr", "optimizer", "weight_decay", "schedule", "clip_grad_norm",
 //                  "window_stride", "checkpoint_every", "validate", "keep", "augment": {"yaw", "offset_m"}},
 //     "sparse":   {the same keys},
-//     "sequence": {the same keys except augment.offset_m, plus "latent_yaw_copies", "finetune_sparse"} }
+//     "sequence": {the same keys except augment.offset_m, plus "latent_yaw_copies", "finetune_sparse"},
+//     "avatarposer": {the same keys except augment.offset_m} }   (the AvatarPoser baseline, Table 1)
 //
 // Every key is optional and defaults to the paper's setting of that stage (the *_defaults() below;
 // the authors' released code for the sequence model, MotionCLIP's paper_model for the
@@ -31,17 +32,25 @@
 
 namespace sparsepose::train {
 
-enum class Stage { prior, sparse, sequence };
+// The three stages of the method, and the AvatarPoser baseline (model/avatarposer.hpp, train_avatarposer.hpp).
+enum class Stage { prior, sparse, sequence, avatarposer };
 
 inline const char* stage_name(Stage s) {
-    return s == Stage::prior ? "prior" : s == Stage::sparse ? "sparse" : "sequence";
+    switch (s) {
+        case Stage::prior: return "prior";
+        case Stage::sparse: return "sparse";
+        case Stage::sequence: return "sequence";
+        case Stage::avatarposer: return "avatarposer";
+    }
+    return "?";
 }
-// "prior" | "sparse" | "seq" / "sequence" (the CLI says seq).
+// "prior" | "sparse" | "seq" / "sequence" (the CLI says seq) | "avatarposer".
 inline Stage parse_stage(const std::string& s) {
     if (s == "prior") return Stage::prior;
     if (s == "sparse") return Stage::sparse;
     if (s == "seq" || s == "sequence") return Stage::sequence;
-    fail("unknown training stage '", s, "' (expected prior, sparse or seq)");
+    if (s == "avatarposer") return Stage::avatarposer;
+    fail("unknown training stage '", s, "' (expected prior, sparse, seq or avatarposer)");
 }
 
 enum class ScheduleType { constant, step, cosine };
@@ -124,12 +133,37 @@ inline StageConfig sequence_defaults() {
     return c;
 }
 
+// AvatarPoser's official recipe (options/train_avatarposer.json, models/model_avatarposer.py): Adam lr 1e-4
+// without weight decay, batch 256, window 40, no clipping; its MultiStepLR halves the rate every 60k
+// iterations (an iteration schedule; ours is per epoch: the default here is constant). The official
+// training has no augmentation (its random window offsets are our every-window-of-the-split); yaw is on
+// by default as for the sequence stage, so the baseline is trained the same way as ours.
+inline StageConfig avatarposer_defaults() {
+    StageConfig c;
+    c.epochs = 100;
+    c.batch = 256;
+    c.lr = 1e-4;
+    c.adamw = false;
+    c.weight_decay = 0.0;
+    c.augment = {true, 0.0};
+    return c;
+}
+
 struct TrainConfig {
     StageConfig prior = prior_defaults();
     StageConfig sparse = sparse_defaults();
     StageConfig sequence = sequence_defaults();
+    StageConfig avatarposer = avatarposer_defaults();
 
-    const StageConfig& stage(Stage s) const { return s == Stage::prior ? prior : s == Stage::sparse ? sparse : sequence; }
+    const StageConfig& stage(Stage s) const {
+        switch (s) {
+            case Stage::prior: return prior;
+            case Stage::sparse: return sparse;
+            case Stage::sequence: return sequence;
+            case Stage::avatarposer: return avatarposer;
+        }
+        return sequence;
+    }
 };
 
 inline constexpr int64_t kMaxBatch = 65536;  // windows per batch (docs/config.md)
@@ -201,7 +235,13 @@ inline StageConfig parse_stage_config(JsonObjectReader r, const StageConfig& def
     {
         JsonObjectReader a = r.object("augment");
         c.augment.yaw = a.boolean("yaw", def.augment.yaw);
-        if (stage == Stage::sequence) {
+        if (stage == Stage::avatarposer) {
+            if (a.has("offset_m"))
+                a.fail_at("offset_m",
+                          "the avatarposer stage has no offset augmentation: the global position normalization (Eq. 4-7) "
+                          "in front of the model removes a horizontal offset from X_t; remove the key");
+            c.augment.offset_m = 0.0;
+        } else if (stage == Stage::sequence) {
             if (a.has("offset_m"))
                 a.fail_at("offset_m",
                           "the sequence stage has no offset augmentation: the global position normalization (Eq. 4-7) "
@@ -233,6 +273,7 @@ inline TrainConfig parse_train_config(const model::Config& config) {
     t.prior = detail::parse_stage_config(top.object("prior"), prior_defaults(), Stage::prior);
     t.sparse = detail::parse_stage_config(top.object("sparse"), sparse_defaults(), Stage::sparse);
     t.sequence = detail::parse_stage_config(top.object("sequence"), sequence_defaults(), Stage::sequence);
+    t.avatarposer = detail::parse_stage_config(top.object("avatarposer"), avatarposer_defaults(), Stage::avatarposer);
     top.finish();
     return t;
 }
