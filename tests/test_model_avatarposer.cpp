@@ -1,7 +1,7 @@
 // The AvatarPoser baseline (model/avatarposer.hpp, losses.hpp avatarposer_objective, train_avatarposer.hpp,
 // eval/avatarposer_predictor.hpp). Where expected numbers come from:
-//  - the parameter count 4,124,804 of the published size: the official code's count (shared reference
-//    notes, mpsspe_code.md section 3.5), recomputed by hand in the test;
+//  - the parameter count 4,124,804 of the published size: the count of the official model
+//    (eth-siplab/AvatarPoser models/network.py at d 256, 3 layers, 8 heads, ff 2048), recomputed by hand;
 //  - the forward pass and the loss: the PyTorch 1.13 fixture tests/data/fixtures/torch/avatarposer.safetensors
 //    (tests/data/fixtures/make_avatarposer_fixture.py, PyTorch's own modules), run through the fixture registry;
 //  - the loss by hand: known offsets between prediction and truth, positions from eval's double FK;
@@ -58,7 +58,7 @@ TEST_CASE("avatarposer: the published size has the official parameter count; nam
     // 256*2048+2048, linear2 2048*256+256, two norms 4*256; heads 256*256+256 + 256*6+6 and 256*256+256 + 256*126+126
     const int64_t layer = 3 * 256 * 256 + 768 + 256 * 256 + 256 + 256 * 2048 + 2048 + 2048 * 256 + 256 + 4 * 256;
     const int64_t count = 54 * 256 + 256 + 3 * layer + (256 * 256 + 256 + 256 * 6 + 6) + (256 * 256 + 256 + 256 * 126 + 126);
-    CHECK(count == 4124804);  // mpsspe_code.md 3.5: "Total 4,124,804 parameters"
+    CHECK(count == 4124804);  // the official model's parameter count
     CHECK(paper.num_parameters() == 4124804);
     CHECK(paper.kind() == std::string("avatarposer"));
     for (const char* n : {"linear_embedding.weight", "transformer_encoder.layers.2.self_attn.in_proj_weight",
@@ -172,12 +172,15 @@ TEST_CASE("avatarposer config: the block, its errors, and its absence") {
 TEST_CASE("train avatarposer: a tiny run; --resume after a simulated kill gives byte-identical weights") {
     const std::string dir = tmp_dir("avatarposer_resume");
     const std::string data = tiny_dataset(dir);
-    const std::string cfg = tiny_config(dir, "cfg", [](nlohmann::json& j) { j["train"]["avatarposer"]["epochs"] = 2; });
+    const std::string cfg = tiny_config(dir, "cfg", [](nlohmann::json& j) {
+        j["train"]["avatarposer"]["epochs"] = 2;
+        j["train"]["avatarposer"]["checkpoint_every"] = 2;  // the killed run resumes from step 2's checkpoint
+    });
     std::ostringstream log;
     train::TrainOptions o = options(train::Stage::avatarposer, cfg, data, dir + "/full", log);
     const train::TrainResult full = train::run(o);
     REQUIRE(full.loop.finished);
-    CHECK(full.loop.steps >= 4);
+    CHECK(full.loop.steps >= 5);
     CHECK(has(log.str(), "model avatarposer: "));
     CHECK(has(log.str(), "windows of 8 frames"));  // model.avatarposer.window, not the config's window 12
     const train::RunModel run = train::open_run(dir + "/full", train::Stage::avatarposer, "--run");
@@ -189,6 +192,7 @@ TEST_CASE("train avatarposer: a tiny run; --resume after a simulated kill gives 
     o.max_steps = 0;
     o.resume = true;
     REQUIRE(train::run(o).loop.finished);
+    CHECK(has(log.str(), "resuming " + dir + "/killed at epoch 1, batch 2 (step 2)"));
     CHECK(read_bytes(dir + "/killed/model.safetensors") == read_bytes(dir + "/full/model.safetensors"));
 
     // no model.avatarposer: a clear error before anything is written

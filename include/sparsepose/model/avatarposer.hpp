@@ -1,7 +1,7 @@
 #pragma once
 // AvatarPoser (Jiang et al., ECCV 2022; the paper's Table 1 baseline "AvatarPoser" at T = 40 and
 // "AvatarPoser-60" at T = 60), built as its official code builds it (eth-siplab/AvatarPoser,
-// models/network.py; ../shared/reference/mpsspe_code.md section 3.5), on the input and output format every
+// models/network.py, models/model_avatarposer.py), on the input and output format every
 // model of this project shares (the paper: "all models share the input and output format"):
 //
 //   x      = normalized sparse signals X of frames t-T+1..t (Eq. 4-7)    [B, T, 54]
