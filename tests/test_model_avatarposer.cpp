@@ -67,6 +67,24 @@ TEST_CASE("avatarposer: the published size has the official parameter count; nam
         CHECK_MESSAGE(paper.store().contains(n), n);
     CHECK(paper.store().get("stabilizer.2.weight").value.shape() == Shape{6, 256});
     CHECK(paper.store().get("joint_rotation_decoder.2.weight").value.shape() == Shape{126, 256});
+    // The official training's init: Linear weights 0.2 clamp(N(0, 2 / fan_in), -1, 1), so std 0.2 sqrt(2 / 256)
+    // for linear1 (fan_in 256) and 0.2 sqrt(2 / 2048) for linear2; in_proj_weight keeps xavier_uniform
+    // (bound sqrt(6 / (256 + 768)), std bound / sqrt 3).
+    auto stats = [&](const char* name) {
+        const Tensor<float>& w = paper.store().get(name).value;
+        double sq = 0, mx = 0;
+        for (int64_t i = 0; i < w.numel(); ++i) {
+            sq += double(w[i]) * w[i];
+            mx = std::max(mx, std::abs(double(w[i])));
+        }
+        return std::make_pair(std::sqrt(sq / double(w.numel())), mx);
+    };
+    CHECK(stats("transformer_encoder.layers.0.linear1.weight").first == doctest::Approx(0.2 * std::sqrt(2.0 / 256)).epsilon(0.02));
+    CHECK(stats("transformer_encoder.layers.2.linear2.weight").first == doctest::Approx(0.2 * std::sqrt(2.0 / 2048)).epsilon(0.02));
+    CHECK(stats("linear_embedding.weight").second <= 0.2);
+    const double xavier = std::sqrt(6.0 / (256 + 768));
+    CHECK(stats("transformer_encoder.layers.1.self_attn.in_proj_weight").first == doctest::Approx(xavier / std::sqrt(3.0)).epsilon(0.02));
+    CHECK(stats("transformer_encoder.layers.1.self_attn.in_proj_weight").second <= xavier);
 
     const model::AvatarPoser<float> m(tiny_ap(), 3);
     const Tensor<float> y = m.infer(random_sparse(4 * 6, 1).reshape(Shape{4, 6, 54}));

@@ -149,6 +149,7 @@
 #include "testing/fixtures_functional.hpp"
 #include "testing/fixtures_layer_cases.hpp"
 #include "testing/fixtures_layers.hpp"
+#include "testing/fixtures_models.hpp"
 #include "testing/fixtures_optim.hpp"
 #include "testing/fixtures_rot6d.hpp"
 #include "testing/fixtures.hpp"

@@ -24,12 +24,19 @@
 //   stabilizer.0.{weight [H, d], bias [H]}, stabilizer.2.{weight [6, H], bias [6]}
 //   joint_rotation_decoder.0.{weight [H, d], bias [H]}, joint_rotation_decoder.2.{weight [126, H], bias [126]}
 // Published size (d 256, 3 layers, 8 heads, ff 2048, H 256): 4,124,804 parameters (tests check the count).
-// Init: PyTorch's defaults (the official model calls no init of its own); draw order as listed.
+// Init: as the official training (models/select_model.py init_weights with the options' init_type
+// "kaiming_normal", init_gain 0.2): PyTorch's defaults, then every Linear module's weight (the embedding,
+// attention out_proj, linear1/linear2, the four head layers) redrawn as 0.2 clamp(N(0, 2 / fan_in), -1, 1);
+// biases, in_proj_weight (a parameter of the attention, not a Linear module) and the norms keep the
+// defaults. Draw order: the defaults as listed, then the redraws in the same order.
 // Dropout 0.1 (training mode only): on the attention weights, after each sub-layer, inside the feed-forward.
 // The last layer computes the last position only (TransformerEncoder::forward_last: exact, since a
 // position's output depends on its own query alone).
+#include <algorithm>
 #include <memory>
+#include <string>
 
+#include "../core/init.hpp"
 #include "../core/ops.hpp"
 #include "../nn/linear.hpp"
 #include "../nn/transformer_encoder.hpp"
@@ -57,6 +64,15 @@ public:
           stab2_(this->store(), "stabilizer.2.", c.head_hidden, kRootDim),
           dec1_(this->store(), "joint_rotation_decoder.0.", c.d_model, c.head_hidden),
           dec2_(this->store(), "joint_rotation_decoder.2.", c.head_hidden, kJointsDim) {
+        const std::string suffix = ".weight";
+        for (auto& p : this->store().entries()) {
+            const bool linear_weight = p.value.rank() == 2 && p.name.size() > suffix.size() &&
+                                       p.name.compare(p.name.size() - suffix.size(), suffix.size(), suffix) == 0;
+            if (!linear_weight) continue;
+            init::kaiming_normal(p.value, this->store().rng());  // a = 0, fan_in: the ReLU gain sqrt(2)
+            for (int64_t i = 0; i < p.value.numel(); ++i)
+                p.value[i] = static_cast<T>(0.2 * std::clamp(static_cast<double>(p.value[i]), -1.0, 1.0));
+        }
         this->finish_construction();
     }
     // From a run config (its model.avatarposer block; an error naming the file when it has none).
