@@ -106,7 +106,8 @@ std::filesystem::path temp_dir(const std::string& tag) {
 
 TEST_CASE("config: the shipped configs parse; paper.json equals the built-in paper defaults") {
     const Config paper = read_config(kSource + "/configs/paper.json");
-    const Config defaults;
+    Config defaults;
+    defaults.model.vaehmd = VaeHmdConfig{};  // optional in a config; paper.json has the paper code's values
     CHECK(to_json(paper.model) == to_json(defaults.model));
     CHECK(to_json(paper.loss) == to_json(defaults.loss));
     CHECK(paper.window == 60);

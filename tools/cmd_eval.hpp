@@ -20,7 +20,7 @@ inline Command eval_command() {
         "                       [--md-encoder PRIOR_RUN] [--md-stride 1] [--sparse SPARSE_RUN]\n"
         "                       [--json OUT.json] [--save-predictions DIR] [--threads N] [--quiet]\n"
         "                       [--legs-set knees-ankles|paper-code] [--average per-frame|per-sequence]\n"
-        "                       [--min-history 60] [--precision fp32|bf16]\n"
+        "                       [--min-history 60] [--precision fp32|bf16] [--sample-z [--seed S]]\n"
         "\n"
         "Predicts every frame of every sequence of the split causally, the way the tracker runs (frame t from\n"
         "frames <= t: the sequence model over the last S frames from a zero state, the sparse latents over\n"
@@ -28,7 +28,8 @@ inline Command eval_command() {
         "the metrics over every frame and over the frames with a full 60-frame history (docs/metrics.md).\n"
         "\n"
         "  --run R          a finished sequence-stage run directory (`sparsepose train seq`; its name is the\n"
-        "                   directory name), or baseline:mean-pose: the mean training pose (mean local\n"
+        "                   directory name), a VAE-HMD run (`sparsepose train vaehmd`: frame t from the last\n"
+        "                   model.vaehmd.window frames, the decoded mean latent), or baseline:mean-pose: the mean training pose (mean local\n"
         "                   rotations of the train split, Gram-Schmidt; the root's heading follows the headset)\n"
         "                   with the root placed so that the head joint sits at the tracked head. Repeatable.\n"
         "  --data DIR       a prepared dataset (`sparsepose prepare`)\n"
@@ -51,6 +52,8 @@ inline Command eval_command() {
         "  --precision P    fp32 (default: the batched training-path predictor) or bf16: every frame through the\n"
         "                   tracker's per-frame path (runtime::StreamingPipeline) with the weight products in\n"
         "                   bfloat16, as `track --precision bf16` runs them (needs AVX512_BF16)\n"
+        "  --sample-z       VAE-HMD runs decode z = mu + sigma eps (the paper's code samples at test time)\n"
+        "                   instead of mu; --seed S (default 1) seeds eps per sequence, reproducibly\n"
         "  --threads N      threads (default: all)\n"
         "  --quiet          no progress lines\n"
         "\n"
@@ -58,8 +61,8 @@ inline Command eval_command() {
     c.run = [](const std::vector<std::string>& argv) -> int {
         Args args(argv,
                   {"run", "data", "split", "md-encoder", "md-stride", "sparse", "json", "save-predictions", "threads",
-                   "legs-set", "average", "min-history", "precision"},
-                  {"quiet"});
+                   "legs-set", "average", "min-history", "precision", "seed"},
+                  {"quiet", "sample-z"});
         if (!args.positional().empty()) throw UsageError("unexpected argument '" + args.positional()[0] + "'");
         eval::EvalRequest q;
         q.runs = args.all("run");
@@ -88,6 +91,13 @@ inline Command eval_command() {
         if (threads < 0) throw UsageError("--threads must be >= 1");
         if (threads > 0) set_num_threads(static_cast<int>(threads));
         q.precision = kernels::parse_precision(args.value_or("precision", "fp32"), "--precision");
+        q.sample_z = args.flag("sample-z");
+        if (args.value("seed")) {
+            if (!q.sample_z) throw UsageError("--seed seeds --sample-z; give --sample-z too");
+            const long long seed = args.integer("seed", 1);
+            if (seed < 0) throw UsageError("--seed must be >= 0");
+            q.sample_seed = static_cast<uint64_t>(seed);
+        }
         q.progress = !args.flag("quiet");
         eval::run_eval(q);
         return kExitOk;

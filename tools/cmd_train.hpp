@@ -1,5 +1,5 @@
 #pragma once
-// sparsepose train prior|sparse|seq: one training stage (include/sparsepose/train/train.hpp).
+// sparsepose train prior|sparse|seq|vaehmd-pose|vaehmd: one training stage (include/sparsepose/train/train.hpp).
 #include <cstdio>
 #include <iostream>
 #include <sparsepose/train/train.hpp>
@@ -11,9 +11,9 @@ namespace sparsepose::cli {
 inline Command train_command() {
     Command c;
     c.name = "train";
-    c.summary = "train a stage: the motion prior, the sparse encoder or the sequence model";
+    c.summary = "train a stage: the motion prior, the sparse encoder, the sequence model, or the VAE-HMD baseline";
     c.help =
-        "usage: sparsepose train prior|sparse|seq --config CFG.json --data DIR --out RUN_DIR\n"
+        "usage: sparsepose train prior|sparse|seq|vaehmd-pose|vaehmd --config CFG.json --data DIR --out RUN_DIR\n"
         "                        [--prior RUN_DIR] [--sparse RUN_DIR] [--clip FILE] [--resume] [--force]\n"
         "                        [--threads N] [--seed N] [--max-steps N] [--quiet]\n"
         "\n"
@@ -23,12 +23,16 @@ inline Command train_command() {
         "  seq     the LSTM sequence model (Eq. 15) with the prior and the sparse encoder frozen\n"
         "          (--prior for the motion loss, --sparse for the motion embeddings; the No Motion Prior\n"
         "          ablation is a config with model.sequence.motion_embedding false and needs no --sparse)\n"
+        "  vaehmd-pose  the VAE-HMD baseline's pose VAE on single full poses (model.vaehmd, train.vaehmd_pose)\n"
+        "  vaehmd   the VAE-HMD baseline: an encoder of the last model.vaehmd.window frames under the pose\n"
+        "           VAE's decoder, loaded from --prior RUN_DIR (a vaehmd-pose run) and frozen (docs/baselines.md)\n"
         "\n"
         "  --config FILE    run config (configs/tiny.json, small.json, paper.json)\n"
         "  --data DIR       a prepared dataset (sparsepose prepare)\n"
         "  --out RUN_DIR    run directory: config.json, run.json, log.jsonl (every loss term of every step\n"
         "                   and validation), curves.svg, checkpoints, model.safetensors (the final weights)\n"
-        "  --prior RUN_DIR  a finished prior run;  --sparse RUN_DIR  a finished sparse run\n"
+        "  --prior RUN_DIR  a finished prior run (for vaehmd: a vaehmd-pose run);  --sparse RUN_DIR  a finished\n"
+        "                   sparse run\n"
         "  --clip FILE      CLIP targets for the prior / sparse stage (docs/clip_embeddings.md)\n"
         "  --resume         continue the run in RUN_DIR from its last checkpoint (bit-identical to an\n"
         "                   uninterrupted run at the same thread count); starts it if RUN_DIR is new\n"
@@ -43,16 +47,18 @@ inline Command train_command() {
         "  sparsepose train sparse --config configs/small.json --data prepared --out runs/sparse --prior runs/prior\n"
         "  sparsepose train seq    --config configs/small.json --data prepared --out runs/seq \\\n"
         "                          --prior runs/prior --sparse runs/sparse\n"
+        "  sparsepose train vaehmd-pose --config configs/small.json --data prepared --out runs/vaehmd_pose\n"
+        "  sparsepose train vaehmd --config configs/small.json --data prepared --out runs/vaehmd --prior runs/vaehmd_pose\n"
         "\n"
         "exit: 0 trained (or stopped at --max-steps), 2 bad usage or bad input\n";
     c.run = [](const std::vector<std::string>& argv) -> int {
         Args args(argv, {"config", "data", "out", "prior", "sparse", "clip", "threads", "seed", "max-steps"},
                   {"resume", "force", "quiet"});
-        if (args.positional().empty()) throw UsageError("missing the stage (prior, sparse or seq)");
+        if (args.positional().empty()) throw UsageError("missing the stage (prior, sparse, seq, vaehmd-pose or vaehmd)");
         if (args.positional().size() > 1) throw UsageError("unexpected argument '" + args.positional()[1] + "'");
         const std::string s = args.positional()[0];
-        if (s != "prior" && s != "sparse" && s != "seq")
-            throw UsageError("unknown stage '" + s + "' (expected prior, sparse or seq)");
+        if (s != "prior" && s != "sparse" && s != "seq" && s != "vaehmd-pose" && s != "vaehmd")
+            throw UsageError("unknown stage '" + s + "' (expected prior, sparse, seq, vaehmd-pose or vaehmd)");
         train::TrainOptions o;
         o.stage = train::parse_stage(s);
         o.config_path = args.required("config");

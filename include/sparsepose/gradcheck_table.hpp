@@ -7,6 +7,7 @@
 #include "body/gradcheck_cases.hpp"
 #include "nn/gradcheck_cases.hpp"
 #include "model/gradcheck_cases.hpp"
+#include "model/vae_hmd_gradcheck_cases.hpp"
 
 namespace sparsepose {
 
@@ -16,6 +17,7 @@ inline std::vector<GradcheckCase> gradcheck_table() {
     body::add_body_gradcheck_cases(table);
     nn::add_nn_gradcheck_cases(table);
     model::add_model_gradcheck_cases(table);
+    model::add_vaehmd_gradcheck_cases(table);
     return table;
 }
 

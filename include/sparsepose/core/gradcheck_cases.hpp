@@ -64,6 +64,9 @@ inline void add_core_op_gradcheck_cases(std::vector<GradcheckCase>& table) {
         {"tanh", [](const Vars& v) { return tanh(v[0]); }, ranged(-3, 3)},
         {"sigmoid", [](const Vars& v) { return sigmoid(v[0]); }, ranged(-6, 6)},
         {"relu", [](const Vars& v) { return relu(v[0]); }, away},
+        {"leaky_relu", [](const Vars& v) { return leaky_relu(v[0], 0.01); }, away},
+        // inside the bounds only (acos' grows to 71 at 0.9999); the linear parts have their own rows below
+        {"acos_linear", [](const Vars& v) { return acos_linear(v[0], 1.0 - 1e-4); }, ranged(-0.95, 0.95)},
         {"gelu", [](const Vars& v) { return gelu(v[0]); }, ranged(-4, 4)},
         {"gelu_tanh", [](const Vars& v) { return gelu_tanh(v[0]); }, ranged(-4, 4)},
     };
@@ -75,6 +78,13 @@ inline void add_core_op_gradcheck_cases(std::vector<GradcheckCase>& table) {
                               [](const Vars& v) { return pow(v[0], 3.0); }));
     table.push_back(make_case("pow", "p = -1.5 [3, 4]", uni(tiny, 0.5, 2),
                               [](const Vars& v) { return pow(v[0], -1.5); }));
+    table.push_back(make_case("acos_linear", "the linear continuations, |x| in [1 - 5e-5, 1.2] [3, 4]",
+                              [](Rng& r) {
+                                  Tensor<double> x = random_tensor(r, Shape{3, 4}, 1.0 - 5e-5, 1.2);
+                                  for (int64_t i = 0; i < x.numel(); i += 2) x[i] = -x[i];
+                                  return Inputs{{"x", x}};
+                              },
+                              [](const Vars& v) { return acos_linear(v[0], 1.0 - 1e-4); }));
     table.push_back(make_case("pow", "p = 2 [3, 4]", uni(tiny, -2, 2), [](const Vars& v) { return pow(v[0], 2.0); }));
 
     // softmax / log_softmax: rows split across threads in the large case.

@@ -1,7 +1,8 @@
 #pragma once
 // Evaluating trained runs side by side: the comparison `sparsepose eval` and `sparsepose demo` print.
 //
-// A run is a finished sequence-stage run directory (RUN_DIR/model.safetensors of kind sequence_model).
+// A run is a finished sequence-stage run directory (RUN_DIR/model.safetensors of kind sequence_model), or
+// a finished VAE-HMD run (`train vaehmd`, kind vaehmd: eval/vaehmd_predictor.hpp, mu or --sample-z).
 // Its sparse encoder run (unless it is the No Motion Prior ablation) is the one it was trained with: the
 // "inputs.sparse" path of RUN_DIR/run.json (as given to `sparsepose train seq --sparse`; tried as given,
 // then relative to RUN_DIR's parent), checked against the "sparse_model_crc32" of the run's weights; or
@@ -29,6 +30,7 @@
 #include "evaluate.hpp"
 #include "pipeline_predictor.hpp"
 #include "predictions_writer.hpp"
+#include "vaehmd_predictor.hpp"
 
 namespace sparsepose::eval {
 
@@ -45,6 +47,8 @@ struct EvalRequest {
     Averaging averaging = Averaging::frames;        // --average
     int min_history = kMotionWindow;                 // --min-history
     kernels::Precision precision = kernels::Precision::fp32;  // --precision: bf16 runs the tracker's path
+    bool sample_z = false;          // --sample-z: VAE-HMD runs decode mu + sigma eps instead of mu
+    uint64_t sample_seed = 1;       // --seed: the generator of those eps (vaehmd_predictor.hpp)
     std::string json_out, predictions_dir;
     bool progress = true;
     std::ostream* out = &std::cout;
@@ -82,6 +86,27 @@ inline LoadedRun load_sequence_run(const std::string& run_dir, const std::string
         model::load_model(files.sparse->path, *r.sparse);
     }
     r.predictor = std::make_unique<SequenceModelPredictor<float>>(*r.seq, r.sparse.get(), files.seq.config.window);
+    return r;
+}
+
+// The model kind of RUN_DIR/model.safetensors ("" when there is none: open_run then says why).
+inline std::string run_model_kind(const std::string& run_dir) {
+    const std::string path = run_dir + "/" + train::kModelFile;
+    if (!std::filesystem::is_regular_file(path)) return "";
+    return model::weights_kind(io::weights_info(io::SafetensorsFile::open(path)));
+}
+
+// A finished `train vaehmd` run: the window encoder and its frozen decoder, one file.
+struct LoadedVaeHmd {
+    std::unique_ptr<model::VaeHmd<float>> model;
+    std::unique_ptr<VaeHmdPredictor<float>> predictor;
+};
+inline LoadedVaeHmd load_vaehmd_run(const std::string& run_dir, bool sample_z, uint64_t seed) {
+    const train::RunModel rm = train::open_run(run_dir, train::Stage::vaehmd, "--run");
+    LoadedVaeHmd r;
+    r.model = std::make_unique<model::VaeHmd<float>>(model::vaehmd_config(rm.config), 0);
+    model::load_model(rm.path, *r.model);
+    r.predictor = std::make_unique<VaeHmdPredictor<float>>(*r.model, sample_z, seed);
     return r;
 }
 
@@ -183,6 +208,20 @@ inline std::vector<ModelResult> run_eval(const EvalRequest& q) {
             const model::MeanPoseBaseline b = model::MeanPoseBaseline::fit(ds.load_split("train"));
             Predictor p = [&b](const EvalSequence& s) { return b.predict(s.sparse); };
             r = evaluate(names[i], p, seqs, skeleton, opt);
+        } else if (const std::string kind = detail::run_model_kind(q.runs[i]); kind == model::VaeHmd<float>::kKind) {
+            if (q.precision != kernels::Precision::fp32)
+                fail("eval --precision ", kernels::precision_name(q.precision), ": run ", q.runs[i],
+                     " is a VAE-HMD baseline, which has no tracker path (evaluate it with fp32)");
+            const detail::LoadedVaeHmd lv = detail::load_vaehmd_run(q.runs[i], q.sample_z, q.sample_seed);
+            out << "  " << names[i] << ": VAE-HMD, window " << lv.model->window() << ", z = "
+                << (q.sample_z ? "mu + sigma eps (--sample-z, seed " + std::to_string(q.sample_seed) + ")" : std::string("mu"))
+                << "\n";
+            const VaeHmdPredictor<float>* pp = lv.predictor.get();
+            Predictor p = [pp](const EvalSequence& s) { return (*pp)(s); };
+            r = evaluate(names[i], p, seqs, skeleton, opt);
+        } else if (kind == model::VaeHmdPose<float>::kKind) {
+            fail("eval: run ", q.runs[i], " is the VAE-HMD pose VAE (`train vaehmd-pose`), which reads full poses; "
+                 "evaluate the `train vaehmd --prior ", q.runs[i], "` run");
         } else {
             const detail::LoadedRun lr = detail::load_sequence_run(q.runs[i], q.sparse_dir);
             if (q.precision == kernels::Precision::fp32) {

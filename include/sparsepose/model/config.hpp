@@ -10,7 +10,9 @@
 //                "prior":  {"d_model", "layers", "heads", "feedforward", "dropout", "activation"},
 //                "sparse": {the same keys},
 //                "embedding_dim": 64,
-//                "sequence": {"hidden", "layers", "dropout", "motion_embedding"} },
+//                "sequence": {"hidden", "layers", "dropout", "motion_embedding"},
+//                "vaehmd": {"latent", "hidden", "blocks", "window", "dropout", "beta"} (optional: only the
+//                           VAE-HMD baseline's stages read it, model/vae_hmd.hpp) },
 //     "loss":  { "rot", "pos", "vel", "motion", "prior_rot", "prior_pos", "prior_vel", "clip_text",
 //                "clip_image", "sparse_latent", "sparse_recon", "kl", "warmup" },
 //     "train": { ... } }
@@ -23,6 +25,7 @@
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 
 #include "../body/skeleton.hpp"
@@ -81,12 +84,26 @@ struct SequenceConfig {
 enum class PriorType { motionclip, actor_vae };
 inline const char* prior_type_name(PriorType t) { return t == PriorType::actor_vae ? "actor_vae" : "motionclip"; }
 
+// The VAE-HMD baseline (Table 1; model/vae_hmd.hpp), as the paper's code builds it (VAEBasedNN): a pose
+// VAE with a `latent`-dim latent and `hidden`-wide residual blocks, its decoder then frozen under an
+// encoder of the last `window` frames of X. Defaults are the paper code's (latent 30, 256, 3 blocks, the
+// 16-frame VAE-HMD; 60 for VAE-HMD-60, dropout 0.2 in every residual block, beta 1).
+struct VaeHmdConfig {
+    int64_t latent = 30;
+    int64_t hidden = 256;  // the linear width; the window encoder's per-frame features are hidden / 2
+    int64_t blocks = 3;    // residual blocks of the pose encoder and the decoder (the window encoder: blocks / 3)
+    int64_t window = 16;   // frames the window encoder reads (1: a linear encoder of the last frame)
+    double dropout = 0.2;
+    double beta = 1.0;     // weight of the KL term
+};
+
 struct ModelConfig {
     PriorType prior_type = PriorType::motionclip;
     TransformerConfig prior;
     TransformerConfig sparse;
     int64_t embedding_dim = 64;  // E_t = Linear(d_model -> embedding_dim)(M*_t)
     SequenceConfig sequence;
+    std::optional<VaeHmdConfig> vaehmd;  // absent unless the config has model.vaehmd
 };
 
 // Loss coefficients. Sequence stage (Eq. 15): rot, pos, vel, motion. Prior stage (Eq. 8): prior_rot,
@@ -184,6 +201,26 @@ inline SequenceConfig parse_sequence(JsonObjectReader r) {
     return c;
 }
 
+inline VaeHmdConfig parse_vaehmd(JsonObjectReader r) {
+    VaeHmdConfig c;
+    c.latent = r.integer("latent", c.latent);
+    check_size(r, "latent", c.latent, kMaxModelWidth);
+    c.hidden = r.integer("hidden", c.hidden);
+    check_size(r, "hidden", c.hidden, kMaxModelWidth);
+    if (c.hidden % 8 != 0)
+        r.fail_at("hidden", c.hidden, " must be a multiple of 8 (the window encoder's hidden / 2 features are pooled twice by 2)");
+    c.blocks = r.integer("blocks", c.blocks);
+    check_size(r, "blocks", c.blocks, kMaxLayers);
+    c.window = r.integer("window", c.window);
+    check_size(r, "window", c.window, kMaxWindow);
+    c.dropout = r.number("dropout", c.dropout);
+    check_dropout(r, "dropout", c.dropout);
+    c.beta = r.number("beta", c.beta);
+    if (!(c.beta >= 0.0) || !std::isfinite(c.beta)) r.fail_at("beta", "must be a finite number >= 0, got ", c.beta);
+    r.finish();
+    return c;
+}
+
 inline ModelConfig parse_model(JsonObjectReader r) {
     ModelConfig m;
     const std::string type = r.text("prior_type", prior_type_name(m.prior_type));
@@ -198,6 +235,7 @@ inline ModelConfig parse_model(JsonObjectReader r) {
     m.embedding_dim = r.integer("embedding_dim", m.embedding_dim);
     check_size(r, "embedding_dim", m.embedding_dim, kMaxModelWidth);
     m.sequence = parse_sequence(r.object("sequence"));
+    if (r.has("vaehmd")) m.vaehmd = parse_vaehmd(r.object("vaehmd"));
     const double params = rough_transformer_parameters(m.prior, 3) + rough_transformer_parameters(m.sparse, 1) +
                           rough_lstm_parameters(m.sequence);
     if (params > kMaxParameters)
@@ -294,12 +332,18 @@ inline nlohmann::json to_json(const TransformerConfig& c) {
 inline nlohmann::json to_json(const SequenceConfig& c) {
     return {{"hidden", c.hidden}, {"layers", c.layers}, {"dropout", c.dropout}, {"motion_embedding", c.motion_embedding}};
 }
+inline nlohmann::json to_json(const VaeHmdConfig& c) {
+    return {{"latent", c.latent}, {"hidden", c.hidden},   {"blocks", c.blocks},
+            {"window", c.window}, {"dropout", c.dropout}, {"beta", c.beta}};
+}
 inline nlohmann::json to_json(const ModelConfig& m) {
-    return {{"prior_type", prior_type_name(m.prior_type)},
-            {"prior", to_json(m.prior)},
-            {"sparse", to_json(m.sparse)},
-            {"embedding_dim", m.embedding_dim},
-            {"sequence", to_json(m.sequence)}};
+    nlohmann::json j = {{"prior_type", prior_type_name(m.prior_type)},
+                        {"prior", to_json(m.prior)},
+                        {"sparse", to_json(m.sparse)},
+                        {"embedding_dim", m.embedding_dim},
+                        {"sequence", to_json(m.sequence)}};
+    if (m.vaehmd) j["vaehmd"] = to_json(*m.vaehmd);
+    return j;
 }
 inline nlohmann::json to_json(const LossConfig& c) {
     return {{"rot", c.rot},

@@ -42,6 +42,7 @@
 #include "../model/motion_prior.hpp"
 #include "../model/sequence_model.hpp"
 #include "../model/sparse_encoder.hpp"
+#include "../model/vae_hmd.hpp"
 #include "checkpoint.hpp"
 #include "train_config.hpp"
 
@@ -153,9 +154,14 @@ private:
 };
 
 inline const char* model_kind_of(Stage s) {
-    return s == Stage::prior ? model::MotionPrior<float>::kKind
-           : s == Stage::sparse ? model::SparseMotionEncoder<float>::kKind
-                                : model::SequenceModel<float>::kKind;
+    switch (s) {
+        case Stage::prior: return model::MotionPrior<float>::kKind;
+        case Stage::sparse: return model::SparseMotionEncoder<float>::kKind;
+        case Stage::sequence: return model::SequenceModel<float>::kKind;
+        case Stage::vaehmd_pose: return model::VaeHmdPose<float>::kKind;
+        case Stage::vaehmd: return model::VaeHmd<float>::kKind;
+    }
+    return "?";
 }
 
 // Missing, or empty but for the lock file.

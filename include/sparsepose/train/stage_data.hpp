@@ -2,7 +2,8 @@
 // The data of a training stage: the train and validation sequences of a prepared dataset
 // (data/dataset.hpp), checked against the run config, and their windows (data/windows.hpp).
 //
-//   windows: length = config.window, ending at every `window_stride`-th frame of each sequence (from
+//   windows: length = config.window (or the `length` given: 1 for the VAE-HMD pose phase, model.vaehmd.window
+//            for its window phase), ending at every `window_stride`-th frame of each sequence (from
 //            frame 0: windows ending early are start-padded by repeating frame 0; `real` marks padding)
 //   batch(split, ids): the windows ids[...] of that split gathered into one data::Batch
 //                      sparse [B, L, 54] raw, rot6d [B, L, 132], trans [B, L, 3], joints [B, L, 66], real [B, L]
@@ -27,8 +28,8 @@ namespace sparsepose::train {
 
 class StageData {
 public:
-    StageData(const std::string& dir, const model::Config& config, int64_t window_stride)
-        : dir_(dir), length_(config.window) {
+    StageData(const std::string& dir, const model::Config& config, int64_t window_stride, int64_t length = 0)
+        : dir_(dir), length_(length > 0 ? length : config.window) {
         data::Dataset ds = data::Dataset::open(dir);
         const std::string cfg_file = config.file.empty() ? std::string("the config") : config.file;
         const nlohmann::json& index = ds.index();
@@ -67,7 +68,7 @@ public:
                     if (s.width(name) != width)
                         fail("dataset ", dir, ": sequence '", s.record.name, "' array '", name, "' has ", s.width(name),
                              " values per frame; the models read ", width);
-        const data::WindowSpec spec{config.window, window_stride, -1};
+        const data::WindowSpec spec{length_, window_stride, -1};
         train_windows_ = data::cut_windows(train_, spec);
         validation_windows_ = data::cut_windows(validation_, spec);
         if (train_windows_.empty()) fail("dataset ", dir, ": the train split has no sequences, so there is nothing to train on");

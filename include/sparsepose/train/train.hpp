@@ -12,7 +12,8 @@
 //   4. RUN_DIR (run_dir.hpp prepare_run_dir: refused unless --resume / --force)
 //   5. the stage task (sequence stage: the latent cache) and the loop (trainer.hpp)
 // Stages and what they need: prior: nothing; sparse: --prior; seq: --prior when loss.motion > 0,
-// --sparse when model.sequence.motion_embedding is true (a run given but not needed is ignored, noted).
+// --sparse when model.sequence.motion_embedding is true (a run given but not needed is ignored, noted);
+// the VAE-HMD baseline (train_vaehmd.hpp): vaehmd_pose: nothing; vaehmd: --prior = a vaehmd_pose run.
 // train.sequence.finetune_sparse: the sequence stage trains the sparse encoder too (train_finetune.hpp).
 #include <iostream>
 #include <memory>
@@ -30,6 +31,7 @@
 #include "train_finetune.hpp"
 #include "train_sequence.hpp"
 #include "train_sparse.hpp"
+#include "train_vaehmd.hpp"
 #include "trainer.hpp"
 
 namespace sparsepose::train {
@@ -62,6 +64,8 @@ inline TrainResult run(const TrainOptions& o) {
     if (o.seed) config.seed = *o.seed;
     const TrainConfig tc = parse_train_config(config);
     const StageConfig& sc = tc.stage(o.stage);
+    const bool vaehmd = o.stage == Stage::vaehmd_pose || o.stage == Stage::vaehmd;
+    if (vaehmd) model::vaehmd_config(config);  // model.vaehmd must be there
     if (o.threads > 0) set_num_threads(o.threads);
     const int threads = num_threads();
     auto note = [&out](const std::string& s) { out << s << "\n" << std::flush; };
@@ -69,19 +73,26 @@ inline TrainResult run(const TrainOptions& o) {
     // 2. dependencies
     std::optional<RunModel> prior_run, sparse_run;
     bool need_prior = false, need_sparse = false;
-    if (o.stage == Stage::sparse) need_prior = true;
+    if (o.stage == Stage::sparse || o.stage == Stage::vaehmd) need_prior = true;
     if (o.stage == Stage::sequence) {
         need_prior = config.loss.motion > 0;
         need_sparse = config.model.sequence.motion_embedding;
     }
-    if (need_prior && o.prior_dir.empty())
+    if (need_prior && o.prior_dir.empty()) {
+        if (o.stage == Stage::vaehmd)
+            fail("train vaehmd: needs the finished pose VAE run (--prior RUN_DIR of `sparsepose train vaehmd-pose`), "
+                 "whose decoder it loads and freezes");
         fail("train ", stage_name(o.stage), ": needs the motion prior run (--prior RUN_DIR)",
              o.stage == Stage::sequence ? " for the motion loss (loss.motion > 0)" : "");
+    }
     if (need_sparse && o.sparse_dir.empty())
         fail("train seq: needs the sparse encoder run (--sparse RUN_DIR) for the motion embeddings "
              "(model.sequence.motion_embedding is true; set it false for the No Motion Prior ablation)");
     if (!o.prior_dir.empty()) {
-        if (need_prior) {
+        if (o.stage == Stage::vaehmd) {
+            prior_run = open_run(o.prior_dir, Stage::vaehmd_pose, "--prior");
+            check_vaehmd_pose_run(*prior_run, "--prior", config);
+        } else if (need_prior) {
             prior_run = open_run(o.prior_dir, Stage::prior, "--prior");
             check_prior_run(*prior_run, "--prior", config);
         } else {
@@ -96,11 +107,11 @@ inline TrainResult run(const TrainOptions& o) {
             note("note: --sparse is not used by this run; ignored");
         }
     }
-    if (!o.clip_path.empty() && o.stage == Stage::sequence)
-        fail("train seq: --clip is for the prior and sparse stages (the sequence losses have no CLIP terms)");
+    if (!o.clip_path.empty() && (o.stage == Stage::sequence || vaehmd))
+        fail("train ", stage_name(o.stage), ": --clip is for the prior and sparse stages (this stage's losses have no CLIP terms)");
 
     // 3. data
-    const StageData data(o.data_dir, config, sc.window_stride);
+    const StageData data(o.data_dir, config, sc.window_stride, vaehmd ? vaehmd_stage_window(o.stage, config) : 0);
     std::unique_ptr<model::ClipTargets> clip;
     if (!o.clip_path.empty()) {
         clip = std::make_unique<model::ClipTargets>(model::ClipTargets::read(o.clip_path));
@@ -139,12 +150,14 @@ inline TrainResult run(const TrainOptions& o) {
 
     // 5. the task and the loop
     out << "train " << stage_name(o.stage) << ": " << data.num_windows(false) << " train windows, "
-        << data.num_windows(true) << " validation windows of " << config.window << " frames (stride " << sc.window_stride
+        << data.num_windows(true) << " validation windows of " << data.window() << " frame(s) (stride " << sc.window_stride
         << "), batch " << sc.batch << ", " << sc.epochs << " epoch(s), " << threads << " thread(s)\n"
         << std::flush;
     std::unique_ptr<StageTask> task;
     if (o.stage == Stage::prior) task = std::make_unique<PriorTask>(config, sc, data, clip.get());
     else if (o.stage == Stage::sparse) task = std::make_unique<SparseTask>(config, sc, data, *prior_run, clip.get());
+    else if (o.stage == Stage::vaehmd_pose) task = std::make_unique<VaeHmdPoseTask>(config, sc, data);
+    else if (o.stage == Stage::vaehmd) task = std::make_unique<VaeHmdTask>(config, sc, data, *prior_run);
     else if (sc.finetune_sparse)
         task = std::make_unique<FinetuneTask>(config, sc, data, prior_run ? &*prior_run : nullptr, *sparse_run);
     else

@@ -6,7 +6,9 @@
 //     "prior":    {"epochs", "batch", "lr", "optimizer", "weight_decay", "schedule", "clip_grad_norm",
 //                  "window_stride", "checkpoint_every", "validate", "keep", "augment": {"yaw", "offset_m"}},
 //     "sparse":   {the same keys},
-//     "sequence": {the same keys except augment.offset_m, plus "latent_yaw_copies", "finetune_sparse"} }
+//     "sequence": {the same keys except augment.offset_m, plus "latent_yaw_copies", "finetune_sparse"},
+//     "vaehmd_pose", "vaehmd": {the sequence keys without its two extras} }  (the VAE-HMD baseline's
+//                 two phases; optional: a config without them cannot run those stages, a clear error)
 //
 // Every key is optional and defaults to the paper's setting of that stage (the *_defaults() below;
 // the authors' released code for the sequence model, MotionCLIP's paper_model for the
@@ -23,6 +25,7 @@
 // `latent_yaw_copies` fixed yaw angles k 2 pi / K (no offset), from which the augmentation yaw is drawn.
 #include <cmath>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 
 #include "../model/config.hpp"
@@ -31,18 +34,31 @@
 
 namespace sparsepose::train {
 
-enum class Stage { prior, sparse, sequence };
+// Our method's three stages and the VAE-HMD baseline's two phases (train/train_vaehmd.hpp).
+enum class Stage { prior, sparse, sequence, vaehmd_pose, vaehmd };
 
 inline const char* stage_name(Stage s) {
-    return s == Stage::prior ? "prior" : s == Stage::sparse ? "sparse" : "sequence";
+    switch (s) {
+        case Stage::prior: return "prior";
+        case Stage::sparse: return "sparse";
+        case Stage::sequence: return "sequence";
+        case Stage::vaehmd_pose: return "vaehmd_pose";
+        case Stage::vaehmd: return "vaehmd";
+    }
+    return "?";
 }
-// "prior" | "sparse" | "seq" / "sequence" (the CLI says seq).
+// "prior" | "sparse" | "seq" / "sequence" | "vaehmd-pose" / "vaehmd_pose" | "vaehmd" (the CLI says seq,
+// vaehmd-pose).
 inline Stage parse_stage(const std::string& s) {
     if (s == "prior") return Stage::prior;
     if (s == "sparse") return Stage::sparse;
     if (s == "seq" || s == "sequence") return Stage::sequence;
-    fail("unknown training stage '", s, "' (expected prior, sparse or seq)");
+    if (s == "vaehmd-pose" || s == "vaehmd_pose") return Stage::vaehmd_pose;
+    if (s == "vaehmd") return Stage::vaehmd;
+    fail("unknown training stage '", s, "' (expected prior, sparse, seq, vaehmd-pose or vaehmd)");
 }
+// The stages whose inputs are already free of a horizontal offset (no augment.offset_m).
+inline bool stage_without_offset(Stage s) { return s == Stage::sequence || s == Stage::vaehmd_pose || s == Stage::vaehmd; }
 
 enum class ScheduleType { constant, step, cosine };
 
@@ -124,12 +140,37 @@ inline StageConfig sequence_defaults() {
     return c;
 }
 
+// VAE-HMD (both phases): the paper code's training harness (Adam lr 0.002, StepLR(15, 0.5), 150 epochs)
+// with its VAE-HMD development batch of 64.
+inline StageConfig vaehmd_defaults() {
+    StageConfig c = sequence_defaults();
+    c.batch = 64;
+    return c;
+}
+
 struct TrainConfig {
     StageConfig prior = prior_defaults();
     StageConfig sparse = sparse_defaults();
     StageConfig sequence = sequence_defaults();
+    std::optional<StageConfig> vaehmd_pose, vaehmd;  // only when the config has train.vaehmd_pose / vaehmd
+    std::string file = "config";
 
-    const StageConfig& stage(Stage s) const { return s == Stage::prior ? prior : s == Stage::sparse ? sparse : sequence; }
+    const StageConfig& stage(Stage s) const {
+        switch (s) {
+            case Stage::prior: return prior;
+            case Stage::sparse: return sparse;
+            case Stage::sequence: return sequence;
+            case Stage::vaehmd_pose:
+            case Stage::vaehmd: {
+                const std::optional<StageConfig>& c = s == Stage::vaehmd ? vaehmd : vaehmd_pose;
+                if (!c)
+                    fail(file, ": train.", stage_name(s), " is missing (the settings of `sparsepose train ",
+                         s == Stage::vaehmd ? "vaehmd" : "vaehmd-pose", "`: epochs, batch, lr, ...; configs/small.json has one)");
+                return *c;
+            }
+        }
+        return sequence;
+    }
 };
 
 inline constexpr int64_t kMaxBatch = 65536;  // windows per batch (docs/config.md)
@@ -201,12 +242,11 @@ inline StageConfig parse_stage_config(JsonObjectReader r, const StageConfig& def
     {
         JsonObjectReader a = r.object("augment");
         c.augment.yaw = a.boolean("yaw", def.augment.yaw);
-        if (stage == Stage::sequence) {
+        if (stage_without_offset(stage)) {
             if (a.has("offset_m"))
-                a.fail_at("offset_m",
-                          "the sequence stage has no offset augmentation: the global position normalization (Eq. 4-7) "
-                          "removes a horizontal offset from X_t, and the cached sparse latents are computed without one; "
-                          "remove the key");
+                a.fail_at("offset_m", "the ", stage_name(stage),
+                          " stage has no offset augmentation: the global position normalization (Eq. 4-7) "
+                          "removes a horizontal offset from X_t (and a pose has none); remove the key");
             c.augment.offset_m = 0.0;
         } else {
             c.augment.offset_m = nonneg_number(a, "offset_m", def.augment.offset_m);
@@ -233,6 +273,10 @@ inline TrainConfig parse_train_config(const model::Config& config) {
     t.prior = detail::parse_stage_config(top.object("prior"), prior_defaults(), Stage::prior);
     t.sparse = detail::parse_stage_config(top.object("sparse"), sparse_defaults(), Stage::sparse);
     t.sequence = detail::parse_stage_config(top.object("sequence"), sequence_defaults(), Stage::sequence);
+    if (top.has("vaehmd_pose"))
+        t.vaehmd_pose = detail::parse_stage_config(top.object("vaehmd_pose"), vaehmd_defaults(), Stage::vaehmd_pose);
+    if (top.has("vaehmd")) t.vaehmd = detail::parse_stage_config(top.object("vaehmd"), vaehmd_defaults(), Stage::vaehmd);
+    t.file = file;
     top.finish();
     return t;
 }

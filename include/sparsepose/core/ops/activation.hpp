@@ -1,8 +1,9 @@
 #pragma once
-// Activations: tanh, sigmoid, relu, gelu (exact erf form) and gelu_tanh (PyTorch approximate='tanh').
+// Activations: tanh, sigmoid, relu, leaky_relu, gelu (exact erf form) and gelu_tanh (PyTorch approximate='tanh').
 //
 // Shapes: x: any shape  ->  out: the same shape.
-// The forward values are kernels::relu / gelu / gelu_tanh (core/kernels/activation.hpp).
+// The forward values are kernels::relu / gelu / gelu_tanh (core/kernels/activation.hpp); leaky_relu has
+// no kernel (only the VAE-HMD baseline uses it, on the training path).
 // Backward: gx += g * f'(x), element-wise. Threads: split above kParallelElements (elementwise.hpp);
 // nothing here reduces, so results do not depend on the thread count.
 #include <cmath>
@@ -50,6 +51,15 @@ template <class T>
 Var<T> relu(const Var<T>& x) {
     return detail::unary_map("relu", x, [](T v) { return kernels::relu(v); },
                              [](T v, T) { return v > T(0) ? T(1) : T(0); });
+}
+
+// op: leaky_relu
+// out = x for x > 0, slope x otherwise (PyTorch nn.LeakyReLU(negative_slope)); d/dx = 1 or slope
+// (slope at the kink x = 0, as PyTorch)
+template <class T>
+Var<T> leaky_relu(const Var<T>& x, detail::same_t<T> slope = T(0.01)) {
+    return detail::unary_map("leaky_relu", x, [slope](T v) { return v > T(0) ? v : slope * v; },
+                             [slope](T v, T) { return v > T(0) ? T(1) : slope; });
 }
 
 // op: gelu

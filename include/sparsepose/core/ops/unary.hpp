@@ -1,5 +1,6 @@
 #pragma once
-// Element-wise unary math: neg, scale (times a constant), exp, log, sqrt, pow (constant exponent), abs.
+// Element-wise unary math: neg, scale (times a constant), exp, log, sqrt, pow (constant exponent), abs,
+// acos_linear (acos, continued linearly near +-1).
 //
 // Shapes: x: any shape  ->  out: the same shape.
 // Backward: gx += g * f'(x), element-wise. Threads: split above kParallelElements (elementwise.hpp);
@@ -103,6 +104,26 @@ template <class T>
 Var<T> abs(const Var<T>& x) {
     return detail::unary_map("abs", x, [](T v) { return std::fabs(v); },
                              [](T v, T) { return v > T(0) ? T(1) : (v < T(0) ? T(-1) : T(0)); });
+}
+
+// op: acos_linear
+// out = acos(x) for |x| <= bound, continued linearly beyond: acos(b) + acos'(b) (x - b) at the crossed
+// bound b = +-bound (pytorch3d's acos_linear_extrapolation with bounds (-bound, bound); VAE-HMD's rotation
+// loss uses bound 1 - 1e-4). acos'(x) = -1 / sqrt(1 - x^2) is infinite at +-1; the continuation keeps the
+// gradient finite for x = +-1 (identical rotations) and defined for |x| > 1 (rounding). 0 < bound < 1.
+template <class T>
+Var<T> acos_linear(const Var<T>& x, detail::same_t<T> bound) {
+    if (!(bound > T(0) && bound < T(1))) fail("acos_linear: bound must be in (0, 1), got ", bound);
+    const T slope = T(-1) / std::sqrt(T(1) - bound * bound);  // acos'(+-bound)
+    const T hi = std::acos(bound), lo = std::acos(-bound);
+    return detail::unary_map(
+        "acos_linear", x,
+        [=](T v) {
+            if (v > bound) return hi + slope * (v - bound);
+            if (v < -bound) return lo + slope * (v + bound);
+            return std::acos(v);
+        },
+        [=](T v, T) { return v > bound || v < -bound ? slope : T(-1) / std::sqrt(T(1) - v * v); });
 }
 
 }  // namespace sparsepose
