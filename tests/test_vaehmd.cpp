@@ -244,10 +244,14 @@ TEST_CASE("train vaehmd-pose then vaehmd --prior: the decoder frozen, --prior ch
     const std::string data = tiny_dataset(dir);
     const std::string cfg = tiny_config(dir, "cfg");
     std::ostringstream out;
-    const TrainResult a = run(options(Stage::vaehmd_pose, cfg, data, dir + "/pose", out));
-    CHECK(a.loop.finished);
-    CHECK(a.loop.steps == 3);  // every 4th of the 144 train frames = 37 poses, batch 16
-    CHECK(has(out.str(), "train vaehmd_pose: 37 train windows, 15 validation windows of 1 frame(s)"));
+    // Phase 1 through the command line.
+    const std::string pose_msg = stdout_of([&] {
+        CHECK(cli::train_command().run({"vaehmd-pose", "--config", cfg, "--data", data, "--out", dir + "/pose",
+                                        "--threads", "2", "--quiet"}) == 0);
+    });
+    // every 4th of the 144 train frames = 37 poses, batch 16: 3 steps
+    CHECK(has(pose_msg, "train vaehmd_pose: 37 train windows, 15 validation windows of 1 frame(s)"));
+    CHECK(has(pose_msg, "trained vaehmd-pose: 3 steps"));
     const auto recs = read_log(dir + "/pose/log.jsonl");
     REQUIRE(recs.size() == 4);
     for (const char* k : {"pos", "rot", "kl", "total"}) CHECK_MESSAGE(recs[0]["loss"].contains(k), k);
@@ -274,6 +278,20 @@ TEST_CASE("train vaehmd-pose then vaehmd --prior: the decoder frozen, --prior ch
                                         dir + "/pose", "--threads", "2", "--quiet"}) == 0);
     });
     CHECK(has(msg, "trained vaehmd: 3 steps"));
+    // --resume after a simulated kill reaches the same weights (the shared loop, the frozen decoder reloaded).
+    const std::string ck = tiny_config(dir, "ck", [](nlohmann::json& j) { j["train"]["vaehmd"]["checkpoint_every"] = 1; });
+    TrainOptions full = options(Stage::vaehmd, ck, data, dir + "/full", out);
+    full.prior_dir = dir + "/pose";
+    CHECK(run(full).loop.finished);
+    TrainOptions killed = full;
+    killed.out_dir = dir + "/killed";
+    killed.max_steps = 2;
+    CHECK_FALSE(run(killed).loop.finished);
+    CHECK(read_checkpoint_manifest(dir + "/killed")->step == 2);
+    killed.max_steps = 0;
+    killed.resume = true;
+    CHECK(run(killed).loop.finished);
+    CHECK(read_bytes(dir + "/killed/model.safetensors") == read_bytes(dir + "/full/model.safetensors"));
     // A vaehmd run is not a pose VAE: as --prior it is refused by its kind.
     o.config_path = cfg;
     o.prior_dir = dir + "/win";

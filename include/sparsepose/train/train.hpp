@@ -108,7 +108,8 @@ inline TrainResult run(const TrainOptions& o) {
         }
     }
     if (!o.clip_path.empty() && (o.stage == Stage::sequence || vaehmd))
-        fail("train ", stage_name(o.stage), ": --clip is for the prior and sparse stages (this stage's losses have no CLIP terms)");
+        fail("train ", o.stage == Stage::sequence ? "seq" : stage_name(o.stage),
+             ": --clip is for the prior and sparse stages (this stage's losses have no CLIP terms)");
 
     // 3. data
     const StageData data(o.data_dir, config, sc.window_stride, vaehmd ? vaehmd_stage_window(o.stage, config) : 0);
