@@ -108,6 +108,7 @@ TEST_CASE("config: the shipped configs parse; paper.json equals the built-in pap
     const Config paper = read_config(kSource + "/configs/paper.json");
     Config defaults;
     defaults.model.avatarposer = AvatarPoserConfig{};  // paper.json has the baseline's block, at the published sizes
+    defaults.model.vaehmd = VaeHmdConfig{};  // optional in a config; paper.json has the paper code's values
     CHECK(to_json(paper.model) == to_json(defaults.model));
     CHECK(to_json(paper.loss) == to_json(defaults.loss));
     CHECK(paper.window == 60);

@@ -43,6 +43,7 @@
 #include "../model/motion_prior.hpp"
 #include "../model/sequence_model.hpp"
 #include "../model/sparse_encoder.hpp"
+#include "../model/vae_hmd.hpp"
 #include "checkpoint.hpp"
 #include "train_config.hpp"
 
@@ -159,6 +160,8 @@ inline const char* model_kind_of(Stage s) {
         case Stage::sparse: return model::SparseMotionEncoder<float>::kKind;
         case Stage::sequence: return model::SequenceModel<float>::kKind;
         case Stage::avatarposer: return model::AvatarPoser<float>::kKind;
+        case Stage::vaehmd_pose: return model::VaeHmdPose<float>::kKind;
+        case Stage::vaehmd: return model::VaeHmd<float>::kKind;
     }
     return "?";
 }

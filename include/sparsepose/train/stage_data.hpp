@@ -2,7 +2,9 @@
 // The data of a training stage: the train and validation sequences of a prepared dataset
 // (data/dataset.hpp), checked against the run config, and their windows (data/windows.hpp).
 //
-//   windows: length = config.window (or the length given), ending at every `window_stride`-th frame of each sequence (from
+//   windows: length = config.window (or the `length` given: model.avatarposer.window for AvatarPoser, 1 for
+//            the VAE-HMD pose phase, model.vaehmd.window for its window phase), ending at every
+//            `window_stride`-th frame of each sequence (from
 //            frame 0: windows ending early are start-padded by repeating frame 0; `real` marks padding)
 //   batch(split, ids): the windows ids[...] of that split gathered into one data::Batch
 //                      sparse [B, L, 54] raw, rot6d [B, L, 132], trans [B, L, 3], joints [B, L, 66], real [B, L]
@@ -27,9 +29,8 @@ namespace sparsepose::train {
 
 class StageData {
 public:
-    // window: the window length (0 = config.window; the AvatarPoser stage passes model.avatarposer.window).
-    StageData(const std::string& dir, const model::Config& config, int64_t window_stride, int64_t window = 0)
-        : dir_(dir), length_(window > 0 ? window : config.window) {
+    StageData(const std::string& dir, const model::Config& config, int64_t window_stride, int64_t length = 0)
+        : dir_(dir), length_(length > 0 ? length : config.window) {
         data::Dataset ds = data::Dataset::open(dir);
         const std::string cfg_file = config.file.empty() ? std::string("the config") : config.file;
         const nlohmann::json& index = ds.index();
