@@ -75,7 +75,7 @@ TEST_CASE("cli: train avatarposer on the tiny config, then eval --run on that ru
               }),
               "evaluates in fp32"));
     CHECK(has(error_of([&] { run_cmd(cli::train_command(), {"avatarposr", "--config", cfg, "--data", data, "--out", run}); }),
-              "expected prior, sparse, seq or avatarposer"));
+              "expected prior, sparse, seq, avatarposer, vaehmd-pose or vaehmd"));
 }
 
 }  // namespace test_cmd_avatarposer

@@ -200,7 +200,7 @@ TEST_CASE("train avatarposer: a tiny run; --resume after a simulated kill gives 
     REQUIRE(full.loop.finished);
     CHECK(full.loop.steps >= 5);
     CHECK(has(log.str(), "model avatarposer: "));
-    CHECK(has(log.str(), "windows of 8 frames"));  // model.avatarposer.window, not the config's window 12
+    CHECK(has(log.str(), "windows of 8 frame(s)"));  // model.avatarposer.window, not the config's window 12
     const train::RunModel run = train::open_run(dir + "/full", train::Stage::avatarposer, "--run");
     CHECK(run.config.model.avatarposer->window == 8);
 

@@ -95,7 +95,7 @@ TEST_CASE("vaehmd config: model.vaehmd parsed, round-tripped, optional; bad valu
     CHECK(has(error_of([&] { parse_train_config(model::parse_config(off, "off.json")); }),
               "train.vaehmd.augment.offset_m: the vaehmd stage has no offset augmentation"));
     CHECK(parse_stage("vaehmd-pose") == Stage::vaehmd_pose);
-    CHECK(has(error_of([] { parse_stage("vae"); }), "expected prior, sparse, seq, vaehmd-pose or vaehmd"));
+    CHECK(has(error_of([] { parse_stage("vae"); }), "expected prior, sparse, seq, avatarposer, vaehmd-pose or vaehmd"));
 }
 
 TEST_CASE("vaehmd models: shapes, parameter names, mu in eval mode, sampling in training or with eps") {
