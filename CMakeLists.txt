@@ -22,6 +22,10 @@ option(SPARSEPOSE_BUILD_TOOLS "Build the sparsepose command-line tool" ${SPARSEP
 option(SPARSEPOSE_BUILD_EXAMPLES "Build the examples" ${SPARSEPOSE_MAIN_PROJECT})
 option(SPARSEPOSE_BUILD_BENCHMARKS "Build the benchmarks in bench/" ${SPARSEPOSE_MAIN_PROJECT})
 option(SPARSEPOSE_USE_OPENMP "Use OpenMP threads (OFF: single-threaded, same results)" ON)
+# Data-parallel training on MPI (docs/distributed.md). OFF: the library target stays MPI-free; the tool
+# still uses MPI when CMake finds it (SPARSEPOSE_TOOL_MPI, tools/CMakeLists.txt).
+option(SPARSEPOSE_USE_MPI "Link MPI into the library target (defines SPARSEPOSE_USE_MPI for its users)" OFF)
+option(SPARSEPOSE_TOOL_MPI "Build the sparsepose tool with MPI when CMake finds it" ON)
 option(SPARSEPOSE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 # Compile the test suites and the tool as a few large translation units (CMake unity builds): most of the
 # build time is instantiating and compiling the same templates in every unit (docs/design.md, "Tests and CI").
@@ -63,6 +67,11 @@ target_link_libraries(sparsepose INTERFACE Eigen3::Eigen nlohmann_json::nlohmann
 if(SPARSEPOSE_USE_OPENMP)
   find_package(OpenMP REQUIRED)
   target_link_libraries(sparsepose INTERFACE OpenMP::OpenMP_CXX)
+endif()
+if(SPARSEPOSE_USE_MPI)
+  find_package(MPI REQUIRED COMPONENTS CXX)
+  target_link_libraries(sparsepose INTERFACE MPI::MPI_CXX)
+  target_compile_definitions(sparsepose INTERFACE SPARSEPOSE_USE_MPI=1)
 endif()
 
 # Settings for the project's own targets only (never leaked to consumers of the INTERFACE target).

@@ -110,6 +110,7 @@ leg_gcc() {
        -DSPARSEPOSE_TEST_BATCHES=2; then
     echo "=== test gcc (all)"
     # _NOT_BUILT: test_umbrella, which only the clang++ and no-OpenMP builds compile (the halves cover it here).
+    # This is the one leg whose tool has MPI: its "mpi" tests (mpirun -np 2 and 3, tools/CMakeLists.txt) run here.
     run_ctest "$out/gcc" -E _NOT_BUILT
     echo "=== installed package + consumer"
     rm -rf "$out/stage"

@@ -84,7 +84,7 @@ sparsepose_add_test(tests_data AREA HALF a SOURCES test_data_amass.cpp test_data
                     test_data_sparse_signals.cpp test_data_bad_input.cpp test_data_split_folders.cpp)
 sparsepose_add_test(tests_model AREA HALF b SOURCES test_model.cpp test_eval.cpp test_eval_evaluate.cpp test_train.cpp
                     test_train_run_safety.cpp test_model_ablations.cpp test_eval_kinetic.cpp
-                    test_eval_geometric.cpp)
+                    test_eval_geometric.cpp test_train_parallel.cpp)
 sparsepose_add_test(tests_runtime AREA HALF a SOURCES test_runtime_pipeline.cpp test_runtime_tracker.cpp
                     test_runtime_c_api.cpp test_runtime_tracker_timing.cpp test_runtime_calibrate.cpp
                     test_runtime_viewer_inputs.cpp)

@@ -21,7 +21,37 @@ if(SPARSEPOSE_UNITY_BUILD)
 endif()
 set_target_properties(sparsepose_tool PROPERTIES OUTPUT_NAME sparsepose)
 target_link_libraries(sparsepose_tool PRIVATE sparsepose_dev)
+# MPI (data-parallel `mpirun -np N sparsepose train`, docs/distributed.md): used when found, unless
+# -DSPARSEPOSE_TOOL_MPI=OFF; the library target is linked with it only under -DSPARSEPOSE_USE_MPI=ON.
+set(SPARSEPOSE_TOOL_HAS_MPI ${SPARSEPOSE_USE_MPI})
+if(SPARSEPOSE_TOOL_MPI AND NOT SPARSEPOSE_USE_MPI)
+  find_package(MPI QUIET COMPONENTS CXX)
+  if(MPI_CXX_FOUND)
+    target_link_libraries(sparsepose_tool PRIVATE MPI::MPI_CXX)
+    target_compile_definitions(sparsepose_tool PRIVATE SPARSEPOSE_USE_MPI=1)
+    set(SPARSEPOSE_TOOL_HAS_MPI ON)
+  endif()
+endif()
+set(SPARSEPOSE_TOOL_HAS_MPI ${SPARSEPOSE_TOOL_HAS_MPI} PARENT_SCOPE)
+message(STATUS "sparsepose tool: MPI ${SPARSEPOSE_TOOL_HAS_MPI}")
 install(TARGETS sparsepose_tool RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+if(SPARSEPOSE_BUILD_TESTS AND SPARSEPOSE_TOOL_HAS_MPI)
+  # Data-parallel training under mpirun against one process, and its failure paths (tests/mpi_train_check.cpp;
+  # label "mpi": only builds whose tool has MPI register them, the g++ leg of scripts/test.sh).
+  if(MPIEXEC_EXECUTABLE)
+    set(SPARSEPOSE_MPIRUN ${MPIEXEC_EXECUTABLE})
+  else()
+    find_program(SPARSEPOSE_MPIRUN NAMES mpirun mpiexec REQUIRED)
+  endif()
+  add_executable(mpi_train_check ${PROJECT_SOURCE_DIR}/tests/mpi_train_check.cpp)
+  target_link_libraries(mpi_train_check PRIVATE sparsepose_dev)
+  foreach(_scenario equal uneven kill diverge mismatch small_batch)
+    add_test(NAME mpi_train_${_scenario} COMMAND mpi_train_check $<TARGET_FILE:sparsepose_tool> ${SPARSEPOSE_MPIRUN}
+             ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/mpi_${_scenario} ${_scenario})
+    set_tests_properties(mpi_train_${_scenario} PROPERTIES LABELS mpi TIMEOUT 600 RUN_SERIAL TRUE)
+  endforeach()
+endif()
 
 if(SPARSEPOSE_BUILD_TESTS)
   # The whole table runs once per build in tests/test_gradcheck_table.cpp; here the command itself, on a few rows.

@@ -1,12 +1,34 @@
 #pragma once
 // sparsepose train prior|sparse|seq: one training stage (include/sparsepose/train/train.hpp).
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
+#include <memory>
+#include <sparsepose/train/mpi_communicator.hpp>
+#include <sparsepose/train/mpi_launch.hpp>
 #include <sparsepose/train/train.hpp>
 
 #include "cli.hpp"
 
 namespace sparsepose::cli {
+
+// SPARSEPOSE_TEST_FAULT=kill:RANK:STEP or perturb:RANK:STEP (the tests of docs/distributed.md's checks:
+// a process that dies, a process whose weights diverge); unset: none.
+inline train::FaultInjection fault_from_environment() {
+    train::FaultInjection f;
+    const char* v = std::getenv("SPARSEPOSE_TEST_FAULT");
+    if (!v || !*v) return f;
+    const std::string s = v;
+    const size_t a = s.find(':'), b = a == std::string::npos ? a : s.find(':', a + 1);
+    const std::string kind = s.substr(0, a);
+    if (b == std::string::npos || (kind != "kill" && kind != "perturb"))
+        throw UsageError("SPARSEPOSE_TEST_FAULT must be kill:RANK:STEP or perturb:RANK:STEP, got '" + s + "'");
+    f.kill = kind == "kill";
+    f.perturb = kind == "perturb";
+    f.rank = std::atoi(s.substr(a + 1, b - a - 1).c_str());
+    f.step = std::atoll(s.substr(b + 1).c_str());
+    return f;
+}
 
 inline Command train_command() {
     Command c;
@@ -15,7 +37,8 @@ inline Command train_command() {
     c.help =
         "usage: sparsepose train prior|sparse|seq --config CFG.json --data DIR --out RUN_DIR\n"
         "                        [--prior RUN_DIR] [--sparse RUN_DIR] [--clip FILE] [--resume] [--force]\n"
-        "                        [--threads N] [--seed N] [--max-steps N] [--quiet]\n"
+        "                        [--threads N] [--seed N] [--max-steps N] [--checksum-every N] [--quiet]\n"
+        "       mpirun -np N sparsepose train ...   (data parallel over N processes: docs/distributed.md)\n"
         "\n"
         "Trains one stage of the method, in the paper's order (docs/config.md, `train` section):\n"
         "  prior   the full motion prior (encoder + decoder, Eq. 8)\n"
@@ -37,6 +60,12 @@ inline Command train_command() {
         "  --seed N         override the config's seed (e.g. a second prior for Motion Distance)\n"
         "  --max-steps N    stop after global step N as if killed (no final checkpoint; for tests)\n"
         "  --quiet          no progress display on stderr\n"
+        "  --checksum-every N  under mpirun: steps between the checks that every process holds the same\n"
+        "                   weights (default 50; also at every checkpoint and at the end)\n"
+        "\n"
+        "Under mpirun (a tool built with MPI) every process trains its share of each global batch (the\n"
+        "config's batch), the gradients are summed over the processes, rank 0 writes RUN_DIR (on a file\n"
+        "system every process can read); the result equals one process up to rounding.\n"
         "\n"
         "Example:\n"
         "  sparsepose train prior  --config configs/small.json --data prepared --out runs/prior\n"
@@ -46,7 +75,7 @@ inline Command train_command() {
         "\n"
         "exit: 0 trained (or stopped at --max-steps), 2 bad usage or bad input\n";
     c.run = [](const std::vector<std::string>& argv) -> int {
-        Args args(argv, {"config", "data", "out", "prior", "sparse", "clip", "threads", "seed", "max-steps"},
+        Args args(argv, {"config", "data", "out", "prior", "sparse", "clip", "threads", "seed", "max-steps", "checksum-every"},
                   {"resume", "force", "quiet"});
         if (args.positional().empty()) throw UsageError("missing the stage (prior, sparse or seq)");
         if (args.positional().size() > 1) throw UsageError("unexpected argument '" + args.positional()[1] + "'");
@@ -78,11 +107,49 @@ inline Command train_command() {
             o.seed = static_cast<uint64_t>(seed);
         }
         o.progress = !args.flag("quiet");
+        const long long checksum_every = args.integer("checksum-every", 50);
+        if (checksum_every < 1) throw UsageError("--checksum-every must be a positive integer");
+        o.checksum_every = checksum_every;
+        o.fault = fault_from_environment();
+        // MPI only when a launcher started us (a plain run never initialises MPI).
+        const train::MpiLaunch launch = train::detect_mpi_launch();
+        if (launch.launched && !train::kBuiltWithMpi) throw Error(train::mpi_not_built_message(launch));
+#if defined(SPARSEPOSE_USE_MPI)
+        std::unique_ptr<train::MpiSession> session;
+        std::unique_ptr<train::MpiCommunicator> comm;
+        if (launch.launched) {
+            session = std::make_unique<train::MpiSession>();
+            comm = std::make_unique<train::MpiCommunicator>();
+            o.comm = comm.get();
+        }
+        train::TrainResult r;
+        try {
+            r = train::run(o);
+        } catch (const std::exception& e) {
+            if (!comm || comm->size() == 1) throw;
+            // One process failed: say which, and end them all (no process may wait in a collective).
+            std::cerr << "sparsepose train: error on rank " << comm->rank() << " of " << comm->size() << ": " << e.what()
+                      << "\n"
+                      << std::flush;
+            train::MpiCommunicator::abort_job(kExitUsage);
+        }
+        const bool lead = !comm || comm->rank() == 0;
+#else
         const train::TrainResult r = train::run(o);
+        const bool lead = true;
+#endif
+        if (!lead) return kExitOk;
         const train::LoopResult& l = r.loop;
-        char buf[128];
-        std::snprintf(buf, sizeof buf, "%lld steps this run in %.1f s (%.1f windows/s at %d thread(s))",
-                      static_cast<long long>(l.steps_this_process), l.seconds, l.windows_per_second, r.threads);
+        char buf[192];
+        if (l.ranks > 1)
+            std::snprintf(buf, sizeof buf,
+                          "%lld steps this run in %.1f s (%.1f windows/s over %d processes at %d thread(s); %.1f %% of "
+                          "the time in the gradient sum)",
+                          static_cast<long long>(l.steps_this_process), l.seconds, l.windows_per_second, l.ranks, r.threads,
+                          l.seconds > 0 ? 100.0 * l.reduce_seconds / l.seconds : 0.0);
+        else
+            std::snprintf(buf, sizeof buf, "%lld steps this run in %.1f s (%.1f windows/s at %d thread(s))",
+                          static_cast<long long>(l.steps_this_process), l.seconds, l.windows_per_second, r.threads);
         if (l.finished) {
             std::cout << "trained " << s << ": " << l.steps << " steps; " << buf << "\n";
             if (!l.last_validation.is_null()) std::cout << "last validation loss: " << l.last_validation.dump() << "\n";

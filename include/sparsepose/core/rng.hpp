@@ -2,9 +2,19 @@
 // Rng: a small, deterministic, seedable generator (splitmix64 seeding + xoshiro256**), identical on every
 // platform and compiler (std::normal_distribution is not), so seeded runs reproduce everywhere.
 // Its whole state is four 64-bit words, which checkpoints save and restore.
+//
+// Batch-keyed draws (data-parallel training, train/trainer.hpp): while a BatchKey is set, draw_each()
+// does not draw from the generator's own stream. It splits the n numbers of one draw (one dropout mask,
+// one attention keep mask, one reparameterization noise) into `rows` equal contiguous chunks, one per
+// window of the batch (every tensor that is drawn for is batch-major: [B, ...]), and chunk r comes from
+// a fresh Rng(mix(key, call, first + r)), `call` counting the draws since the key was set. So window w's
+// masks depend on (key, w) only, not on which other windows share its process: a global batch split over
+// N processes draws exactly what one process draws for the whole batch.
 #include <array>
 #include <cmath>
 #include <cstdint>
+
+#include "error.hpp"
 
 namespace sparsepose {
 
@@ -60,6 +70,41 @@ public:
     }
     double normal(double mean, double stddev) { return mean + stddev * normal(); }
 
+    // Batch-keyed mode (see the top of the file). first: the global index of this process's first
+    // window; rows: how many windows this process holds (the leading dimension of every drawn tensor).
+    struct BatchKey {
+        uint64_t key = 0;
+        int64_t first = 0;
+        int64_t rows = 0;
+    };
+    void set_batch_key(const BatchKey& k) {
+        if (k.rows < 1) fail("Rng::set_batch_key: rows must be >= 1, got ", k.rows);
+        batch_key_ = k;
+        keyed_ = true;
+        calls_ = 0;
+    }
+    void clear_batch_key() { keyed_ = false; }
+    bool batch_keyed() const { return keyed_; }
+
+    // Calls f(i, g) for i = 0 .. n-1 in order, g the generator element i draws from: *this normally, the
+    // chunk's own generator in batch-keyed mode (n must then be a multiple of rows).
+    template <class F>
+    void draw_each(int64_t n, F&& f) {
+        if (!keyed_) {
+            for (int64_t i = 0; i < n; ++i) f(i, *this);
+            return;
+        }
+        if (n % batch_key_.rows != 0)
+            fail("Rng: a batch-keyed draw of ", n, " numbers does not split into ", batch_key_.rows,
+                 " windows (the drawn tensor must be batch-major [B, ...])");
+        const int64_t per = n / batch_key_.rows;
+        const uint64_t call = calls_++;
+        for (int64_t r = 0; r < batch_key_.rows; ++r) {
+            Rng g(mix(batch_key_.key, call, static_cast<uint64_t>(batch_key_.first + r)));
+            for (int64_t j = 0; j < per; ++j) f(r * per + j, g);
+        }
+    }
+
     // Full state, for checkpoints.
     struct State {
         std::array<uint64_t, 4> words;
@@ -74,10 +119,19 @@ public:
     }
 
 private:
+    static uint64_t mix(uint64_t key, uint64_t call, uint64_t window) {
+        uint64_t z = key ^ (call * 0xd1b54a32d192ed03ULL) ^ (window * 0x9e3779b97f4a7c15ULL);
+        z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+        z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+        return z ^ (z >> 31);
+    }
     static uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
     std::array<uint64_t, 4> state_{};
     bool has_spare_ = false;
     double spare_ = 0.0;
+    BatchKey batch_key_{};
+    bool keyed_ = false;
+    uint64_t calls_ = 0;
 };
 
 }  // namespace sparsepose

@@ -56,6 +56,7 @@
 
 #include "../body/forward_kinematics.hpp"
 #include "../body/rotation_ops.hpp"
+#include "../core/data_parallel.hpp"
 #include "../core/ops.hpp"
 #include "clip_targets.hpp"
 #include "config.hpp"
@@ -85,6 +86,7 @@ template <class T>
 Var<T> weighted_mean(const Var<T>& x, const Tensor<T>& w) {
     double total = 0;
     for (int64_t i = 0; i < w.numel(); ++i) total += static_cast<double>(w[i]);
+    total = global_count(total);  // the sum over every process of a data-parallel run (core/data_parallel.hpp)
     const Var<T> s = sum_all(mul(x, Var<T>::constant(w)));
     return scale(s, static_cast<T>(total > 0 ? 1.0 / total : 1.0));
 }
@@ -263,7 +265,7 @@ Var<T> kl_loss(const Var<T>& mu, const Var<T>& logvar) {
         fail("kl_loss: needs mu and logvar [B, D] of one shape, got ", detail::shapes_str(mu.shape(), logvar.shape()));
     const Var<T> one = Var<T>::constant(Tensor<T>::full(mu.shape(), T(1)));
     const Var<T> inner = sub(add(one, logvar), add(mul(mu, mu), exp(logvar)));  // [B, D]
-    return scale(mean(sum(inner, 1), 0), T(-0.5));
+    return scale(detail::weighted_mean(sum(inner, 1), Tensor<T>::full(Shape{mu.dim(0)}, T(1))), T(-0.5));
 }
 
 // ---- objectives ----------------------------------------------------------------------------------------

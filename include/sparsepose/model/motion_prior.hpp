@@ -60,7 +60,7 @@ public:
         Var<T> z = out.latent;
         if (this->training()) {  // reparameterization: z = mu + sigma * eps
             Tensor<T> eps(out.latent.shape());
-            for (int64_t i = 0; i < eps.numel(); ++i) eps.data()[i] = static_cast<T>(this->store().rng().normal());
+            this->store().rng().draw_each(eps.numel(), [&](int64_t i, Rng& g) { eps.data()[i] = static_cast<T>(g.normal()); });
             z = add(out.latent, mul(exp(scale(out.logvar, T(0.5))), Var<T>::constant(eps)));
         }
         out.recon = decode(z, motion.dim(1));

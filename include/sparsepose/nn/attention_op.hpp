@@ -233,7 +233,7 @@ Var<T> attention_impl(const char* op, const Var<T>& qv, int64_t q_col, const Var
     if (drop.active()) {
         keep = Tensor<T>(P.shape());
         const T s = T(1.0 / (1.0 - drop.p));
-        for (int64_t x = 0; x < keep.numel(); ++x) keep[x] = drop.rng->uniform() < drop.p ? T(0) : s;
+        drop.rng->draw_each(keep.numel(), [&](int64_t x, Rng& g) { keep[x] = g.uniform() < drop.p ? T(0) : s; });
     }
     if (pairs > 0 && pp > 0) {
         std::vector<int64_t> masked_rows(static_cast<size_t>(pairs), 0);

@@ -471,7 +471,7 @@ LstmResult<T> lstm(const Var<T>& x, const Var<T>& h0, const Var<T>& c0, const st
             if (drop) {
                 // Inverted dropout on the input of the next layer; the mask is drawn serially (deterministic).
                 Tensor<T> m(Shape{B, TT, H});
-                for (int64_t k = 0; k < m.numel(); ++k) m[k] = rng->uniform() < dropout ? T(0) : keep_scale;
+                rng->draw_each(m.numel(), [&](int64_t k, Rng& g) { m[k] = g.uniform() < dropout ? T(0) : keep_scale; });
                 Tensor<T> dropped(Shape{B, TT, H});
                 dropped.array() = yl.array() * m.array();
                 masks[li] = m;

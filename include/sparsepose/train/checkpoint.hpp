@@ -119,10 +119,11 @@ struct CheckpointState {
     int64_t batch = 0;              // batches of that epoch already trained (its data order is (seed, epoch))
     int64_t step = 0;               // optimizer steps so far
     bool done = false;              // the last epoch (and its validation) finished
-    Rng::State store_rng{};         // the trained model's generator (dropout)
-    Rng::State augment_rng{};       // the augmentation generator
+    Rng::State store_rng{};         // the trained model's generator (its init; dropout draws are batch-keyed)
+    Rng::State augment_rng{};       // unused since augmentation draws are keyed per window (trainer.hpp)
     uint64_t log_bytes = 0;         // size of log.jsonl at this checkpoint (a resumed run truncates to it)
     int threads = 1;
+    int ranks = 1;                  // processes of a data-parallel run (MPI); absent in older manifests: 1
     double elapsed_seconds = 0;     // training time before this checkpoint (progress / ETA only)
     std::string model_file, optim_file;  // relative to RUN_DIR
 };
@@ -139,7 +140,7 @@ inline nlohmann::json to_json(const CheckpointState& c) {
     nlohmann::json j = {{"format", kCheckpointFormat}, {"version", kCheckpointVersion}, {"stage", c.stage},
                         {"epoch", c.epoch},  {"batch", c.batch}, {"step", c.step}, {"done", c.done},
                         {"rng", {{"store", rng_to_json(c.store_rng)}, {"augment", rng_to_json(c.augment_rng)}}},
-                        {"log_bytes", c.log_bytes}, {"threads", c.threads}, {"elapsed_seconds", c.elapsed_seconds},
+                        {"log_bytes", c.log_bytes}, {"threads", c.threads}, {"ranks", c.ranks}, {"elapsed_seconds", c.elapsed_seconds},
                         {"model_file", c.model_file}, {"optim_file", c.optim_file}};
     j["checksum"] = manifest_checksum(j);
     return j;
@@ -160,6 +161,7 @@ inline CheckpointState checkpoint_from_json(const nlohmann::json& j, const std::
         c.done = j.at("done").get<bool>();
         c.log_bytes = io::json_unsigned(j.at("log_bytes"), where + ": 'log_bytes'");
         c.threads = static_cast<int>(io::json_integer(j.at("threads"), where + ": 'threads'", 1, 1 << 16));
+        if (j.contains("ranks")) c.ranks = static_cast<int>(io::json_integer(j.at("ranks"), where + ": 'ranks'", 1, 1 << 20));
         c.elapsed_seconds = j.at("elapsed_seconds").get<double>();
         c.model_file = j.at("model_file").get<std::string>();
         c.optim_file = j.at("optim_file").get<std::string>();

@@ -23,6 +23,7 @@
 #include "../model/clip_targets.hpp"
 #include "../model/config.hpp"
 #include "../version.hpp"
+#include "communicator.hpp"
 #include "run_dir.hpp"
 #include "stage_data.hpp"
 #include "train_config.hpp"
@@ -45,6 +46,11 @@ struct TrainOptions {
     std::optional<uint64_t> seed;       // overrides the config's seed
     bool progress = true;
     std::ostream* out = &std::cout;
+    // Data-parallel training (trainer.hpp, docs/distributed.md): the processes of the run (null: this one
+    // alone). Rank 0 prepares RUN_DIR and writes every file; the others only read it (a shared file system).
+    Communicator* comm = nullptr;
+    int64_t checksum_every = 50;        // steps between the cross-process parameter checks
+    FaultInjection fault;               // tests only
 };
 
 struct TrainResult {
@@ -54,7 +60,10 @@ struct TrainResult {
 };
 
 inline TrainResult run(const TrainOptions& o) {
-    std::ostream& out = *o.out;
+    Communicator& comm = o.comm ? *o.comm : serial_communicator();
+    const bool lead = comm.rank() == 0;
+    std::ostream null_out(nullptr);
+    std::ostream& out = lead ? *o.out : null_out;
     if (o.config_path.empty()) fail("train: no config (--config)");
     if (o.data_dir.empty()) fail("train: no dataset (--data)");
     if (o.out_dir.empty()) fail("train: no run directory (--out)");
@@ -98,6 +107,10 @@ inline TrainResult run(const TrainOptions& o) {
     }
     if (!o.clip_path.empty() && o.stage == Stage::sequence)
         fail("train seq: --clip is for the prior and sparse stages (the sequence losses have no CLIP terms)");
+    if (!o.clip_path.empty() && comm.size() > 1)
+        fail("train ", stage_name(o.stage), ": --clip is not supported with ", comm.size(),
+             " processes yet (the CLIP terms are computed only for the windows that have targets, so the processes' "
+             "shares of a batch would compute different terms); train with CLIP targets in one process");
 
     // 3. data
     const StageData data(o.data_dir, config, sc.window_stride);
@@ -133,9 +146,35 @@ inline TrainResult run(const TrainOptions& o) {
                                        {"sparse", o.sparse_dir},
                                        {"clip", o.clip_path}}}};
     const nlohmann::json config_json = model::to_json(config);
-    const RunDirLock lock(o.out_dir);  // held until train() returns: one process per RUN_DIR
-    if (!lock.stale_owner().empty()) note("note: took over the lock of a dead run (pid " + lock.stale_owner() + ")");
-    const bool resuming = prepare_run_dir(o.out_dir, o.resume, o.force, run_json, config_json);
+    if (comm.size() > 1) {
+        // Every process must train the same thing: config, stage, inputs (their CRCs), dataset, options.
+        const std::string id = nlohmann::json{{"stage", stage_name(o.stage)}, {"config", config_json},
+                                              {"identity", identity}, {"resume", o.resume}, {"force", o.force},
+                                              {"max_steps", o.max_steps}, {"checksum_every", o.checksum_every},
+                                              {"train_windows", data.num_windows(false)},
+                                              {"validation_windows", data.num_windows(true)}}.dump();
+        check_same_on_all_ranks(comm, fnv1a64(id.data(), id.size()),
+                                "the config, the dataset, the earlier stages' models or the train options (" +
+                                    o.config_path + ", " + o.data_dir + ")");
+    }
+    if (comm.size() > sc.batch)
+        fail("train ", stage_name(o.stage), ": train.", stage_name(o.stage), ".batch ", sc.batch, " in ", o.config_path,
+             " is the global batch and is smaller than the ", comm.size(),
+             " processes; use at most that many processes (or a larger batch)");
+    std::optional<RunDirLock> lock;  // held until train() returns: one run per RUN_DIR
+    bool resuming = false;
+    if (lead) {
+        lock.emplace(o.out_dir);
+        if (!lock->stale_owner().empty()) note("note: took over the lock of a dead run (pid " + lock->stale_owner() + ")");
+        resuming = prepare_run_dir(o.out_dir, o.resume, o.force, run_json, config_json);
+    }
+    if (comm.size() > 1) {
+        resuming = comm.all_gather(resuming ? 1 : 0)[0] != 0;  // rank 0's decision
+        if (!lead) {
+            std::error_code ec;
+            std::filesystem::create_directories(o.out_dir, ec);  // a node without the shared RUN_DIR
+        }
+    }
 
     // 5. the task and the loop
     out << "train " << stage_name(o.stage) << ": " << data.num_windows(false) << " train windows, "
@@ -143,6 +182,9 @@ inline TrainResult run(const TrainOptions& o) {
         << "), batch " << sc.batch << ", " << sc.epochs << " epoch(s), " << threads << " thread(s)\n"
         << std::flush;
     std::unique_ptr<StageTask> task;
+    // Rank 0 builds the task first (the sequence stage writes its latent cache), then the others (which
+    // read the cache rank 0 wrote).
+    if (!lead) comm.all_gather(0);
     if (o.stage == Stage::prior) task = std::make_unique<PriorTask>(config, sc, data, clip.get());
     else if (o.stage == Stage::sparse) task = std::make_unique<SparseTask>(config, sc, data, *prior_run, clip.get());
     else if (sc.finetune_sparse)
@@ -152,6 +194,12 @@ inline TrainResult run(const TrainOptions& o) {
                                               sparse_run ? &*sparse_run : nullptr,
                                               o.out_dir + "/" + kLatentCacheFile, note);
     out << "model " << task->model().kind() << ": " << task->model().num_parameters() << " parameters\n" << std::flush;
+    if (lead && comm.size() > 1) comm.all_gather(0);
+    if (comm.size() > 1)
+        out << "data parallel: " << comm.size() << " processes (" << comm.name() << "), global batch " << sc.batch
+            << " (" << sc.batch / comm.size() << (sc.batch % comm.size() ? "-" + std::to_string(sc.batch / comm.size() + 1) : "")
+            << " windows per process)\n"
+            << std::flush;
 
     LoopOptions lo;
     lo.run_dir = o.out_dir;
@@ -160,7 +208,10 @@ inline TrainResult run(const TrainOptions& o) {
     lo.resume = resuming;
     lo.max_steps = o.max_steps;
     lo.progress = o.progress;
-    lo.out = o.out;
+    lo.out = &out;
+    lo.comm = &comm;
+    lo.checksum_every = o.checksum_every;
+    lo.fault = o.fault;
     lo.model_metadata["dataset_crc32"] = std::to_string(data.fingerprint());
     if (prior_run) lo.model_metadata["prior_model_crc32"] = std::to_string(prior_run->crc32);
     if (sparse_run) lo.model_metadata["sparse_model_crc32"] = std::to_string(sparse_run->crc32);
@@ -168,7 +219,7 @@ inline TrainResult run(const TrainOptions& o) {
     r.run_dir = o.out_dir;
     r.threads = threads;
     r.loop = run_training_loop(*task, lo);
-    if (r.loop.finished && sc.finetune_sparse && o.stage == Stage::sequence) {
+    if (lead && r.loop.finished && sc.finetune_sparse && o.stage == Stage::sequence) {
         // The combined model -> a plain sequence model and the finetuned sparse encoder (train_finetune.hpp).
         std::map<std::string, std::string> meta = lo.model_metadata;
         meta["stage"] = stage_name(o.stage);

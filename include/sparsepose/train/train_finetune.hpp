@@ -97,12 +97,12 @@ public:
     model::ModelBase<Real>& model() override { return model_; }
     int64_t num_windows(bool validation) const override { return data_.num_windows(validation); }
 
-    model::LossTerms<Real> train_loss(const std::vector<int64_t>& ids, size_t first, size_t count, Rng& augment) override {
+    model::LossTerms<Real> train_loss(const std::vector<int64_t>& ids, size_t first, size_t count, WindowDraws& draws) override {
         data::Batch b = data_.batch(false, ids, first, count);
         const int64_t K = stage_.augment.yaw ? stage_.latent_yaw_copies : 1;
         std::vector<double> yaw(count, 0.0);
         for (size_t i = 0; i < count; ++i) {
-            if (stage_.augment.yaw) yaw[i] = yaw_of_copy(static_cast<int64_t>(augment.below(static_cast<uint64_t>(K))), K);
+            if (stage_.augment.yaw) yaw[i] = yaw_of_copy(static_cast<int64_t>(draws[i].below(static_cast<uint64_t>(K))), K);
             augment_window(b, static_cast<int64_t>(i), WindowAugment{yaw[i], 0.0, 0.0}, data_.rest_pelvis());
         }
         return objective(b, yaw, false);

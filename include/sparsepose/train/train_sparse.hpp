@@ -76,10 +76,10 @@ public:
     model::ModelBase<Real>& model() override { return encoder_; }
     int64_t num_windows(bool validation) const override { return data_.num_windows(validation); }
 
-    model::LossTerms<Real> train_loss(const std::vector<int64_t>& ids, size_t first, size_t count, Rng& augment) override {
+    model::LossTerms<Real> train_loss(const std::vector<int64_t>& ids, size_t first, size_t count, WindowDraws& draws) override {
         data::Batch b = data_.batch(false, ids, first, count);
         for (int64_t i = 0; i < static_cast<int64_t>(count); ++i)
-            augment_window(b, i, draw_augment(augment, stage_.augment), data_.rest_pelvis());
+            augment_window(b, i, draw_augment(draws[static_cast<size_t>(i)], stage_.augment), data_.rest_pelvis());
         return objective(b, false);
     }
     model::LossTerms<Real> validation_loss(const std::vector<int64_t>& ids, size_t first, size_t count) override {

@@ -23,7 +23,7 @@ Var<T> dropout(const Var<T>& x, double p, bool training, Rng& rng) {
     Tensor<T> mask(x.shape());
     const T keep_scale = p < 1.0 ? static_cast<T>(1.0 / (1.0 - p)) : T(0);
     T* pm = mask.data();
-    for (int64_t i = 0; i < n; ++i) pm[i] = rng.uniform() < p ? T(0) : keep_scale;
+    rng.draw_each(n, [&](int64_t i, Rng& g) { pm[i] = g.uniform() < p ? T(0) : keep_scale; });  // core/rng.hpp
     Tensor<T> out(x.shape());
     const T* px = x.value().data();
     T* po = out.data();
