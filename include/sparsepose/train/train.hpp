@@ -14,6 +14,9 @@
 // Stages and what they need: prior: nothing; sparse: --prior; seq: --prior when loss.motion > 0,
 // --sparse when model.sequence.motion_embedding is true (a run given but not needed is ignored, noted).
 // train.sequence.finetune_sparse: the sequence stage trains the sparse encoder too (train_finetune.hpp).
+// Data parallel (TrainOptions::comm, docs/distributed.md): every process runs this; they first compare a
+// hash of the config, the inputs and the options (an error names the rank that differs); rank 0 alone
+// locks and prepares RUN_DIR and builds the task first (the latent cache), the others then read it.
 #include <iostream>
 #include <memory>
 #include <optional>
