@@ -224,17 +224,17 @@ TEST_CASE("data parallel: the normalizer hook and the launcher detection") {
 
 TEST_CASE("data parallel: shares of a batch, and processes that compute different loss terms") {
     // The uneven split: [count r / N, count (r + 1) / N); a batch smaller than N is computed whole.
-    CHECK(detail::shard_of(8, 0, 3) == std::pair<int64_t, int64_t>{0, 2});
-    CHECK(detail::shard_of(8, 1, 3) == std::pair<int64_t, int64_t>{2, 5});
-    CHECK(detail::shard_of(8, 2, 3) == std::pair<int64_t, int64_t>{5, 8});
-    CHECK(detail::shard_of(2, 1, 3) == std::pair<int64_t, int64_t>{0, 2});
-    CHECK(detail::shard_of(5, 0, 1) == std::pair<int64_t, int64_t>{0, 5});
+    CHECK(sparsepose::train::detail::shard_of(8, 0, 3) == std::pair<int64_t, int64_t>{0, 2});
+    CHECK(sparsepose::train::detail::shard_of(8, 1, 3) == std::pair<int64_t, int64_t>{2, 5});
+    CHECK(sparsepose::train::detail::shard_of(8, 2, 3) == std::pair<int64_t, int64_t>{5, 8});
+    CHECK(sparsepose::train::detail::shard_of(2, 1, 3) == std::pair<int64_t, int64_t>{0, 2});
+    CHECK(sparsepose::train::detail::shard_of(5, 0, 1) == std::pair<int64_t, int64_t>{0, 5});
     // Rank 0 normalizes two terms, rank 1 one: both stop with the error (neither waits forever).
     ThreadGroup group(2);
     std::string errors[2];
     std::thread t1([&] {
         ThreadCommunicator comm(group, 1);
-        detail::ShardReducer r(comm, "test step");
+        sparsepose::train::detail::ShardReducer r(comm, "test step");
         try {
             CHECK(r.sum_count(3.0) == 5.0);  // 2 + 3: the normalizers of both processes
             r.finish();
@@ -244,7 +244,7 @@ TEST_CASE("data parallel: shares of a batch, and processes that compute differen
     });
     {
         ThreadCommunicator comm(group, 0);
-        detail::ShardReducer r(comm, "test step");
+        sparsepose::train::detail::ShardReducer r(comm, "test step");
         try {
             CHECK(r.sum_count(2.0) == 5.0);
             r.sum_count(1.0);
