@@ -155,7 +155,8 @@ VaeHmdOutput<T> split_and_decode(const Var<T>& enc, int64_t L, const LinearStack
         e = *eps;
     } else if (store.training()) {
         e = Tensor<T>(out.mu.shape());
-        for (int64_t i = 0; i < e.numel(); ++i) e.data()[i] = static_cast<T>(store.rng().normal());
+        // batch-keyed under data-parallel training (core/rng.hpp): row b's eps depends on its window only
+        store.rng().draw_each(e.numel(), [&](int64_t i, Rng& g) { e.data()[i] = static_cast<T>(g.normal()); });
     }
     if (e.defined()) z = add(out.mu, mul(exp(scale(out.logvar, T(0.5))), Var<T>::constant(e)));
     out.recon = decoder.forward(z);
