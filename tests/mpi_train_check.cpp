@@ -12,7 +12,7 @@
 //             2 processes finishes with the bytes of the uninterrupted 2-process run
 //   diverge   rank 1's weights are changed after step 3: the checksum after step 4 names rank 1, step 4
 //   mismatch  rank 1 is started with another config: the start-up check names rank 1
-//   small_batch  3 processes on a global batch of 2: a clear error
+//   small_batch  3 processes on a global batch of 2: a clear error; so is a baseline stage on 2 processes
 // The reference (1 process) is our own trainer; the claim checked is that sharding changes nothing but
 // rounding, which is what the design (keyed draws, global normalizers, summed gradients) promises.
 #include <sys/wait.h>
@@ -229,6 +229,10 @@ int main(int argc, char** argv) {
         const Run m = sh(mpi(3) + train("prior", work + "/cfg_batch2.json", work + "/sb"));
         check(m.status != 0 && m.status != 124, "3 processes on a global batch of 2 end the job");
         check(has(m.output, "is the global batch and is smaller than the 3 processes"), "the error says why", m.output);
+        // The baselines' losses divide by the local count: refused under mpirun, with the reason.
+        const Run ap = sh(mpi(2) + train("avatarposer", src + "/configs/tiny.json", work + "/sb_ap"));
+        check(ap.status != 0 && ap.status != 124, "2 processes of train avatarposer end the job");
+        check(has(ap.output, "the baselines train in one process only"), "the error says why", ap.output);
     } else {
         std::cerr << "unknown scenario '" << scenario << "'\n";
         return 2;
