@@ -52,7 +52,7 @@ inline Command train_command() {
         "          and train.avatarposer blocks; evaluated by `sparsepose eval --run RUN_DIR` like seq runs)\n"
         "  vaehmd-pose  the VAE-HMD baseline's pose VAE on single full poses (model.vaehmd, train.vaehmd_pose)\n"
         "  vaehmd   the VAE-HMD baseline: an encoder of the last model.vaehmd.window frames under the pose\n"
-        "           VAE's decoder, loaded from --prior RUN_DIR (a vaehmd-pose run) and frozen (docs/baselines.md)\n"
+        "           VAE's decoder, loaded from --prior RUN_DIR (a vaehmd-pose run) and frozen (docs/vaehmd.md)\n"
         "\n"
         "  --config FILE    run config (configs/tiny.json, small.json, paper.json)\n"
         "  --data DIR       a prepared dataset (sparsepose prepare)\n"

@@ -1,6 +1,6 @@
 #pragma once
 // The VAE-HMD baseline of the paper's Table 1 (Dittadi et al. 2021), as the paper's code builds it
-// (VAEBasedNN; docs/baselines.md), in two models trained one after the other:
+// (VAEBasedNN; docs/vaehmd.md), in two models trained one after the other:
 //
 //   VaeHmdPose (kind "vaehmd_pose", `train vaehmd-pose`): a VAE of single full poses
 //     encoder: pose [B, 132] -> Linear(132 -> H) -> `blocks` LinearResidualBlocks -> Linear(H -> 2L)
@@ -22,7 +22,7 @@
 //   training mode:      mu + exp(logvar / 2) eps, eps ~ N(0, I) from the store's generator
 //   eval mode:          mu (the default at test time), or, with `eps` given, mu + exp(logvar / 2) eps
 //                       (the paper code's test-time sampling, `eval --sample-z`)
-// Decisions where the reference leaves a value open (docs/baselines.md):
+// Decisions where the reference leaves a value open (docs/vaehmd.md):
 //   - the pose VAE's encoder reads the 132 6D rotations (the reference's per-joint 3 + 6 layout of
 //     positions and rotations is one of its options; only the decoder is kept, so this choice only shapes
 //     how the latent space is learned);

@@ -1,6 +1,6 @@
 #pragma once
 // The VAE-HMD baseline's losses (model/vae_hmd.hpp), as the paper's code defines them (its VAEHMD_POS and
-// VAEHMD_ROT terms and VAEBasedNN.compute_loss; docs/baselines.md):
+// VAEHMD_ROT terms and VAEBasedNN.compute_loss; docs/vaehmd.md):
 //
 //   vaehmd_position_loss  p_hat, p [B, 22, 3]       -> []  mean over b of sum over joints and xyz of
 //                                                         (p_hat - p)^2   (VAEHMD_POS, weighted 1 / 0.02^2)

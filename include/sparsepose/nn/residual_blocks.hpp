@@ -1,6 +1,6 @@
 #pragma once
 // The residual blocks of the VAE-HMD baseline (model/vae_hmd.hpp), as the paper's code builds them
-// (its LinearResidualBlock, CoordConv1d and ConvolutionalResidualBlock; docs/baselines.md):
+// (its LinearResidualBlock, CoordConv1d and ConvolutionalResidualBlock; docs/vaehmd.md):
 //
 //   LinearResidualBlock(width, p):   x [..., W] -> x + alpha * Linear2(LeakyReLU(Dropout_p(Linear1(LeakyReLU(x)))))
 //   CoordConv1d(C, L):               x [B, C, L] -> Conv1d(C + 1 -> C, kernel 3, padding 1)([x; coords]) [B, C, L]

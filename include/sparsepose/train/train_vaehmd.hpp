@@ -1,5 +1,5 @@
 #pragma once
-// The VAE-HMD baseline's two training phases (model/vae_hmd.hpp; docs/baselines.md), through the shared
+// The VAE-HMD baseline's two training phases (model/vae_hmd.hpp; docs/vaehmd.md), through the shared
 // training loop (trainer.hpp) like our stages:
 //
 //   vaehmd_pose (`train vaehmd-pose`): the pose VAE on single full poses of the train split
