@@ -68,6 +68,9 @@ TEST_CASE("paper tables: a row is the mean over its seeds with the spread max - 
     CHECK(t.find("Ours") != std::string::npos);
     CHECK(t.find("11.00 +-2.00") != std::string::npos);
     CHECK(t.find("n/a") != std::string::npos);
+    CHECK(eval::format_table_value(0.018634) == "0.0186");  // below 1: three significant digits
+    CHECK(eval::format_table_value(0.000296) == "0.000296");
+    CHECK(eval::format_table_value(12.094) == "12.09");
 
     const nlohmann::json j = eval::paper_table_json({row});
     CHECK(j["rows"][0]["label"] == "Ours");

@@ -11,6 +11,8 @@
 // With two seeds, the spread is the whole disagreement of the two runs: a difference between two rows
 // smaller than their spreads is not a result.
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <iomanip>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -83,11 +85,21 @@ inline SeedStatistic row_statistic(const PaperTableRow& row, const PaperColumn& 
     return seed_statistic(v);
 }
 
+// A table value: two decimals from 1 up, three significant digits below (Motion Distance is ~0.02).
+inline std::string format_table_value(double v) {
+    char buf[64];
+    if (v == 0.0 || std::abs(v) >= 1.0)
+        std::snprintf(buf, sizeof buf, "%.2f", v);
+    else
+        std::snprintf(buf, sizeof buf, "%.3g", v);
+    return buf;
+}
+
 // "7.25 +-0.30": the mean and the seeds' spread (max - min); one seed: the value alone.
 inline std::string format_seed_statistic(const SeedStatistic& s, int seeds) {
     if (!s.mean) return "n/a";
-    std::string t = format_metric(s.mean);
-    if (seeds > 1 && s.spread) t += " +-" + format_metric(s.spread);
+    std::string t = format_table_value(*s.mean);
+    if (seeds > 1 && s.spread) t += " +-" + format_table_value(*s.spread);
     return t;
 }
 
