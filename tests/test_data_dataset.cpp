@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <functional>
 #include <fstream>
+#include <sparsepose/data/causal_windows.hpp>
 #include <sparsepose/data/dataset.hpp>
 #include <sparsepose/data/dataset_writer.hpp>
 #include <sparsepose/data/split.hpp>
@@ -240,3 +241,22 @@ TEST_CASE("windows: batches repeat the first frame and mark padding") {
     fs::remove_all(dir);
 }
 }  // namespace test_data_dataset
+
+TEST_CASE("causal_windows: window b ends at frame first + b, frames before 0 repeat frame 0 (checked by hand)") {
+    using namespace sparsepose;
+    Tensor<float> frames(Shape{4, 2});  // frame t = (10 t, 10 t + 1)
+    for (int64_t t = 0; t < 4; ++t) {
+        frames[t * 2] = static_cast<float>(10 * t);
+        frames[t * 2 + 1] = static_cast<float>(10 * t + 1);
+    }
+    const Tensor<float> w = data::causal_windows(frames, 1, 3, 3);  // windows ending at 1, 2, 3
+    REQUIRE(w.shape() == Shape{3, 3, 2});
+    // ending at 1: frames 0 (padding of -1), 0, 1; at 2: 0, 1, 2; at 3: 1, 2, 3
+    const float first_col[9] = {0, 0, 10, 0, 10, 20, 10, 20, 30};
+    for (int i = 0; i < 9; ++i) {
+        CHECK(w[i * 2] == first_col[i]);
+        CHECK(w[i * 2 + 1] == first_col[i] + 1);
+    }
+    CHECK_THROWS_WITH(data::causal_windows(frames, 2, 3, 2), doctest::Contains("of a sequence of 4"));
+    CHECK_THROWS_WITH(data::causal_windows(frames, 0, 1, 0), doctest::Contains("must be at least 1"));
+}

@@ -25,6 +25,7 @@
 #include "body/rotation_ops.hpp"
 #include "body/skeleton.hpp"
 #include "body/forward_kinematics.hpp"
+#include "data/causal_windows.hpp"
 #include "data/sparse_signals.hpp"
 #include "io/safetensors.hpp"
 #include "io/weights.hpp"

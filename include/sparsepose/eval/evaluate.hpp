@@ -33,6 +33,7 @@
 #include "../core/error.hpp"
 #include "../core/tape.hpp"
 #include "../core/tensor.hpp"
+#include "../data/causal_windows.hpp"
 #include "../data/dataset.hpp"
 #include "../data/sparse_signals.hpp"
 #include "../model/motion_prior.hpp"
@@ -140,20 +141,13 @@ public:
         if (emb) latents = sparse_->sequence_latents(raw, batch_);  // [N, D]
         Tensor<T> x = raw.clone();
         data::normalize_global_positions(x, data::SignalLayout::paper);  // Eq. 4-7
-        const int64_t D = emb ? latents.dim(1) : 0;
         NoGradGuard no_grad;
         model::TrainingModeGuard<T> eval_mode(seq_->store(), false);
         Tensor<T> out(Shape{n, model::kPoseDim});
         for (int64_t first = 0; first < n; first += batch_) {
             const int64_t nb = std::min(batch_, n - first);
-            Tensor<T> xb(Shape{nb, S, F});
-            Tensor<T> lb = emb ? Tensor<T>(Shape{nb, S, D}) : Tensor<T>();
-            for (int64_t b = 0; b < nb; ++b)
-                for (int64_t k = 0; k < S; ++k) {
-                    const int64_t t = std::max<int64_t>(first + b - (S - 1) + k, 0);  // padded by frame 0
-                    std::copy(x.data() + t * F, x.data() + (t + 1) * F, xb.data() + (b * S + k) * F);
-                    if (emb) std::copy(latents.data() + t * D, latents.data() + (t + 1) * D, lb.data() + (b * S + k) * D);
-                }
+            const Tensor<T> xb = data::causal_windows(x, first, nb, S);                             // [nb, S, 54]
+            const Tensor<T> lb = emb ? data::causal_windows(latents, first, nb, S) : Tensor<T>();  // [nb, S, D]
             Var<T> y = seq_->forward(Var<T>::constant(xb), emb ? Var<T>::constant(lb) : Var<T>());
             const Tensor<T>& yv = y.value();  // [nb, S, 132]
             for (int64_t b = 0; b < nb; ++b)

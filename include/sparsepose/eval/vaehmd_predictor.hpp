@@ -14,6 +14,7 @@
 
 #include "../core/rng.hpp"
 #include "../core/tape.hpp"
+#include "../data/causal_windows.hpp"
 #include "../data/sparse_signals.hpp"
 #include "../model/vae_hmd.hpp"
 #include "../train/seeds.hpp"
@@ -44,12 +45,7 @@ public:
         Tensor<T> out(Shape{n, model::kPoseDim});
         for (int64_t first = 0; first < n; first += batch_) {
             const int64_t nb = std::min(batch_, n - first);
-            Tensor<T> xb(Shape{nb, W, F});
-            for (int64_t b = 0; b < nb; ++b)
-                for (int64_t k = 0; k < W; ++k) {
-                    const int64_t t = std::max<int64_t>(first + b - (W - 1) + k, 0);  // padded by frame 0
-                    std::copy(x.data() + t * F, x.data() + (t + 1) * F, xb.data() + (b * W + k) * F);
-                }
+            const Tensor<T> xb = data::causal_windows(x, first, nb, W);  // [nb, W, 54]
             Tensor<T> eps;
             if (sample_) {
                 eps = Tensor<T>(Shape{nb, L});

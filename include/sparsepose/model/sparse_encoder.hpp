@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <memory>
 
+#include "../data/causal_windows.hpp"
 #include "../data/sparse_signals.hpp"
 #include "config.hpp"
 #include "model_base.hpp"
@@ -52,13 +53,7 @@ public:
         Tensor<T> out(Shape{N, D});
         for (int64_t first = 0; first < N; first += batch) {
             const int64_t nb = std::min(batch, N - first);
-            Tensor<T> x(Shape{nb, W, kSparseDim});
-            for (int64_t b = 0; b < nb; ++b)
-                for (int64_t k = 0; k < W; ++k) {
-                    const int64_t t = std::max<int64_t>(first + b - (W - 1) + k, 0);  // padded by frame 0
-                    std::copy(sparse.data() + t * kSparseDim, sparse.data() + (t + 1) * kSparseDim,
-                              x.data() + (b * W + k) * kSparseDim);
-                }
+            const Tensor<T> x = data::causal_windows(sparse, first, nb, W);  // [nb, W, 54]
             Var<T> m = forward(Var<T>::constant(x));
             std::copy(m.value().data(), m.value().data() + nb * D, out.data() + first * D);
         }
