@@ -196,8 +196,10 @@ inline void check_dropout(JsonObjectReader& r, const std::string& key, double v)
     if (!(v >= 0.0 && v < 1.0)) r.fail_at(key, "must be in [0, 1), got ", v);
 }
 
-inline TransformerConfig parse_transformer(JsonObjectReader r) {
-    TransformerConfig c;
+// The transformer sizes both a TransformerConfig and an AvatarPoserConfig read: d_model, layers, heads,
+// feedforward, dropout.
+template <class C>
+void parse_transformer_sizes(JsonObjectReader& r, C& c) {
     c.d_model = r.integer("d_model", c.d_model);
     check_size(r, "d_model", c.d_model, kMaxModelWidth);
     c.layers = r.integer("layers", c.layers);
@@ -209,6 +211,11 @@ inline TransformerConfig parse_transformer(JsonObjectReader r) {
     check_size(r, "feedforward", c.feedforward, kMaxFeedforward);
     c.dropout = r.number("dropout", c.dropout);
     check_dropout(r, "dropout", c.dropout);
+}
+
+inline TransformerConfig parse_transformer(JsonObjectReader r) {
+    TransformerConfig c;
+    parse_transformer_sizes(r, c);
     const std::string act = r.text("activation", nn::activation_name(c.activation));
     if (act != "relu" && act != "gelu" && act != "gelu_tanh")
         r.fail_at("activation", "unknown activation '", act, "' (expected relu, gelu or gelu_tanh)");
@@ -232,17 +239,7 @@ inline SequenceConfig parse_sequence(JsonObjectReader r) {
 
 inline AvatarPoserConfig parse_avatarposer(JsonObjectReader r) {
     AvatarPoserConfig c;
-    c.d_model = r.integer("d_model", c.d_model);
-    check_size(r, "d_model", c.d_model, kMaxModelWidth);
-    c.layers = r.integer("layers", c.layers);
-    check_size(r, "layers", c.layers, kMaxLayers);
-    c.heads = r.integer("heads", c.heads);
-    check_size(r, "heads", c.heads, kMaxHeads);
-    if (c.d_model % c.heads != 0) r.fail_at("heads", c.heads, " does not divide d_model ", c.d_model);
-    c.feedforward = r.integer("feedforward", c.feedforward);
-    check_size(r, "feedforward", c.feedforward, kMaxFeedforward);
-    c.dropout = r.number("dropout", c.dropout);
-    check_dropout(r, "dropout", c.dropout);
+    parse_transformer_sizes(r, c);
     c.window = r.integer("window", c.window);
     if (c.window < 1 || c.window > kMaxWindow) r.fail_at("window", c.window, " must be in [1, ", kMaxWindow, "]");
     c.head_hidden = r.integer("head_hidden", c.head_hidden);
