@@ -93,7 +93,8 @@ if(TARGET tests_runtime)
   target_link_libraries(tests_runtime PRIVATE sparsepose_c)  # the C API test
 endif()
 sparsepose_add_test(tests_tools AREA HALF b SOURCES test_cmd_fk.cpp test_cmd_track.cpp test_cmd_devices.cpp
-                    test_fixtures_tool.cpp test_repo_citations.cpp test_repo_csharp.cpp test_cmd_avatarposer.cpp)
+                    test_fixtures_tool.cpp test_repo_citations.cpp test_repo_csharp.cpp test_cmd_avatarposer.cpp
+                    test_cmd_train.cpp)
 # Training runs and the full copies beside the repository: Release builds only.
 sparsepose_add_test(tests_long SOURCES test_train_long.cpp test_model_paper.cpp test_data_amass_shared.cpp
                     test_cmd_track_eval.cpp LABELS long)

@@ -4,13 +4,16 @@
 //
 //   mpi_train_check TOOL MPIRUN SOURCE_DIR WORK_DIR SCENARIO
 //   equal     every stage (prior, sparse, seq, seq with finetune_sparse) on the tiny config for 21 steps:
-//             2 processes give the 1-process weights within 1e-4 relative (relative_difference below;
+//             2 processes give the 1-process weights within 1e-4 relative (tests/weight_difference.hpp;
 //             printed), and reruns with 2 processes give the same bytes
 //   uneven    3 processes on the global batch 8 (shares 2, 3, 3) equal 1 process within 1e-4
 //   kill      rank 1 is killed after step 12 (SPARSEPOSE_TEST_FAULT): mpirun ends within the timeout,
 //             non-zero, naming the killed process; the checkpoint of step 10 is there, and --resume with
 //             2 processes finishes with the bytes of the uninterrupted 2-process run
 //   diverge   rank 1's weights are changed after step 3: the checksum after step 4 names rank 1, step 4
+//   stall     rank 1 sleeps after step 12 (alive, stuck): with --collective-timeout 2 rank 0 ends the job
+//             with a message naming itself, the collective and the step, well before the 300 s timeout;
+//             the checkpoint of step 10 is there
 //   mismatch  rank 1 is started with another config: the start-up check names rank 1
 //   small_batch  3 processes on a global batch of 2: a clear error; so is a baseline stage on 2 processes
 // The reference (1 process) is our own trainer; the claim checked is that sharding changes nothing but
@@ -18,6 +21,7 @@
 #include <sys/wait.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -29,6 +33,8 @@
 #include <string>
 
 #include <sparsepose/io/safetensors.hpp>
+
+#include "weight_difference.hpp"
 
 namespace fs = std::filesystem;
 
@@ -81,39 +87,7 @@ std::string read_bytes(const std::string& path) {
     return ss.str();
 }
 
-// How far weights a are from the one-process weights b:
-//   global  ||a - b||_2 / ||b||_2 over every parameter
-//   tensor  max over the tensors of max|a - b| / max|b|, without the key third of every attention
-//           in_proj_bias: its gradient is zero in exact arithmetic (softmax ignores a constant added to
-//           all keys), so Adam, which divides by the gradient's size, walks it on rounding noise alone
-//           (values ~1e-4 after 21 steps) and two roundings walk it differently; `global` includes it.
-struct Difference {
-    double global = 0, tensor = 0;
-};
-Difference relative_difference(const std::string& a_path, const std::string& b_path) {
-    const auto a = sparsepose::io::SafetensorsFile::open(a_path), b = sparsepose::io::SafetensorsFile::open(b_path);
-    Difference d;
-    if (a.names() != b.names()) return {INFINITY, INFINITY};
-    double num = 0, den = 0;
-    for (const auto& name : b.names()) {
-        const auto ta = a.tensor<double>(name), tb = b.tensor<double>(name);
-        if (ta.numel() != tb.numel()) return {INFINITY, INFINITY};
-        const bool in_proj_bias = name.size() >= 12 && name.compare(name.size() - 12, 12, "in_proj_bias") == 0;
-        const int64_t e = tb.numel() / 3;
-        double diff = 0, scale = 0;
-        for (int64_t i = 0; i < tb.numel(); ++i) {
-            const double x = ta.data()[i], y = tb.data()[i];
-            num += (x - y) * (x - y);
-            den += y * y;
-            if (in_proj_bias && i >= e && i < 2 * e) continue;
-            diff = std::max(diff, std::abs(x - y));
-            scale = std::max(scale, std::abs(y));
-        }
-        if (scale > 0) d.tensor = std::max(d.tensor, diff / scale);
-    }
-    d.global = den > 0 ? std::sqrt(num / den) : std::sqrt(num);
-    return d;
-}
+using sparsepose_test::weight_difference;
 
 bool has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
 
@@ -147,13 +121,13 @@ void prepare() {
 }
 
 // 1 process vs `n` processes of one stage; returns the relative difference (and checks it).
-Difference compare(const std::string& stage, const std::string& cfg, const std::string& name, int n, const std::string& extra) {
+sparsepose_test::WeightDifference compare(const std::string& stage, const std::string& cfg, const std::string& name, int n, const std::string& extra) {
     const std::string one = work + "/" + name + "_1", many = work + "/" + name + "_" + std::to_string(n);
     const Run a = sh(train(stage, cfg, one, extra));
     const Run b = sh(mpi(n) + train(stage, cfg, many, extra));
     check(a.status == 0 && b.status == 0, name + ": 1 and " + std::to_string(n) + " processes train", a.output + b.output);
     if (a.status != 0 || b.status != 0) return {INFINITY, INFINITY};
-    const Difference d = relative_difference(many + "/model.safetensors", one + "/model.safetensors");
+    const auto d = weight_difference(many + "/model.safetensors", one + "/model.safetensors");
     char buf[200];
     std::snprintf(buf, sizeof buf,
                   "%s: %d processes vs 1 after 21 steps: relative difference %.3g (all weights, L2), %.3g (worst "
@@ -217,6 +191,19 @@ int main(int argc, char** argv) {
         check(d.status != 0 && d.status != 124, "a diverged process ends the job", d.output);
         check(has(d.output, "the parameters of rank 1 differ from rank 0's after step 4"),
               "the error names the rank and the step", d.output);
+    } else if (scenario == "stall") {
+        const std::string stalled = work + "/stalled";
+        const auto t0 = std::chrono::steady_clock::now();
+        const Run s = sh(mpi(2, "SPARSEPOSE_TEST_FAULT=stall:1:12") + train("prior", cfg, stalled, "--collective-timeout 2"));
+        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        check(s.status != 0 && s.status != 124,
+              "a stuck rank 1 ends the job (exit " + std::to_string(s.status) + ", not the timeout's 124)", s.output);
+        check(has(s.output, "rank 0 of 2 waited") && has(s.output, "after step 12") &&
+                  has(s.output, "the collective timeout is 2 s"),
+              "rank 0 says it waited too long, in which collective and after which step", s.output);
+        check(seconds < 120, "the job ended in " + std::to_string(seconds) + " s, not after rank 1's hour");
+        const nlohmann::json manifest = nlohmann::json::parse(std::ifstream(stalled + "/checkpoint.json"));
+        check(manifest.at("step") == 10, "the last checkpoint (step 10) is there to resume from");
     } else if (scenario == "mismatch") {
         const std::string base = "timeout 300 " + mpirun + " --allow-run-as-root --oversubscribe --mca "
                                  "btl_vader_single_copy_mechanism none -x OMP_NUM_THREADS=1 ";

@@ -14,6 +14,7 @@
 #include <sparsepose/core/data_parallel.hpp>
 #include <sparsepose/core/ops/dropout.hpp>
 #include <sparsepose/io/safetensors.hpp>
+#include <sparsepose/train/collective_watchdog.hpp>
 #include <sparsepose/train/communicator.hpp>
 #include <sparsepose/train/mpi_launch.hpp>
 #include <sparsepose/train/train.hpp>
@@ -21,6 +22,7 @@
 
 #include "test_util.hpp"
 #include "train_test_util.hpp"
+#include "weight_difference.hpp"
 
 namespace test_train_parallel {
 using namespace sparsepose;
@@ -95,39 +97,7 @@ private:
     int rank_;
 };
 
-// How far weights a are from the one-process weights b:
-//   global  ||a - b||_2 / ||b||_2 over every parameter
-//   tensor  max over the tensors of max|a - b| / max|b|, without the key third of every attention
-//           in_proj_bias: its gradient is zero in exact arithmetic (softmax ignores a constant added to
-//           all keys), so Adam, which divides by the gradient's size, walks it on rounding noise alone
-//           (values ~1e-4 after 21 steps) and two roundings walk it differently; `global` includes it.
-struct Difference {
-    double global = 0, tensor = 0;
-};
-Difference relative_difference(const std::string& a_path, const std::string& b_path) {
-    const auto a = sparsepose::io::SafetensorsFile::open(a_path), b = sparsepose::io::SafetensorsFile::open(b_path);
-    Difference d;
-    if (a.names() != b.names()) return {INFINITY, INFINITY};
-    double num = 0, den = 0;
-    for (const auto& name : b.names()) {
-        const auto ta = a.tensor<double>(name), tb = b.tensor<double>(name);
-        REQUIRE(ta.numel() == tb.numel());
-        const bool in_proj_bias = name.size() >= 12 && name.compare(name.size() - 12, 12, "in_proj_bias") == 0;
-        const int64_t e = tb.numel() / 3;
-        double diff = 0, scale = 0;
-        for (int64_t i = 0; i < tb.numel(); ++i) {
-            const double x = ta.data()[i], y = tb.data()[i];
-            num += (x - y) * (x - y);
-            den += y * y;
-            if (in_proj_bias && i >= e && i < 2 * e) continue;
-            diff = std::max(diff, std::abs(x - y));
-            scale = std::max(scale, std::abs(y));
-        }
-        if (scale > 0) d.tensor = std::max(d.tensor, diff / scale);
-    }
-    d.global = den > 0 ? std::sqrt(num / den) : std::sqrt(num);
-    return d;
-}
+using sparsepose_test::weight_difference;
 
 // Runs `o` as `n` thread-processes (out_dir shared; rank 0 writes). Returns each rank's error ("" = none).
 std::vector<std::string> run_threads(int n, const TrainOptions& o, const std::function<void(TrainOptions&, int)>& edit = {}) {
@@ -272,7 +242,7 @@ TEST_CASE("data parallel: 2 and 3 processes (threads) train the weights of one p
         o.out_dir = dir + "/n" + std::to_string(n);
         const auto errors = run_threads(n, o);
         for (const auto& e : errors) CHECK(e == "");
-        const Difference d = relative_difference(o.out_dir + "/model.safetensors", dir + "/one/model.safetensors");
+        const auto d = weight_difference(o.out_dir + "/model.safetensors", dir + "/one/model.safetensors");
         MESSAGE("prior, ", n, " thread-processes vs 1 after ", one.loop.steps, " steps: relative difference ", d.global,
                 " (L2), ", d.tensor, " (worst tensor)");
         CHECK(d.global <= 1e-4);
@@ -301,6 +271,53 @@ TEST_CASE("data parallel: 2 and 3 processes (threads) train the weights of one p
     o.fault.perturb = true;
     const auto div = run_threads(2, o);
     CHECK(sparsepose_test::has(div[0], "the parameters of rank 1 differ from rank 0's after step 2"));
+}
+
+}  // namespace test_train_parallel
+
+namespace test_train_parallel {
+using namespace sparsepose;
+using namespace sparsepose::train;
+
+// The watchdog behind --collective-timeout (train/collective_watchdog.hpp). Its expiry handler records the
+// message here instead of ending the process. The bounds are long against the waits they must not catch
+// (a 10 ms wait under a 30 s bound) and the waits that must be caught are polled for up to 30 s, so a
+// slow machine changes nothing.
+TEST_CASE("collective watchdog: a wait longer than the bound fires once with rank, collective and step") {
+    std::mutex m;
+    std::vector<std::string> fired;
+    CollectiveWatchdog dog(1, 4, [&](const std::string& msg) {
+        std::lock_guard<std::mutex> l(m);
+        fired.push_back(msg);
+    });
+    auto count = [&]() {
+        std::lock_guard<std::mutex> l(m);
+        return fired.size();
+    };
+    {  // no bound set: nothing is watched, however long
+        auto w = dog.watch("MPI_Allreduce");
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    dog.set_timeout(30);
+    for (int i = 0; i < 5; ++i) {  // short waits under a long bound
+        auto w = dog.watch("MPI_Allreduce");
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    CHECK(count() == 0);
+    dog.set_timeout(0.2);
+    dog.at_step(17);
+    {
+        auto w = dog.watch("MPI_Allgather");
+        for (int i = 0; i < 3000 && count() == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+        std::this_thread::sleep_for(std::chrono::milliseconds(500));  // a second expiry would come now
+    }
+    REQUIRE(count() == 1);
+    CHECK(fired[0].find("rank 1 of 4 waited") != std::string::npos);
+    CHECK(fired[0].find("in MPI_Allgather after step 17") != std::string::npos);
+    CHECK(fired[0].find("the collective timeout is 0.2 s") != std::string::npos);
+    CHECK(fired[0].find("--resume") != std::string::npos);
+    CHECK_THROWS_WITH_AS(dog.set_timeout(-1), doctest::Contains("collective timeout: -1 s"), Error);
+    CHECK_THROWS_WITH_AS(dog.set_timeout(std::nan("")), doctest::Contains("is not a number of seconds"), Error);
 }
 
 }  // namespace test_train_parallel

@@ -46,7 +46,7 @@ if(SPARSEPOSE_BUILD_TESTS AND SPARSEPOSE_TOOL_HAS_MPI)
   endif()
   add_executable(mpi_train_check ${PROJECT_SOURCE_DIR}/tests/mpi_train_check.cpp)
   target_link_libraries(mpi_train_check PRIVATE sparsepose_dev)
-  foreach(_scenario equal uneven kill diverge mismatch small_batch)
+  foreach(_scenario equal uneven kill diverge stall mismatch small_batch)
     add_test(NAME mpi_train_${_scenario} COMMAND mpi_train_check $<TARGET_FILE:sparsepose_tool> ${SPARSEPOSE_MPIRUN}
              ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/mpi_${_scenario} ${_scenario})
     set_tests_properties(mpi_train_${_scenario} PROPERTIES LABELS mpi TIMEOUT 600 RUN_SERIAL TRUE)

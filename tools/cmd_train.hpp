@@ -12,8 +12,8 @@
 
 namespace sparsepose::cli {
 
-// SPARSEPOSE_TEST_FAULT=kill:RANK:STEP or perturb:RANK:STEP (the tests of docs/distributed.md's checks:
-// a process that dies, a process whose weights diverge); unset: none.
+// SPARSEPOSE_TEST_FAULT=kill|perturb|stall:RANK:STEP (the tests of docs/distributed.md's checks: a process
+// that dies, a process whose weights diverge, a process that is alive but stuck); unset: none.
 inline train::FaultInjection fault_from_environment() {
     train::FaultInjection f;
     const char* v = std::getenv("SPARSEPOSE_TEST_FAULT");
@@ -21,10 +21,11 @@ inline train::FaultInjection fault_from_environment() {
     const std::string s = v;
     const size_t a = s.find(':'), b = a == std::string::npos ? a : s.find(':', a + 1);
     const std::string kind = s.substr(0, a);
-    if (b == std::string::npos || (kind != "kill" && kind != "perturb"))
-        throw UsageError("SPARSEPOSE_TEST_FAULT must be kill:RANK:STEP or perturb:RANK:STEP, got '" + s + "'");
+    if (b == std::string::npos || (kind != "kill" && kind != "perturb" && kind != "stall"))
+        throw UsageError("SPARSEPOSE_TEST_FAULT must be kill:RANK:STEP, perturb:RANK:STEP or stall:RANK:STEP, got '" + s + "'");
     f.kill = kind == "kill";
     f.perturb = kind == "perturb";
+    f.stall = kind == "stall";
     f.rank = std::atoi(s.substr(a + 1, b - a - 1).c_str());
     f.step = std::atoll(s.substr(b + 1).c_str());
     return f;
@@ -38,7 +39,8 @@ inline Command train_command() {
         "usage: sparsepose train prior|sparse|seq|avatarposer|vaehmd-pose|vaehmd --config CFG.json --data DIR\n"
         "                        --out RUN_DIR\n"
         "                        [--prior RUN_DIR] [--sparse RUN_DIR] [--clip FILE] [--resume] [--force]\n"
-        "                        [--threads N] [--seed N] [--max-steps N] [--checksum-every N] [--quiet]\n"
+        "                        [--threads N] [--seed N] [--max-steps N] [--checksum-every N]\n"
+        "                        [--collective-timeout SECONDS] [--quiet]\n"
         "       mpirun -np N sparsepose train ...   (data parallel over N processes: docs/distributed.md)\n"
         "\n"
         "Trains one stage of the method, in the paper's order (docs/config.md, `train` section):\n"
@@ -70,6 +72,9 @@ inline Command train_command() {
         "  --quiet          no progress display on stderr\n"
         "  --checksum-every N  under mpirun: steps between the checks that every process holds the same\n"
         "                   weights (default 50; also at every checkpoint and at the end)\n"
+        "  --collective-timeout SECONDS  under mpirun: a process that waits longer than this in one\n"
+        "                   collective of the training loop (another process stuck, the network down) ends\n"
+        "                   the job with a message; 0: no bound (default 600)\n"
         "\n"
         "Under mpirun (a tool built with MPI) every process trains its share of each global batch (the\n"
         "config's batch), the gradients are summed over the processes, rank 0 writes RUN_DIR (on a file\n"
@@ -86,7 +91,8 @@ inline Command train_command() {
         "\n"
         "exit: 0 trained (or stopped at --max-steps), 2 bad usage or bad input\n";
     c.run = [](const std::vector<std::string>& argv) -> int {
-        Args args(argv, {"config", "data", "out", "prior", "sparse", "clip", "threads", "seed", "max-steps", "checksum-every"},
+        Args args(argv, {"config", "data", "out", "prior", "sparse", "clip", "threads", "seed", "max-steps", "checksum-every",
+                   "collective-timeout"},
                   {"resume", "force", "quiet"});
         if (args.positional().empty())
             throw UsageError("missing the stage (prior, sparse, seq, avatarposer, vaehmd-pose or vaehmd)");
@@ -122,6 +128,13 @@ inline Command train_command() {
         const long long checksum_every = args.integer("checksum-every", 50);
         if (checksum_every < 1) throw UsageError("--checksum-every must be a positive integer");
         o.checksum_every = checksum_every;
+        if (const auto t = args.value("collective-timeout")) {
+            char* end = nullptr;
+            const double seconds = std::strtod(t->c_str(), &end);
+            if (t->empty() || *end != '\0' || !(seconds >= 0) || seconds > 1e9)
+                throw UsageError("--collective-timeout must be a number of seconds >= 0 (0: no bound), got '" + *t + "'");
+            o.collective_timeout = seconds;
+        }
         o.fault = fault_from_environment();
         // MPI only when a launcher started us (a plain run never initialises MPI).
         const train::MpiLaunch launch = train::detect_mpi_launch();

@@ -138,6 +138,7 @@
 #include "train/augment.hpp"
 #include "train/train_avatarposer.hpp"
 #include "train/checkpoint.hpp"
+#include "train/collective_watchdog.hpp"
 #include "train/communicator.hpp"
 #include "train/latent_cache.hpp"
 #include "train/logger.hpp"

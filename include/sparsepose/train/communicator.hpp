@@ -7,6 +7,8 @@
 //   sum(x, n)        in place: x[i] = the sum of x[i] over the processes (float gradients, double counts)
 //   all_gather(v)    the value v of every process, by rank
 //   abort_job(msg)   ends every process of the run (after a fatal error on one of them)
+// Not collective: set_collective_timeout(seconds) bounds each later wait of this process in a collective
+// (0: none; train/collective_watchdog.hpp), at_step(step) tells the bound's message where the run is.
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -25,6 +27,8 @@ public:
     virtual std::vector<uint64_t> all_gather(uint64_t v) = 0;
     // A name for messages ("MPI (Open MPI v4.1.4)", "serial").
     virtual std::string name() const = 0;
+    virtual void set_collective_timeout(double /*seconds*/) {}
+    virtual void at_step(int64_t /*step*/) {}
 };
 
 class SerialCommunicator final : public Communicator {

@@ -7,16 +7,22 @@
 // model here); MPI_Allgather of one uint64. The reduction order of MPI_Allreduce is fixed for a given
 // process count, message size and process placement, so reruns at the same N are bit-identical.
 // A process that dies makes the launcher end the others (Open MPI's default); a fatal error on one
-// process calls abort_job() (MPI_Abort), so no process is left waiting in a collective.
+// process calls abort_job() (MPI_Abort), so no process is left waiting in a collective. A process that
+// is alive but stuck is caught by the collective timeout (train/collective_watchdog.hpp): a process that
+// waits longer than it in one collective prints why and exits (code 2), and the launcher ends the others.
 #if defined(SPARSEPOSE_USE_MPI)
 #include <mpi.h>
 
 #include <algorithm>
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "../core/error.hpp"
+#include "collective_watchdog.hpp"
 #include "communicator.hpp"
 
 namespace sparsepose::train {
@@ -28,6 +34,11 @@ public:
     MpiCommunicator() {
         MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
         MPI_Comm_size(MPI_COMM_WORLD, &size_);
+        watchdog_ = std::make_unique<CollectiveWatchdog>(rank_, size_, [](const std::string& message) {
+            std::fprintf(stderr, "sparsepose train: %s\n", message.c_str());
+            std::fflush(stderr);
+            std::_Exit(2);  // no MPI call from this thread (MPI_THREAD_FUNNELED); the launcher ends the rest
+        });
     }
     int rank() const override { return rank_; }
     int size() const override { return size_; }
@@ -35,6 +46,7 @@ public:
     void sum(double* x, int64_t n) override { reduce(x, n, MPI_DOUBLE); }
     std::vector<uint64_t> all_gather(uint64_t v) override {
         std::vector<uint64_t> out(static_cast<size_t>(size_));
+        const auto watch = watchdog_->watch("MPI_Allgather");
         check(MPI_Allgather(&v, 1, MPI_UINT64_T, out.data(), 1, MPI_UINT64_T, MPI_COMM_WORLD), "MPI_Allgather");
         return out;
     }
@@ -46,6 +58,8 @@ public:
         s = s.substr(0, s.find_first_of(",\n"));
         return "MPI (" + s + ")";
     }
+    void set_collective_timeout(double seconds) override { watchdog_->set_timeout(seconds); }
+    void at_step(int64_t step) override { watchdog_->at_step(step); }
     [[noreturn]] static void abort_job(int code) {
         MPI_Abort(MPI_COMM_WORLD, code);
         std::abort();
@@ -55,6 +69,7 @@ private:
     template <class T>
     void reduce(T* x, int64_t n, MPI_Datatype type) {
         constexpr int64_t kChunk = int64_t(1) << 30;
+        const auto watch = watchdog_->watch("MPI_Allreduce");
         for (int64_t off = 0; off < n; off += kChunk)
             check(MPI_Allreduce(MPI_IN_PLACE, x + off, static_cast<int>(std::min(kChunk, n - off)), type, MPI_SUM,
                                 MPI_COMM_WORLD),
@@ -68,6 +83,7 @@ private:
         fail(what, " failed on rank ", rank_, ": ", std::string(buf, static_cast<size_t>(len)));
     }
     int rank_ = 0, size_ = 1;
+    std::unique_ptr<CollectiveWatchdog> watchdog_;
 };
 
 // MPI_Init_thread (FUNNELED: only the main thread calls MPI; OpenMP threads compute in between) for its

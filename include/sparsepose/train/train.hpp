@@ -57,6 +57,7 @@ struct TrainOptions {
     // alone). Rank 0 prepares RUN_DIR and writes every file; the others only read it (a shared file system).
     Communicator* comm = nullptr;
     int64_t checksum_every = 50;        // steps between the cross-process parameter checks
+    double collective_timeout = 600;    // seconds one wait in a collective of the loop may last (0: no bound)
     FaultInjection fault;               // tests only
 };
 
@@ -239,6 +240,7 @@ inline TrainResult run(const TrainOptions& o) {
     lo.out = &out;
     lo.comm = &comm;
     lo.checksum_every = o.checksum_every;
+    lo.collective_timeout = o.collective_timeout;
     lo.fault = o.fault;
     lo.model_metadata["dataset_crc32"] = std::to_string(data.fingerprint());
     if (prior_run) lo.model_metadata["prior_model_crc32"] = std::to_string(prior_run->crc32);

@@ -55,6 +55,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "../core/parallel.hpp"
@@ -117,6 +118,7 @@ struct FaultInjection {
     int64_t step = 0;      // after this optimizer step
     bool kill = false;     // raise SIGKILL (a process that dies)
     bool perturb = false;  // change one parameter of that process (a process that diverges)
+    bool stall = false;    // sleep for an hour (a process that is alive but stuck)
 };
 
 struct LoopOptions {
@@ -130,6 +132,7 @@ struct LoopOptions {
     std::ostream* out = &std::cout;  // one-line messages (resume notes, the summary)
     Communicator* comm = nullptr;    // data-parallel processes (null: this process alone)
     int64_t checksum_every = 50;     // steps between the cross-process parameter checks (> 0)
+    double collective_timeout = 600;  // seconds a process may wait in one collective of the loop (0: no bound)
     FaultInjection fault;
 };
 
@@ -297,6 +300,14 @@ inline LoopResult run_training_loop(StageTask& task, const LoopOptions& o) {
                      " (checksum ", std::hex, all[r], " vs ", all[0], std::dec,
                      "): the processes diverged; resume from the last checkpoint (--resume)");
     };
+    // The loop's collectives are bounded (train/collective_watchdog.hpp); the set-up's are not: there rank 0
+    // may legitimately compute for long (the sequence stage's latent cache) while the others wait.
+    comm.set_collective_timeout(o.collective_timeout);
+    struct LiftBound {
+        Communicator& c;
+        ~LiftBound() { c.set_collective_timeout(0); }
+    } lift_bound{comm};
+    comm.at_step(st.step);
     check_parameters("at");
     if (st.done) {
         if (lead && !std::filesystem::exists(res.model_path)) model::save_model(res.model_path, m, *o.config, model_meta());
@@ -396,10 +407,12 @@ inline LoopResult run_training_loop(StageTask& task, const LoopOptions& o) {
             if (sc.clip_grad_norm > 0) grad_norm = optim::clip_grad_norm(store, sc.clip_grad_norm);
             opt.step();
             ++st.step;
+            comm.at_step(st.step);
             windows_done += count;
             if (o.fault.rank == rank && o.fault.step == st.step) {
                 if (o.fault.kill) std::raise(SIGKILL);
                 if (o.fault.perturb) store.values().data()[0] += Real(1e-3);
+                if (o.fault.stall) std::this_thread::sleep_for(std::chrono::hours(1));
             }
             const bool last = epoch + 1 == sc.epochs && b + 1 == per_epoch;
             const bool stop = o.max_steps > 0 && st.step >= o.max_steps && !last;
