@@ -19,6 +19,7 @@
 #include <vector>
 
 #include <sparsepose/testing/fixtures_functional.hpp>
+#include "fixture_cases.hpp"
 #include "test_util.hpp"
 
 namespace test_ops {
@@ -526,24 +527,10 @@ TEST_CASE("PyTorch fixtures: functional ops, losses and layer_norm match torch 1
     // tests/data/fixtures/torch/*.safetensors: PyTorch reference cases (make_torch_fixtures.py,
     // torch 1.13, float64): input, output and d sum(output * upstream) / d input. Run through the same
     // runners as `sparsepose fixtures` (testing/fixtures_functional.hpp).
-    namespace fs = std::filesystem;
-    const fs::path dir = test_data_dir() / "fixtures" / "torch";
     fixtures::Registry reg;
     fixtures::add_functional_fixture_runners(reg);
-    int rows = 0;
-    for (const char* name : {"gelu_erf", "gelu_tanh", "relu", "tanh", "sigmoid", "softmax", "log_softmax", "mse",
-                             "l2_rows", "cosine_distance", "layer_norm"}) {
-        const fs::path path = dir / (std::string(name) + ".safetensors");
-        REQUIRE_MESSAGE(fs::exists(path), path.string());
-        const fixtures::Case c = fixtures::load_case(path.string());
-        for (fixtures::Precision p : {fixtures::Precision::Double, fixtures::Precision::Float}) {
-            for (const fixtures::Row& r : fixtures::run_case(reg, c, p)) {
-                ++rows;
-                CHECK_MESSAGE(r.pass, name << " " << r.tensor << " " << fixtures::precision_name(p) << ": error "
-                                           << r.error << " " << r.note);
-            }
-        }
-    }
+    const int rows = check_torch_fixture_cases(reg, {"gelu_erf", "gelu_tanh", "relu", "tanh", "sigmoid", "softmax",
+                                                     "log_softmax", "mse", "l2_rows", "cosine_distance", "layer_norm"});
     // 7 functional cases x 2 tensors + 3 losses x 3 + layer_norm x 4, in 2 precisions.
     CHECK(rows == 2 * (7 * 2 + 3 * 3 + 4));
 }

@@ -14,6 +14,7 @@
 
 #include "../tools/cmd_eval.hpp"
 #include "../tools/cmd_train.hpp"
+#include "fixture_cases.hpp"
 #include "train_test_util.hpp"
 
 namespace test_vaehmd {
@@ -364,19 +365,7 @@ TEST_CASE("vaehmd against PyTorch: pose VAE, window encoder (conv blocks) + deco
     // Tolerance: the fixture tool's, max|ours - ref| / max|ref| <= 1e-9 (double), 1e-4 (float).
     fixtures::Registry reg;
     fixtures::add_vaehmd_fixture_runners(reg);
-    int rows = 0;
-    for (const char* name : {"vaehmd_pose", "vaehmd_window", "vaehmd_objective"}) {
-        const fs::path path = sparsepose_test::test_data_dir() / "fixtures" / "torch" / (std::string(name) + ".safetensors");
-        REQUIRE_MESSAGE(fs::exists(path), path.string());
-        const fixtures::Case c = fixtures::load_case(path.string());
-        for (fixtures::Precision p : {fixtures::Precision::Double, fixtures::Precision::Float}) {
-            for (const fixtures::Row& r : fixtures::run_case(reg, c, p)) {
-                ++rows;
-                CHECK_MESSAGE(r.pass, name << " " << r.tensor << " " << fixtures::precision_name(p) << ": error "
-                                           << r.error << " " << r.note);
-            }
-        }
-    }
+    const int rows = sparsepose_test::check_torch_fixture_cases(reg, {"vaehmd_pose", "vaehmd_window", "vaehmd_objective"});
     CHECK(rows > 2 * (3 + 3 + 4));  // every output and gradient tensor, in both precisions
 }
 
