@@ -3,9 +3,10 @@
 // plain one-process run of the same config, and the failure paths.
 //
 //   mpi_train_check TOOL MPIRUN SOURCE_DIR WORK_DIR SCENARIO
-//   equal     every stage (prior, sparse, seq, seq with finetune_sparse) on the tiny config for 21 steps:
-//             2 processes give the 1-process weights within 1e-4 relative (tests/weight_difference.hpp;
-//             printed), and reruns with 2 processes give the same bytes
+//   equal     every stage (prior, sparse, seq, seq with finetune_sparse, and the baselines avatarposer,
+//             vaehmd-pose, vaehmd) on the tiny config (21 steps for the method's stages): 2 processes give
+//             the 1-process weights within 1e-4 relative (tests/weight_difference.hpp; printed), and
+//             reruns with 2 processes give the same bytes
 //   uneven    3 processes on the global batch 8 (shares 2, 3, 3) equal 1 process within 1e-4
 //   kill      rank 1 is killed after step 12 (SPARSEPOSE_TEST_FAULT): mpirun ends within the timeout,
 //             non-zero, naming the killed process; the checkpoint of step 10 is there, and --resume with
@@ -15,7 +16,7 @@
 //             with a message naming itself, the collective and the step, well before the 300 s timeout;
 //             the checkpoint of step 10 is there
 //   mismatch  rank 1 is started with another config: the start-up check names rank 1
-//   small_batch  3 processes on a global batch of 2: a clear error; so is a baseline stage on 2 processes
+//   small_batch  3 processes on a global batch of 2: a clear error
 // The reference (1 process) is our own trainer; the claim checked is that sharding changes nothing but
 // rounding, which is what the design (keyed draws, global normalizers, summed gradients) promises.
 #include <sys/wait.h>
@@ -108,7 +109,7 @@ void prepare() {
     // configs/tiny.json for 7 epochs: 21 steps of the global batch 8 (19 train windows: 8, 8, 3).
     std::ifstream in(src + "/configs/tiny.json");
     nlohmann::json j = nlohmann::json::parse(in);
-    for (const char* s : {"prior", "sparse", "sequence"}) j["train"][s]["epochs"] = 7;
+    for (const char* s : {"prior", "sparse", "sequence", "avatarposer", "vaehmd_pose", "vaehmd"}) j["train"][s]["epochs"] = 7;
     std::ofstream(work + "/cfg.json") << j.dump(2);
     j["train"]["sequence"]["finetune_sparse"] = true;
     std::ofstream(work + "/cfg_finetune.json") << j.dump(2);
@@ -120,20 +121,23 @@ void prepare() {
     std::ofstream(work + "/cfg_seed2.json") << j.dump(2);
 }
 
-// 1 process vs `n` processes of one stage; returns the relative difference (and checks it).
-sparsepose_test::WeightDifference compare(const std::string& stage, const std::string& cfg, const std::string& name, int n, const std::string& extra) {
+// 1 process vs `n` processes of one stage; returns the relative difference (and checks it: the L2 one
+// within 1e-4, the worst tensor's within `tensor_limit`).
+sparsepose_test::WeightDifference compare(const std::string& stage, const std::string& cfg, const std::string& name, int n,
+                                          const std::string& extra, double tensor_limit = 1e-4) {
     const std::string one = work + "/" + name + "_1", many = work + "/" + name + "_" + std::to_string(n);
     const Run a = sh(train(stage, cfg, one, extra));
     const Run b = sh(mpi(n) + train(stage, cfg, many, extra));
     check(a.status == 0 && b.status == 0, name + ": 1 and " + std::to_string(n) + " processes train", a.output + b.output);
     if (a.status != 0 || b.status != 0) return {INFINITY, INFINITY};
     const auto d = weight_difference(many + "/model.safetensors", one + "/model.safetensors");
-    char buf[200];
+    const int64_t steps = nlohmann::json::parse(std::ifstream(one + "/checkpoint.json")).at("step").get<int64_t>();
+    char buf[240];
     std::snprintf(buf, sizeof buf,
-                  "%s: %d processes vs 1 after 21 steps: relative difference %.3g (all weights, L2), %.3g (worst "
-                  "tensor, max; limit 1e-4 for both)",
-                  name.c_str(), n, d.global, d.tensor);
-    check(d.global <= 1e-4 && d.tensor <= 1e-4, buf);
+                  "%s: %d processes vs 1 after %lld steps: relative difference %.3g (all weights, L2; limit 1e-4), "
+                  "%.3g (worst tensor, max; limit %g)",
+                  name.c_str(), n, static_cast<long long>(steps), d.global, d.tensor, tensor_limit);
+    check(d.global <= 1e-4 && d.tensor <= tensor_limit, buf);
     return d;
 }
 
@@ -160,6 +164,16 @@ int main(int argc, char** argv) {
         compare("sparse", cfg, "sparse", 2, prior);  // both from the same (1-process) prior
         compare("seq", cfg, "seq", 2, prior + sparse);
         compare("seq", work + "/cfg_finetune.json", "finetune", 2, prior + sparse);
+        // The baselines (Table 1): their losses are global means too (l1_loss, the VAE-HMD terms).
+        // AvatarPoser's worst tensor gets 1e-3: its L1 losses have the gradient sign(pred - truth), which
+        // flips where a prediction meets its target to rounding, and Adam turns a flipped sign of a small
+        // gradient into a full step (measured 7e-5 on the rotation head's bias, 3e-6 over all weights).
+        compare("avatarposer", cfg, "avatarposer", 2, "", 1e-3);
+        compare("vaehmd-pose", cfg, "vaehmd_pose", 2, "");
+        // The window encoder's worst tensor, 1e-3 too: the geodesic angle's derivative 1 / sqrt(1 - c^2) reaches
+        // 70 near a zero angle (acos_linear's bound), which amplifies rounding (measured 6e-5, spread over the
+        // encoder's tensors).
+        compare("vaehmd", cfg, "vaehmd", 2, " --prior '" + work + "/vaehmd_pose_1'", 1e-3);
         const Run again_prior = sh(mpi(2) + train("prior", cfg, work + "/prior_2_again"));
         check(again_prior.status == 0 && read_bytes(work + "/prior_2_again/model.safetensors") ==
                                              read_bytes(work + "/prior_2/model.safetensors"),
@@ -216,10 +230,6 @@ int main(int argc, char** argv) {
         const Run m = sh(mpi(3) + train("prior", work + "/cfg_batch2.json", work + "/sb"));
         check(m.status != 0 && m.status != 124, "3 processes on a global batch of 2 end the job");
         check(has(m.output, "is the global batch and is smaller than the 3 processes"), "the error says why", m.output);
-        // The baselines' losses divide by the local count: refused under mpirun, with the reason.
-        const Run ap = sh(mpi(2) + train("avatarposer", src + "/configs/tiny.json", work + "/sb_ap"));
-        check(ap.status != 0 && ap.status != 124, "2 processes of train avatarposer end the job");
-        check(has(ap.output, "the baselines train in one process only"), "the error says why", ap.output);
     } else {
         std::cerr << "unknown scenario '" << scenario << "'\n";
         return 2;

@@ -178,11 +178,16 @@ Var<T> joint_velocity_loss(const Var<T>& pred, const Var<T>& truth, const Tensor
 
 // op: l1_loss
 // pred, truth: any one shape with at least one element  ->  []   mean |pred - truth| (nn.L1Loss())
+// Under data-parallel training the mean is over the elements of every process (core/data_parallel.hpp):
+// the sum of this process's, divided by the global count. One process keeps mean_all's own arithmetic.
 template <class T>
 Var<T> l1_loss(const Var<T>& pred, const Var<T>& truth) {
     detail::check_pair("l1_loss", pred, truth);
     if (pred.numel() < 1) fail("l1_loss: needs at least one element, got ", pred.shape().str());
-    return mean_all(abs(sub(pred, truth)));
+    const Var<T> a = abs(sub(pred, truth));
+    const double local = static_cast<double>(a.numel()), total = global_count(local);
+    if (total == local) return mean_all(a);
+    return scale(sum_all(a), static_cast<T>(1.0 / total));
 }
 
 // FK positions of 6D poses: x [B, T, 132] -> [B, T, 22, 3], zero translation (root-relative, pelvis at J_0).

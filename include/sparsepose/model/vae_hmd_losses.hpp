@@ -33,7 +33,9 @@ Var<T> vaehmd_position_loss(const Var<T>& pred, const Var<T>& truth) {
     if (pred.rank() != 3 || pred.dim(2) != 3 || pred.dim(0) < 1)
         fail("vaehmd_position_loss: needs positions [B, J, 3], got ", pred.shape().str());
     const Var<T> d = sub(pred, truth);
-    return scale(sum_all(mul(d, d)), T(1) / static_cast<T>(pred.dim(0)));
+    // the mean over the windows of every process of a data-parallel run (core/data_parallel.hpp)
+    const auto windows = static_cast<T>(global_count(static_cast<double>(pred.dim(0))));
+    return scale(sum_all(mul(d, d)), T(1) / windows);
 }
 
 // op: vaehmd_rotation_loss
@@ -47,7 +49,8 @@ Var<T> vaehmd_rotation_loss(const Var<T>& pred, const Var<T>& truth) {
     // tr(A B^T) = sum of the element-wise product
     const Var<T> tr = sum(reshape(mul(pred, truth), Shape{B, J, 9}), 2);  // [B, J]
     const Var<T> cos = scale(sub(tr, Var<T>::constant(Tensor<T>::full(Shape{1}, T(1)))), T(0.5));
-    return scale(sum_all(acos_linear(cos, T(kVaeHmdAcosBound))), T(1) / static_cast<T>(B));
+    const auto windows = static_cast<T>(global_count(static_cast<double>(B)));  // as in vaehmd_position_loss
+    return scale(sum_all(acos_linear(cos, T(kVaeHmdAcosBound))), T(1) / windows);
 }
 
 // op: vaehmd_objective

@@ -126,10 +126,6 @@ inline TrainResult run(const TrainOptions& o) {
     if (!o.clip_path.empty() && (o.stage == Stage::sequence || o.stage == Stage::avatarposer || vaehmd))
         fail("train ", o.stage == Stage::sequence ? "seq" : stage_name(o.stage),
              ": --clip is for the prior and sparse stages (this stage's losses have no CLIP terms)");
-    if (comm.size() > 1 && (o.stage == Stage::avatarposer || vaehmd))
-        fail("train ", stage_name(o.stage), ": the baselines train in one process only (", comm.size(),
-             " were started): their losses are not yet normalized by the global batch count, so the processes' "
-             "gradients would not sum to the one-process gradient; run it without mpirun");
     if (!o.clip_path.empty() && comm.size() > 1)
         fail("train ", stage_name(o.stage), ": --clip is not supported with ", comm.size(),
              " processes yet (the CLIP terms are computed only for the windows that have targets, so the processes' "
