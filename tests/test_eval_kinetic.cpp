@@ -87,3 +87,35 @@ TEST_CASE("FID_k and Div_k: identical sets, two points, too few windows") {
     std::vector<Eigen::VectorXd> two = {Eigen::VectorXd::Zero(3), Eigen::VectorXd::Constant(3, 2.0)};
     CHECK(*sparsepose::eval::mean_pairwise_distance(two) == doctest::Approx(std::sqrt(12.0)));
 }
+
+TEST_CASE("FID_g normalization: a dimension constant over the true windows is centred, not divided by 1e-10") {
+    // Expected numbers by hand: with dimension 0 constant (0) in every true window and 0.5 in every
+    // predicted one, and dimension 1 equal in both sets, the two normalized sets differ only by a shift
+    // of 0.5 in dimension 0 (scale 1, not 1e10): FID = 0.25 (equal covariances), Div unchanged.
+    using sparsepose::eval::feature_distribution;
+    sparsepose::Rng rng(11);
+    std::vector<Eigen::VectorXd> truth, pred;
+    for (int i = 0; i < 100; ++i) {
+        Eigen::VectorXd t(2);
+        t << 0.0, rng.uniform();
+        truth.push_back(t);
+        Eigen::VectorXd p = t;
+        p[0] = 0.5;
+        pred.push_back(p);
+    }
+    const auto d = feature_distribution(pred, truth);
+    CHECK(d.constant_features == 1);
+    REQUIRE(d.fid);
+    CHECK(*d.fid == doctest::Approx(0.25).epsilon(1e-9));
+    REQUIRE(d.diversity);
+    CHECK(*d.diversity == doctest::Approx(*d.diversity_true).epsilon(1e-12));
+    // A constant 1/3 (not exactly representable: its computed spread is rounding, not 0) is constant too.
+    for (auto& t : truth) t[0] = 1.0 / 3.0;
+    CHECK(feature_distribution(pred, truth).constant_features == 1);
+    // A small but real spread is normalized as before.
+    for (int i = 0; i < 100; ++i) truth[static_cast<size_t>(i)][0] = 1e-4 * (i % 2);
+    const auto real = feature_distribution(pred, truth);
+    CHECK(real.constant_features == 0);
+    REQUIRE(real.fid);
+    CHECK(*real.fid > 1e6);  // (0.5 / 5e-5)^2 = 1e8 in that dimension's mean term alone
+}

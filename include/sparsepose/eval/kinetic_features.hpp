@@ -73,6 +73,7 @@ inline Eigen::VectorXd kinetic_features(const double* positions, int64_t W, doub
 
 struct FeatureDistribution {
     int64_t windows = 0;
+    int64_t constant_features = 0;         // dimensions constant over the true windows: centred, not scaled
     std::optional<double> fid;             // FID_k (normalized features)
     std::optional<double> diversity;       // Div_k of the predicted windows
     std::optional<double> diversity_true;  // the same of the true windows
@@ -89,6 +90,13 @@ inline std::optional<double> mean_pairwise_distance(const std::vector<Eigen::Vec
 }
 
 // FID and diversity of predicted vs true feature rows (one row per window, same count and order).
+// Every dimension is centred on the true windows' mean and divided by their population standard
+// deviation (Bailando's normalization), except a dimension that is constant over the true windows (its
+// spread at the level of rounding: below 1e-12 + 1e-9 |mean|): it has no spread to divide by, and
+// Bailando's (std + 1e-10) would multiply any predicted difference in it by 1e10 (on the bundled test
+// split some geometric relations never hold in the true motion, and FID_g came out at 6e15). Such a
+// dimension is centred and kept in its own units (scale 1; the geometric features are fractions in
+// [0, 1]), so a prediction that shows a relation the truth never has still counts, in proportion.
 inline FeatureDistribution feature_distribution(const std::vector<Eigen::VectorXd>& pred, const std::vector<Eigen::VectorXd>& truth) {
     if (pred.size() != truth.size()) fail("feature_distribution: ", pred.size(), " predicted and ", truth.size(), " true windows");
     FeatureDistribution d;
@@ -102,7 +110,13 @@ inline FeatureDistribution feature_distribution(const std::vector<Eigen::VectorX
     }
     mean /= static_cast<double>(truth.size());
     for (const auto& r : truth) sq += (r - mean).cwiseAbs2();
-    const Eigen::VectorXd scale = ((sq / static_cast<double>(truth.size())).cwiseSqrt().array() + 1e-10).inverse().matrix();
+    const Eigen::VectorXd spread = (sq / static_cast<double>(truth.size())).cwiseSqrt();
+    Eigen::VectorXd scale(D);
+    for (Eigen::Index k = 0; k < D; ++k) {
+        const bool constant = spread[k] <= 1e-12 + 1e-9 * std::abs(mean[k]);
+        d.constant_features += constant ? 1 : 0;
+        scale[k] = constant ? 1.0 : 1.0 / (spread[k] + 1e-10);
+    }
     std::vector<Eigen::VectorXd> np, nt;
     GaussianStats sp(D), st(D);
     for (size_t i = 0; i < pred.size(); ++i) {
