@@ -78,3 +78,32 @@ foreach(i RANGE ${last})
   endforeach()
 endforeach()
 message("demo_quick: all files and keys present")
+
+# --resume on the finished demo: nothing is trained again (every run says it is finished, the dataset is
+# kept), everything is evaluated again, and the tables are the same bytes. With --force it is refused.
+file(READ ${OUT}/tables.json tables_before)
+execute_process(COMMAND ${TOOL} demo --quick --resume --quiet --out ${OUT} WORKING_DIRECTORY ${SRC}
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "sparsepose demo --quick --resume exited with ${rc}:\n${out}\n${err}")
+endif()
+string(REGEX MATCHALL "the run is already finished" finished "${out}")
+list(LENGTH finished n_finished)
+if(NOT n_finished EQUAL 12 OR NOT out MATCHES "--resume: keeping")
+  message(FATAL_ERROR "demo --resume: ${n_finished} runs said they were finished (expected all 12), or the dataset was not kept:\n${out}")
+endif()
+file(READ ${OUT}/tables.json tables_after)
+if(NOT tables_after STREQUAL tables_before)
+  message(FATAL_ERROR "demo --resume changed tables.json")
+endif()
+execute_process(COMMAND ${TOOL} demo --quick --resume --force --quiet --out ${OUT} WORKING_DIRECTORY ${SRC}
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 2 OR NOT err MATCHES "--resume and --force contradict each other")
+  message(FATAL_ERROR "demo --resume --force: exit ${rc}, expected 2 with a message; stderr: ${err}")
+endif()
+execute_process(COMMAND ${TOOL} demo --resume --quiet --out ${OUT} WORKING_DIRECTORY ${SRC}
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 2 OR NOT err MATCHES "has quick true, this run false")
+  message(FATAL_ERROR "demo --resume without --quick on a --quick demo: exit ${rc}, expected 2 naming the field; stderr: ${err}")
+endif()
+message("demo_quick: --resume re-evaluated without training, same tables")

@@ -16,7 +16,7 @@ inline Command demo_command() {
     c.summary = "prepare the bundled data, train the rows of the paper's Tables 1 and 4, evaluate, print both tables";
     c.help =
         "usage: sparsepose demo [--out DIR] [--rows default|all|ROW,ROW,...] [--seeds N] [--quick] [--force]\n"
-        "                       [--threads N] [--data data] [--split data/splits/default.json]\n"
+        "                       [--resume] [--threads N] [--data data] [--split data/splits/default.json]\n"
         "                       [--config configs/small.json]\n"
         "\n"
         "Run from the repository root. Prepares the bundled AMASS data, trains every requested row of the\n"
@@ -31,6 +31,9 @@ inline Command demo_command() {
         "  --seeds N        independently trained runs per row (default 2): seed + 100 (k - 1), k = 1..N\n"
         "  --out DIR        output directory (default ./sparsepose-demo); refused if it exists, unless --force\n"
         "                   (which replaces a previous demo directory only)\n"
+        "  --resume         continue the demo in --out (killed, or asked for more rows or seeds): keeps its\n"
+        "                   dataset, resumes every run from its checkpoint (finished runs are only read),\n"
+        "                   evaluates everything again; needs the same --data, --split, --config, --quick\n"
         "  --quick          one short epoch per stage (a smoke test; the numbers mean nothing)\n"
         "  --threads N      threads (default 1: the small models gain little from a second thread, and at 2\n"
         "                   threads OpenMP's spinning barriers are several times slower when anything else runs)\n"
@@ -38,7 +41,7 @@ inline Command demo_command() {
         "\n"
         "exit: 0 done (whatever the comparison shows), 2 bad usage or bad input\n";
     c.run = [](const std::vector<std::string>& argv) -> int {
-        Args args(argv, {"out", "threads", "data", "split", "config", "rows", "seeds"}, {"quick", "force", "quiet"});
+        Args args(argv, {"out", "threads", "data", "split", "config", "rows", "seeds"}, {"quick", "force", "resume", "quiet"});
         if (!args.positional().empty()) throw UsageError("unexpected argument '" + args.positional()[0] + "'");
         demo::DemoRequest q;
         q.out_dir = args.value_or("out", q.out_dir);
@@ -51,6 +54,8 @@ inline Command demo_command() {
         q.seeds = static_cast<int>(seeds);
         q.quick = args.flag("quick");
         q.force = args.flag("force");
+        q.resume = args.flag("resume");
+        if (q.force && q.resume) throw UsageError("--resume and --force contradict each other");
         q.progress = !args.flag("quiet");
         // Default 1 thread: the demo's small models (d 64) gain little from a second thread, and libgomp's
         // spinning barriers make 2 threads several times slower whenever anything else runs on the cores

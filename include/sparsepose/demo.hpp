@@ -176,6 +176,9 @@ struct DemoRequest {
     std::vector<std::string> rows = default_demo_rows();
     int seeds = 2;
     bool quick = false, force = false, progress = true;
+    // Continue a demo in out_dir (a killed one, or one asked for more rows or seeds): its dataset is kept,
+    // every run resumes from its checkpoint (a finished run is only read), then everything is evaluated.
+    bool resume = false;
     std::ostream* out = &std::cout;
 };
 
@@ -246,8 +249,24 @@ inline void run_demo(const DemoRequest& q) {
     std::map<std::string, nlohmann::json> config_json;
     for (const auto& key : plan.configs) config_json[key] = detail::demo_config_json(q.config, key, q.quick);
 
-    // The output directory: refused when it exists, unless --force (then only a previous demo's is deleted).
-    if (fs::exists(q.out_dir)) {
+    if (q.resume && q.force) fail("demo: --resume and --force contradict each other");
+    // --resume: the directory must be a demo of the same data, split, config and --quick setting.
+    nlohmann::json previous;
+    const bool resuming = q.resume && fs::exists(q.out_dir + "/" + kDemoMarker);
+    if (q.resume && fs::exists(q.out_dir) && !resuming)
+        fail("demo: --resume: ", q.out_dir, " is not a sparsepose demo directory (no ", kDemoMarker, ")");
+    if (resuming) {
+        previous = detail::read_json_file(q.out_dir + "/" + kDemoMarker);
+        for (const auto& [field, want] : {std::pair<const char*, nlohmann::json>{"data", q.data_dir}, {"split", q.split},
+                                          {"config", q.config}, {"quick", q.quick}})
+            if (!previous.contains(field) || previous.at(field) != want)
+                fail("demo: --resume: ", q.out_dir, "/", kDemoMarker, " has ", field, " ",
+                     previous.contains(field) ? previous.at(field).dump() : std::string("(none)"), ", this run ", want.dump(),
+                     " (resume with the same --data, --split, --config and --quick, or start over with --force)");
+    }
+    // The output directory: refused when it exists, unless --force (then only a previous demo's is deleted)
+    // or --resume.
+    if (fs::exists(q.out_dir) && !resuming) {
         if (!q.force) fail("demo: ", q.out_dir, " already exists; use --force to replace it, or --out DIR");
         const bool empty = fs::is_directory(q.out_dir) && fs::directory_iterator(q.out_dir) == fs::directory_iterator();
         if (!empty && !fs::exists(q.out_dir + "/" + kDemoMarker))
@@ -267,6 +286,7 @@ inline void run_demo(const DemoRequest& q) {
                              {"rows", q.rows},
                              {"seeds", q.seeds},
                              {"threads", num_threads()},
+                             {"resumed", resuming},
                              {"licence",
                               "the bundled motion data are AMASS / CMU / ACCAD and other AMASS subsets under the AMASS "
                               "non-commercial licence; the weights trained on them carry it too (data/README.md)"}};
@@ -276,14 +296,18 @@ inline void run_demo(const DemoRequest& q) {
     out << "sparsepose demo" << (q.quick ? " --quick" : "") << ": rows " << row_list << "; " << q.seeds << " seed(s) each; "
         << num_threads() << " thread(s), output in " << O << "/\n";
 
-    // 1. prepare
+    // 1. prepare (kept when resuming: the runs' checkpoints are tied to the dataset's bytes)
     out << "\n[1/3] prepare " << q.data_dir << " (" << q.split << ")\n" << std::flush;
-    data::PrepareOptions po;
-    const data::PrepareReport pr = data::prepare_dataset({q.data_dir}, q.split, O + "/dataset", po);
-    out << "  " << pr.sequences << " sequences (" << pr.per_split.at("train") << " train, " << pr.per_split.at("validation")
-        << " validation, " << pr.per_split.at("test") << " test), " << pr.frames << " frames, " << std::fixed
-        << std::setprecision(1) << pr.elapsed_seconds << " s\n"
-        << std::defaultfloat;
+    if (resuming && fs::exists(O + "/dataset/" + data::kDatasetIndexFile)) {
+        out << "  --resume: keeping " << O << "/dataset\n";
+    } else {
+        data::PrepareOptions po;
+        const data::PrepareReport pr = data::prepare_dataset({q.data_dir}, q.split, O + "/dataset", po);
+        out << "  " << pr.sequences << " sequences (" << pr.per_split.at("train") << " train, " << pr.per_split.at("validation")
+            << " validation, " << pr.per_split.at("test") << " test), " << pr.frames << " frames, " << std::fixed
+            << std::setprecision(1) << pr.elapsed_seconds << " s\n"
+            << std::defaultfloat;
+    }
 
     // 2. train
     const std::string stem = fs::path(q.config).stem().string() + (q.quick ? "-quick" : "");
@@ -294,6 +318,10 @@ inline void run_demo(const DemoRequest& q) {
     }
     const std::string R = O + "/runs/";
     nlohmann::json timings = nlohmann::json::object();
+    // A resumed demo keeps the training times of the runs that had finished (their time is not spent again).
+    const nlohmann::json old_timings = previous.contains("seconds") && previous.at("seconds").is_object()
+                                           ? previous.at("seconds")
+                                           : nlohmann::json::object();
     size_t k = 0;
     for (const auto& s : plan.train) {
         ++k;
@@ -307,13 +335,16 @@ inline void run_demo(const DemoRequest& q) {
         o.prior_dir = s.prior.empty() ? "" : R + s.prior;
         o.sparse_dir = s.sparse.empty() ? "" : R + s.sparse;
         o.seed = s.seed;
+        o.resume = resuming;
         o.progress = q.progress;
         o.out = &out;
         fs::create_directories(fs::path(o.out_dir).parent_path());
         const auto ts = std::chrono::steady_clock::now();
         const train::TrainResult tr = train::run(o);
         if (!tr.loop.finished) fail("demo: training ", s.dir, " did not finish");
-        const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count();
+        double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count();
+        if (resuming && tr.loop.steps_this_process == 0 && old_timings.contains(s.dir) && old_timings.at(s.dir).is_number())
+            secs = old_timings.at(s.dir).get<double>();  // finished before: its original training time
         timings[s.dir] = secs;
         out << "  " << s.dir << ": " << tr.loop.steps << " steps in " << std::fixed << std::setprecision(1) << secs << " s -> "
             << tr.loop.model_path << "\n" << std::defaultfloat;
