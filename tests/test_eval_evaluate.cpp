@@ -74,10 +74,10 @@ data::SequenceData synthetic_sequence(const std::string& name, int64_t n, uint64
     for (int64_t i = 0; i < n * 54; ++i) sp[static_cast<size_t>(i)] = static_cast<float>(X[i]);
     for (int64_t i = 0; i < n * 66; ++i) jt[static_cast<size_t>(i)] = static_cast<float>(fk.positions[i]);
     for (int64_t i = 0; i < n * 3; ++i) tr[static_cast<size_t>(i)] = static_cast<float>(trans[i]);
-    s.arrays["rot6d"] = r6;
-    s.arrays["sparse"] = sp;
-    s.arrays["joints"] = jt;
-    s.arrays["trans"] = tr;
+    s.set_array("rot6d", r6);
+    s.set_array("sparse", sp);
+    s.set_array("joints", jt);
+    s.set_array("trans", tr);
     s.record.arrays["rot6d"].shape = {n, 22, 6};
     s.record.arrays["sparse"].shape = {n, 54};
     s.record.arrays["joints"].shape = {n, 22, 3};
@@ -227,7 +227,7 @@ TEST_CASE("MeanPoseBaseline: a constant pose under a turning body is reproduced 
 TEST_CASE("MeanPoseBaseline: the mean of two poses by hand, and errors") {
     // Two frames: joint 5 rotated about x by +a and -a: mean 6D = (1, 0, 0, 0, cos a, 0) -> identity.
     data::SequenceData s = synthetic_sequence("d", 2, 6, true);
-    auto& r6 = s.arrays["rot6d"];
+    std::vector<float> r6 = s.array("rot6d").to_vector();
     const double a = 0.7;
     for (int t = 0; t < 2; ++t) {
         double aa[3] = {t == 0 ? a : -a, 0, 0}, R[9], x[6];
@@ -235,6 +235,7 @@ TEST_CASE("MeanPoseBaseline: the mean of two poses by hand, and errors") {
         body::matrix_to_rot6d<double>(R, x, body::Rot6dLayout::columns);
         for (int k = 0; k < 6; ++k) r6[static_cast<size_t>((t * 22 + 5) * 6 + k)] = static_cast<float>(x[k]);
     }
+    s.set_array("rot6d", r6);
     const model::MeanPoseBaseline b = model::MeanPoseBaseline::fit({s});
     const double* m = b.mean_rotations().data() + 5 * 9;
     for (int i = 0; i < 9; ++i) CHECK(std::abs(m[i] - (i % 4 == 0 ? 1.0 : 0.0)) < 1e-6);

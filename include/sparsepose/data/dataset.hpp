@@ -1,24 +1,34 @@
 #pragma once
 // Reading a prepared dataset (data/dataset_format.hpp, docs/dataset_format.md) back.
 //
-//   Dataset ds = Dataset::open("prepared/");     // reads and validates the index only
+//   Dataset ds = Dataset::open("prepared/");     // reads and validates the index, maps sequences.bin
 //   for (int64_t i : ds.indices("train")) {
-//       SequenceData s = ds.load(i);               // all arrays of one sequence, CRC-checked
-//       s.array("rot6d")  ->  [T, 22, 6] floats
+//       SequenceData s = ds.view(i);               // all arrays of one sequence, CRC-checked, as views
+//       s.array("rot6d")  ->  [T, 22, 6] floats      into the memory-mapped sequences.bin (no copy)
 //   }
-//   std::vector<SequenceData> train = ds.load_split("train");
+//   std::vector<SequenceData> train = ds.view_split("train");   // what training uses (train/stage_data.hpp)
+//   SequenceData c = ds.load(i);                   // the same, but the arrays copied into owned memory
 //
 // open() checks the format name and version, that every array lies inside sequences.bin at a
 // 64-byte-aligned offset, that its first dimension is the sequence's frame count, and that the
-// required arrays (sparse, rot6d, trans, joints) have their documented shapes; load() checks the
+// required arrays (sparse, rot6d, trans, joints) have their documented shapes; view() and load() check the
 // CRC-32 of the sequence's bytes and that every value is finite. The index is read as strict JSON (no
 // duplicate keys) and its top-level "split" must list exactly the sequences. Errors name the directory
 // and the sequence.
+//
+// Memory (docs/distributed.md "Memory per rank"): sequences.bin is memory-mapped read-only (io/mapped_file.hpp),
+// so a view costs no anonymous memory; its pages are page cache, read on first touch. The checks of view()
+// read the sequence's bytes through the mapping and then drop them from the resident set again (madvise),
+// so checking a 4 GB dataset does not leave 4 GB resident. The views stay valid as long as any SequenceData
+// holding the mapping lives (it keeps a shared reference), also after the Dataset is gone. On a big-endian
+// host view() copies (the file is little-endian); without POSIX mmap (Windows builds) MappedFile reads the
+// whole file into memory instead.
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -26,21 +36,50 @@
 #include "../core/error.hpp"
 #include "../core/finite.hpp"
 #include "../io/input_file.hpp"
+#include "../io/mapped_file.hpp"
 #include "../io/npz.hpp"  // crc32, load_le
 #include "dataset_format.hpp"
 
 namespace sparsepose::data {
 
-// The arrays of one loaded sequence, float32 C order.
+// A read-only run of float32 values: an array of a sequence, in the mapped sequences.bin or in a copy.
+// Does not own the values (SequenceData keeps them alive).
+class ArrayView {
+public:
+    ArrayView() = default;
+    ArrayView(const float* data, size_t size) : data_(data), size_(size) {}
+    const float* data() const { return data_; }
+    size_t size() const { return size_; }
+    bool empty() const { return size_ == 0; }
+    const float& operator[](size_t i) const { return data_[i]; }
+    const float* begin() const { return data_; }
+    const float* end() const { return data_ + size_; }
+    std::vector<float> to_vector() const { return std::vector<float>(begin(), end()); }
+
+private:
+    const float* data_ = nullptr;
+    size_t size_ = 0;
+};
+
+// The arrays of one sequence, float32 C order, as views; `mapping` (views into sequences.bin) or `owned`
+// (copies) keeps their values alive, so a SequenceData can be copied and outlive its Dataset.
 struct SequenceData {
     SequenceRecord record;
-    std::map<std::string, std::vector<float>> arrays;
+    std::map<std::string, ArrayView> arrays;
+    std::shared_ptr<const io::MappedFile> mapping;                 // set when the views point into the file
+    std::vector<std::shared_ptr<const std::vector<float>>> owned;  // copies some views point into
 
     int64_t frames() const { return record.frames; }
-    const std::vector<float>& array(const std::string& name) const {
+    const ArrayView& array(const std::string& name) const {
         auto it = arrays.find(name);
         if (it == arrays.end()) fail("dataset sequence '", record.name, "': no array '", name, "'");
         return it->second;
+    }
+    // Sets (or replaces) an array to an owned copy of `values` (sequences built in memory, copies).
+    void set_array(const std::string& name, std::vector<float> values) {
+        auto v = std::make_shared<const std::vector<float>>(std::move(values));
+        arrays[name] = ArrayView(v->data(), v->size());
+        owned.push_back(std::move(v));
     }
     // Values per frame of an array (product of the dims after the first).
     int64_t width(const std::string& name) const {
@@ -91,6 +130,9 @@ public:
             if (!b.read(reinterpret_cast<char*>(magic), 8) || std::memcmp(magic, kDatasetMagic, 8) != 0)
                 fail("dataset ", dir, ": '", d.bin_path_, "' has the wrong magic");
         }
+        d.file_ = io::MappedFile::open(d.bin_path_, "dataset " + dir);
+        if (d.file_->size() != size)
+            fail("dataset ", dir, ": '", d.bin_path_, "' changed size while it was opened (", size, " then ", d.file_->size(), " bytes)");
         if (!d.index_.contains("sequences") || !d.index_.at("sequences").is_array())
             fail("dataset ", index_path, ": no 'sequences' list");
         for (const auto& j : d.index_.at("sequences")) {
@@ -124,50 +166,25 @@ public:
         return out;
     }
 
-    // Reads every array of sequence i and checks its CRC-32.
-    SequenceData load(int64_t i) const {
-        if (i < 0 || i >= size()) fail("dataset ", dir_, ": sequence index ", i, " is outside [0, ", size(), ")");
-        const SequenceRecord& r = records_[static_cast<size_t>(i)];
-        uint64_t first = UINT64_MAX, last = 0;
-        for (const auto& [k, a] : r.arrays) {
-            first = std::min(first, a.offset);
-            last = std::max(last, a.offset + a.bytes());
-        }
-        std::ifstream in(bin_path_, std::ios::binary);
-        if (!in) fail("dataset ", dir_, ": cannot open '", bin_path_, "'");
-        std::vector<unsigned char> buf(static_cast<size_t>(last - first));
-        in.seekg(static_cast<std::streamoff>(first));
-        if (!in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size())))
-            fail("dataset ", dir_, ": cannot read sequence '", r.name, "'");
-        const uint32_t crc = io::detail::crc32(buf.data(), buf.size());
-        if (crc != r.crc32)
-            fail("dataset ", dir_, ": sequence '", r.name, "' fails its CRC-32 check (stored ", r.crc32, ", computed ", crc,
-                 "); sequences.bin is corrupt");
-        SequenceData s;
-        s.record = r;
-        for (const auto& [k, a] : r.arrays) {
-            std::vector<float> v(static_cast<size_t>(a.numel()));
-            const unsigned char* p = buf.data() + (a.offset - first);
-            for (size_t e = 0; e < v.size(); ++e) {
-                const auto u = static_cast<uint32_t>(io::detail::npy_load_le(p + 4 * e, 4));
-                std::memcpy(&v[e], &u, 4);
-            }
-            // Non-finite values are refused here, where they enter, naming the file (a NaN would
-            // otherwise surface steps later as a degenerate rotation or a NaN loss).
-            const int64_t bad = first_non_finite(v.data(), static_cast<int64_t>(v.size()));
-            if (bad < static_cast<int64_t>(v.size()))
-                fail("dataset ", dir_, ": sequence '", r.name, "' array '", k, "' frame ", bad / std::max<int64_t>(1, s.width(k)),
-                     " holds ", v[static_cast<size_t>(bad)], " (", bin_path_, " must hold finite values)");
-            s.arrays[k] = std::move(v);
-        }
-        return s;
-    }
+    // Sequence i, its CRC-32 and values checked, its arrays views into the mapped sequences.bin (a copy on a
+    // big-endian host).
+    SequenceData view(int64_t i) const { return read(i, !io::detail::npy_host_is_little_endian()); }
+    // The same with every array copied into owned memory (for code that keeps or edits the values).
+    SequenceData load(int64_t i) const { return read(i, true); }
 
+    std::vector<SequenceData> view_split(const std::string& split) const {
+        std::vector<SequenceData> out;
+        for (int64_t i : indices(split)) out.push_back(view(i));
+        return out;
+    }
     std::vector<SequenceData> load_split(const std::string& split) const {
         std::vector<SequenceData> out;
         for (int64_t i : indices(split)) out.push_back(load(i));
         return out;
     }
+
+    // The mapped (or, without mmap, read) sequences.bin.
+    const std::shared_ptr<const io::MappedFile>& data_file() const { return file_; }
 
 private:
     // The index's top-level "split" (what the tools show and the sequences' "split" fields say) must
@@ -233,7 +250,70 @@ private:
         }
     }
 
+    // Checks sequence i (CRC-32 of its bytes, every value finite) and returns its arrays, as views into the
+    // mapping or (copy) as owned little-endian-decoded copies.
+    SequenceData read(int64_t i, bool copy) const {
+        if (i < 0 || i >= size()) fail("dataset ", dir_, ": sequence index ", i, " is outside [0, ", size(), ")");
+        const SequenceRecord& r = records_[static_cast<size_t>(i)];
+        uint64_t first = UINT64_MAX, last = 0;
+        for (const auto& [k, a] : r.arrays) {
+            first = std::min(first, a.offset);
+            last = std::max(last, a.offset + a.bytes());
+        }
+        // A file truncated since open() would fault (SIGBUS) when its lost pages are touched: refuse it.
+        std::error_code ec;
+        const auto now = std::filesystem::file_size(bin_path_, ec);
+        if (ec || now < last) fail("dataset ", dir_, ": cannot read sequence '", r.name, "' ('", bin_path_, "' is shorter now)");
+        const unsigned char* bytes = file_->data() + first;
+        const uint32_t crc = io::detail::crc32(bytes, static_cast<size_t>(last - first));
+        if (crc != r.crc32) {
+            file_->release(first, last - first);
+            fail("dataset ", dir_, ": sequence '", r.name, "' fails its CRC-32 check (stored ", r.crc32, ", computed ", crc,
+                 "); sequences.bin is corrupt");
+        }
+        SequenceData s;
+        s.record = r;
+        const bool little = io::detail::npy_host_is_little_endian();
+        for (const auto& [k, a] : r.arrays) {
+            const auto n = static_cast<size_t>(a.numel());
+            const unsigned char* p = file_->data() + a.offset;
+            std::vector<float> v;
+            if (copy || !little) {
+                v.resize(n);
+                if (little) {
+                    if (n > 0) std::memcpy(v.data(), p, 4 * n);
+                } else {
+                    for (size_t e = 0; e < n; ++e) {
+                        const auto u = static_cast<uint32_t>(io::detail::npy_load_le(p + 4 * e, 4));
+                        std::memcpy(&v[e], &u, 4);
+                    }
+                }
+            }
+            // The offset is 64-byte aligned in a page-aligned mapping, so p is float-aligned.
+            const float* values = v.empty() ? reinterpret_cast<const float*>(p) : v.data();
+            // Non-finite values are refused here, where they enter, naming the file (a NaN would
+            // otherwise surface steps later as a degenerate rotation or a NaN loss).
+            const int64_t bad = first_non_finite(values, static_cast<int64_t>(n));
+            if (bad < static_cast<int64_t>(n)) {
+                const float value = values[bad];
+                file_->release(first, last - first);
+                fail("dataset ", dir_, ": sequence '", r.name, "' array '", k, "' frame ", bad / std::max<int64_t>(1, s.width(k)),
+                     " holds ", value, " (", bin_path_, " must hold finite values)");
+            }
+            if (copy || !little)
+                s.set_array(k, std::move(v));
+            else
+                s.arrays[k] = ArrayView(values, n);
+        }
+        if (!copy && little) s.mapping = file_;
+        // Checked: drop the pages read for the check from the resident set (training touches only the
+        // windows it draws, and those pages come back from the page cache when it does).
+        file_->release(first, last - first);
+        return s;
+    }
+
     std::string dir_, bin_path_;
+    std::shared_ptr<const io::MappedFile> file_;
     nlohmann::json index_;
     std::vector<SequenceRecord> records_;
     std::map<std::string, int64_t> by_name_;

@@ -85,7 +85,7 @@ inline Batch make_batch(const std::vector<SequenceData>& seqs, const std::vector
         if (w.end < 0 || w.end >= s.frames())
             fail("make_batch: window end ", w.end, " is outside sequence '", s.record.name, "' (", s.frames(), " frames)");
         for (const Field& f : fields) {
-            const std::vector<float>& src = s.array(f.name);
+            const ArrayView& src = s.array(f.name);
             if (s.width(f.name) != f.width)
                 fail("make_batch: array '", f.name, "' of '", s.record.name, "' has ", s.width(f.name),
                      " values per frame, expected ", f.width);

@@ -224,7 +224,7 @@ inline std::vector<ModelResult> run_eval(const EvalRequest& q) {
         io::ItemProgress line(q.progress, "eval " + names[i], "sequences");
         opt.progress = [&line](size_t d, size_t n, const std::string& s) { line.update(static_cast<int64_t>(d), static_cast<int64_t>(n), s); };
         if (q.runs[i] == kMeanPoseRun) {
-            const model::MeanPoseBaseline b = model::MeanPoseBaseline::fit(ds.load_split("train"));
+            const model::MeanPoseBaseline b = model::MeanPoseBaseline::fit(ds.view_split("train"));
             Predictor p = [&b](const EvalSequence& s) { return b.predict(s.sparse); };
             r = evaluate(names[i], p, seqs, skeleton, opt);
         } else if (const std::string kind = detail::run_model_kind(q.runs[i]); kind == model::AvatarPoser<float>::kKind) {

@@ -97,7 +97,7 @@ inline EvalSequence make_eval_sequence(const data::SequenceData& s) {
 
 inline std::vector<EvalSequence> load_eval_sequences(const data::Dataset& ds, const std::string& split) {
     std::vector<EvalSequence> out;
-    for (int64_t i : ds.indices(split)) out.push_back(make_eval_sequence(ds.load(i)));
+    for (int64_t i : ds.indices(split)) out.push_back(make_eval_sequence(ds.view(i)));
     if (out.empty()) fail("eval: dataset ", ds.dir(), " has no '", split, "' sequences");
     return out;
 }

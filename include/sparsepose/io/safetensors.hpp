@@ -12,7 +12,12 @@
 //                       nothing after the last one).
 //
 // Note [no aliasing]: SafetensorsFile keeps the file's bytes; tensor<T>() always copies (and converts) into a
-// fresh Tensor<T>, so nothing aliases the file buffer and byte order is handled on any host.
+// fresh Tensor<T>, so nothing aliases the file buffer and byte order is handled on any host. The exception
+// is the memory-mapped file of map() (large caches: train/latent_cache.hpp): f32_view() points into the
+// mapping, which the SafetensorsFile (and its copies) keep alive.
+//
+// SafetensorsStreamWriter writes a file whose tensors' shapes are known up front one tensor (or part of a
+// tensor) at a time: header first, then the data in the order given, so nothing is held in memory.
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
@@ -33,6 +38,7 @@
 
 #include "../core/error.hpp"
 #include "../core/tensor.hpp"
+#include "mapped_file.hpp"
 
 namespace sparsepose::io {
 
@@ -176,9 +182,41 @@ public:
     static SafetensorsFile from_bytes(std::string bytes, const std::string& label) {
         SafetensorsFile f;
         f.label_ = label;
-        f.bytes_ = std::make_shared<std::string>(std::move(bytes));
+        auto owned = std::make_shared<const std::string>(std::move(bytes));
+        f.base_ = reinterpret_cast<const unsigned char*>(owned->data());
+        f.size_ = owned->size();
+        f.owner_ = std::move(owned);
         f.parse();
         return f;
+    }
+
+    // Memory-maps a file (io/mapped_file.hpp) instead of reading it: the same checks (they read only the
+    // header), the data stays in the page cache until it is touched.
+    static SafetensorsFile map(const std::string& path) {
+        {
+            struct stat st {};
+            if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode))
+                fail("safetensors '", path, "': ", S_ISDIR(st.st_mode) ? "is a directory" : "is not a regular file",
+                     ", expected a weights file");
+        }
+        std::shared_ptr<const MappedFile> m = MappedFile::open(path, "safetensors '" + path + "'");
+        SafetensorsFile f;
+        f.label_ = path;
+        f.base_ = m->data();
+        f.size_ = m->size();
+        f.owner_ = std::move(m);
+        f.parse();
+        return f;
+    }
+
+    // The values of an F32 tensor in place (no copy; alive as long as this file or a copy of it), or
+    // nullptr when they cannot be used in place (another dtype, a big-endian host, a misaligned offset).
+    const float* f32_view(const std::string& name) const {
+        const TensorEntry& e = entry(name);
+        if (e.dtype != DType::F32 || !detail::host_is_little_endian()) return nullptr;
+        const unsigned char* p = data_begin() + e.begin;
+        if (reinterpret_cast<uintptr_t>(p) % alignof(float) != 0) return nullptr;
+        return reinterpret_cast<const float*>(p);
     }
 
     const std::string& label() const { return label_; }
@@ -273,7 +311,7 @@ public:
 
 private:
     const unsigned char* data_begin() const {
-        return reinterpret_cast<const unsigned char*>(bytes_->data()) + 8 + header_len_;
+        return base_ + 8 + header_len_;
     }
 
     static std::string trimmed(std::string s) {
@@ -287,14 +325,13 @@ private:
     }
 
     void parse() {
-        const std::string& b = *bytes_;
-        const uint64_t size = b.size();
+        const uint64_t size = size_;
         if (size < 8) bad("file is ", size, " bytes, shorter than the 8-byte header length field");
-        const uint64_t n = detail::load_le(reinterpret_cast<const unsigned char*>(b.data()), 8);
+        const uint64_t n = detail::load_le(base_, 8);
         if (n > kMaxHeaderBytes) bad("header length ", n, " is larger than the 100 MB limit (", kMaxHeaderBytes, " bytes)");
         if (n > size - 8) bad("header length ", n, " is larger than the rest of the file (", size - 8, " bytes after the length field)");
         header_len_ = n;
-        const std::string header = b.substr(8, static_cast<size_t>(n));
+        const std::string header(reinterpret_cast<const char*>(base_) + 8, static_cast<size_t>(n));
         if (header.empty() || header[0] != '{')
             bad("header is not a JSON object (it must start with '{', found ",
                 header.empty() ? std::string("an empty header") : "'" + trimmed(header.substr(0, 16)) + "'", ")");
@@ -429,12 +466,40 @@ private:
     }
 
     std::string label_;
-    std::shared_ptr<const std::string> bytes_;
+    std::shared_ptr<const void> owner_;  // the bytes: a std::string or a MappedFile
+    const unsigned char* base_ = nullptr;
+    uint64_t size_ = 0;
     uint64_t header_len_ = 0;
     std::vector<TensorEntry> entries_;
     std::map<std::string, size_t> index_;
     std::map<std::string, std::string> metadata_;
 };
+
+namespace detail {
+struct HeaderEntry {
+    std::string name;
+    DType dtype;
+    std::vector<int64_t> shape;
+    uint64_t bytes;
+};
+// The 8-byte length and the JSON header (compact, padded with spaces to a multiple of 8 bytes) of tensors
+// stored contiguously from data offset 0 in the order given.
+inline std::string safetensors_header(const std::vector<HeaderEntry>& order, const std::map<std::string, std::string>& metadata) {
+    nlohmann::json h = nlohmann::json::object();
+    uint64_t off = 0;
+    for (const HeaderEntry& p : order) {
+        h[p.name] = {{"dtype", dtype_name(p.dtype)}, {"shape", p.shape}, {"data_offsets", {off, off + p.bytes}}};
+        off += p.bytes;
+    }
+    if (!metadata.empty()) h["__metadata__"] = metadata;
+    std::string header = h.dump();
+    header.append((8 - header.size() % 8) % 8, ' ');
+    std::string out(8, '\0');
+    store_le(reinterpret_cast<unsigned char*>(&out[0]), header.size(), 8);
+    out += header;
+    return out;
+}
+}  // namespace detail
 
 // Builds a safetensors file in memory and writes it. Tensors are copied (converted) when added.
 // Layout follows the safetensors writer: data sorted by dtype size (largest first), then by name, offsets
@@ -549,23 +614,100 @@ private:
 
     // The 8-byte length and the padded JSON header for tensors in `order`.
     std::string header_bytes(const std::vector<const Pending*>& order) const {
-        nlohmann::json h = nlohmann::json::object();
-        uint64_t off = 0;
-        for (const Pending* p : order) {
-            h[p->name] = {{"dtype", dtype_name(p->dtype)}, {"shape", p->shape}, {"data_offsets", {off, off + p->bytes.size()}}};
-            off += p->bytes.size();
-        }
-        if (!metadata_.empty()) h["__metadata__"] = metadata_;
-        std::string header = h.dump();
-        header.append((8 - header.size() % 8) % 8, ' ');
-        std::string out(8, '\0');
-        detail::store_le(reinterpret_cast<unsigned char*>(&out[0]), header.size(), 8);
-        out += header;
-        return out;
+        std::vector<detail::HeaderEntry> h;
+        for (const Pending* p : order) h.push_back({p->name, p->dtype, p->shape, p->bytes.size()});
+        return detail::safetensors_header(h, metadata_);
     }
 
     std::vector<Pending> pending_;
     std::map<std::string, std::string> metadata_;
+};
+
+// Writes an F32 safetensors file whose tensors are declared up front (names, shapes, in data order) and
+// whose values are then appended in that order, any number of values at a time, so a file larger than
+// memory can be written. Same layout rules as SafetensorsWriter except the data order (the order declared),
+// same temporary-file-and-rename, so an interrupted or abandoned write leaves no file under `path`.
+//
+//   SafetensorsStreamWriter w(path, {{"a", {2, 3}}, {"b", {4}}}, {{"format", "x"}});
+//   w.append(p, 6); w.append(q, 1); w.append(q + 1, 3);   // 6 values of "a", then the 4 of "b"
+//   w.finish();                                            // checks every value was written; renames
+class SafetensorsStreamWriter {
+public:
+    struct Spec {
+        std::string name;
+        std::vector<int64_t> shape;
+    };
+
+    SafetensorsStreamWriter(const std::string& path, const std::vector<Spec>& tensors,
+                            const std::map<std::string, std::string>& metadata)
+        : path_(path), tmp_(path + ".tmp") {
+        std::vector<detail::HeaderEntry> h;
+        std::set<std::string> names;
+        for (const Spec& t : tensors) {
+            if (t.name.empty() || t.name == "__metadata__")
+                fail("SafetensorsStreamWriter '", path, "': bad tensor name '", t.name, "'");
+            if (!names.insert(t.name).second) fail("SafetensorsStreamWriter '", path, "': duplicate tensor name '", t.name, "'");
+            uint64_t n = 1;
+            for (int64_t d : t.shape) {
+                if (d < 0) fail("SafetensorsStreamWriter '", path, "': tensor '", t.name, "' has a negative dimension");
+                n *= static_cast<uint64_t>(d);
+            }
+            h.push_back({t.name, DType::F32, t.shape, 4 * n});
+            total_ += n;
+        }
+        out_.open(tmp_, std::ios::binary | std::ios::trunc);
+        if (!out_) fail("safetensors '", path, "': cannot open '", tmp_, "' for writing (", std::strerror(errno), ")");
+        const std::string header = detail::safetensors_header(h, metadata);
+        out_.write(header.data(), static_cast<std::streamsize>(header.size()));
+    }
+    SafetensorsStreamWriter(const SafetensorsStreamWriter&) = delete;
+    SafetensorsStreamWriter& operator=(const SafetensorsStreamWriter&) = delete;
+    ~SafetensorsStreamWriter() {
+        if (!finished_) {
+            out_.close();
+            std::remove(tmp_.c_str());
+        }
+    }
+
+    // The next n values (of the current tensor and, past its end, of the following ones).
+    void append(const float* values, int64_t n) {
+        if (n < 0 || written_ + static_cast<uint64_t>(n) > total_)
+            fail("SafetensorsStreamWriter '", path_, "': ", written_, " + ", n, " values is more than the ", total_, " declared");
+        if (detail::host_is_little_endian()) {
+            out_.write(reinterpret_cast<const char*>(values), static_cast<std::streamsize>(4 * n));
+        } else {
+            unsigned char b[4];
+            for (int64_t i = 0; i < n; ++i) {
+                uint32_t u;
+                std::memcpy(&u, values + i, 4);
+                detail::store_le(b, u, 4);
+                out_.write(reinterpret_cast<const char*>(b), 4);
+            }
+        }
+        written_ += static_cast<uint64_t>(n);
+    }
+
+    // Checks that every declared value was written, closes the file and renames it into place.
+    void finish() {
+        if (written_ != total_) fail("SafetensorsStreamWriter '", path_, "': ", written_, " of ", total_, " values written");
+        out_.close();  // close() flushes; a full disk may only show here
+        if (!out_) {
+            std::remove(tmp_.c_str());
+            finished_ = true;
+            fail("safetensors '", path_, "': write error on '", tmp_, "' (disk full?)");
+        }
+        finished_ = true;
+        if (std::rename(tmp_.c_str(), path_.c_str()) != 0) {
+            std::remove(tmp_.c_str());
+            fail("safetensors '", path_, "': cannot rename the temporary file into place (", std::strerror(errno), ")");
+        }
+    }
+
+private:
+    std::string path_, tmp_;
+    std::ofstream out_;
+    uint64_t total_ = 0, written_ = 0;
+    bool finished_ = false;
 };
 
 }  // namespace sparsepose::io

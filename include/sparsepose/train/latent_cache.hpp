@@ -13,11 +13,18 @@
 // "format" = "sparsepose-latent-cache", "key" = JSON of what the latents depend on (the sparse model
 // file's CRC-32, the dataset fingerprint, K, window, D). A cache whose key differs (another sparse run,
 // another dataset) is recomputed and replaced; a damaged one too.
+//
+// Memory: the cache is written one sequence (one yaw copy) at a time (io::SafetensorsStreamWriter: the
+// header first, its offsets known from the shapes) and then memory-mapped (io::SafetensorsFile::map), so
+// latent() points into the page cache and a cache larger than RAM (the paper config's is tens of GB) works.
+// On a big-endian host the tensors are copied into memory instead.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -45,23 +52,12 @@ public:
         const nlohmann::json key = {{"sparse_model_crc32", sparse_model_crc}, {"dataset_crc32", data.fingerprint()},
                                     {"copies", copies}, {"window", encoder.window()}, {"d_model", encoder.d_model()},
                                     {"yaw", "k * 2 pi / copies"}};
-        LatentCache c;
-        c.copies_ = copies;
-        c.dim_ = encoder.d_model();
+        const std::map<std::string, std::string> metadata = {{"format", kLatentCacheFormat}, {"key", key.dump()}};
         if (std::filesystem::exists(path)) {
             try {
-                const io::SafetensorsFile f = io::SafetensorsFile::open(path);
+                const io::SafetensorsFile f = io::SafetensorsFile::map(path);
                 if (f.metadata_or("format", "") == kLatentCacheFormat && f.metadata_or("key", "") == key.dump()) {
-                    for (bool validation : {false, true}) {
-                        auto& dst = validation ? c.validation_ : c.train_;
-                        const auto& seqs = data.sequences(validation);
-                        for (size_t i = 0; i < seqs.size(); ++i) {
-                            Tensor<float> t = f.tensor<float>(std::string(validation ? "validation." : "train.") + std::to_string(i));
-                            const Shape want{validation ? 1 : copies, seqs[i].frames(), c.dim_};
-                            if (t.shape() != want) fail("tensor ", i, " has shape ", t.shape().str(), ", expected ", want.str());
-                            dst.push_back(t);
-                        }
-                    }
+                    LatentCache c = from_file(f, data, copies, encoder.d_model());
                     note("using the cached sparse latents in " + path);
                     return c;
                 }
@@ -69,35 +65,37 @@ public:
             } catch (const Error& e) {
                 note(std::string("the latent cache ") + path + " is unusable (" + e.what() + "); recomputing it");
             }
-            c.train_.clear();
-            c.validation_.clear();
         }
         const auto t0 = std::chrono::steady_clock::now();
-        int64_t frames = 0;
-        io::SafetensorsWriter w;
-        w.set_metadata("format", kLatentCacheFormat);
-        w.set_metadata("key", key.dump());
+        const int64_t D = encoder.d_model();
+        std::vector<io::SafetensorsStreamWriter::Spec> specs;
         for (bool validation : {false, true}) {
-            auto& dst = validation ? c.validation_ : c.train_;
             const auto& seqs = data.sequences(validation);
-            const int64_t K = validation ? 1 : copies;
-            for (size_t i = 0; i < seqs.size(); ++i) {
-                const int64_t N = seqs[i].frames();
-                Tensor<float> out(Shape{K, N, c.dim_});
-                const std::vector<float>& src = seqs[i].array("sparse");
-                for (int64_t k = 0; k < K; ++k) {
-                    Tensor<float> x(Shape{N, data::kSparseSignalSize});
-                    std::copy(src.begin(), src.end(), x.data());
-                    augment_sparse(x.data(), N, WindowAugment{yaw_of_copy(k, K), 0.0, 0.0});
-                    const Tensor<float> m = encoder.sequence_latents(x, 128);
-                    std::copy(m.data(), m.data() + N * c.dim_, out.data() + k * N * c.dim_);
-                    frames += N;
-                }
-                w.add(std::string(validation ? "validation." : "train.") + std::to_string(i), out, io::DType::F32);
-                dst.push_back(out);
-            }
+            for (size_t i = 0; i < seqs.size(); ++i)
+                specs.push_back({tensor_name(validation, i), {validation ? 1 : copies, seqs[i].frames(), D}});
         }
-        w.write(path);
+        int64_t frames = 0;
+        {
+            io::SafetensorsStreamWriter w(path, specs, metadata);
+            for (bool validation : {false, true}) {
+                const auto& seqs = data.sequences(validation);
+                const int64_t K = validation ? 1 : copies;
+                for (size_t i = 0; i < seqs.size(); ++i) {
+                    const int64_t N = seqs[i].frames();
+                    const data::ArrayView& src = seqs[i].array("sparse");
+                    for (int64_t k = 0; k < K; ++k) {
+                        Tensor<float> x(Shape{N, data::kSparseSignalSize});
+                        std::copy(src.begin(), src.end(), x.data());
+                        augment_sparse(x.data(), N, WindowAugment{yaw_of_copy(k, K), 0.0, 0.0});
+                        const Tensor<float> m = encoder.sequence_latents(x, 128);
+                        w.append(m.data(), N * D);  // copy k of tensor i: [N, D]
+                        frames += N;
+                    }
+                }
+            }
+            w.finish();
+        }
+        LatentCache c = from_file(io::SafetensorsFile::map(path), data, copies, D);
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         char buf[160];
         std::snprintf(buf, sizeof buf, "computed the sparse latents of %lld frames (%lld yaw copies) in %.1f s (%.0f frames/s)",
@@ -111,16 +109,58 @@ public:
 
     // M*_t of frame t (clamped to 0: padded frames repeat frame 0) of sequence `seq`, yaw copy `copy`: [D].
     const float* latent(bool validation, int64_t seq, int64_t copy, int64_t t) const {
-        const Tensor<float>& s = (validation ? validation_ : train_).at(static_cast<size_t>(seq));
-        if (copy < 0 || copy >= s.dim(0)) fail("LatentCache: copy ", copy, " of ", s.dim(0));
-        const int64_t N = s.dim(1);
-        t = std::min(std::max<int64_t>(t, 0), N - 1);
-        return s.data() + (copy * N + t) * dim_;
+        const Entry& s = (validation ? validation_ : train_).at(static_cast<size_t>(seq));
+        if (copy < 0 || copy >= s.copies) fail("LatentCache: copy ", copy, " of ", s.copies);
+        t = std::min(std::max<int64_t>(t, 0), s.frames - 1);
+        return s.data + (copy * s.frames + t) * dim_;
     }
 
+    // The file the latents are read from (mapped), for tests.
+    const io::SafetensorsFile& file() const { return file_; }
+
 private:
+    struct Entry {
+        const float* data;  // [copies, frames, D], in the mapped file or in `owned_`
+        int64_t copies, frames;
+    };
+
+    static std::string tensor_name(bool validation, size_t i) {
+        return std::string(validation ? "validation." : "train.") + std::to_string(i);
+    }
+
+    // The latents of every sequence of `data` in the (mapped) file, their shapes checked.
+    static LatentCache from_file(const io::SafetensorsFile& f, const StageData& data, int64_t copies, int64_t dim) {
+        LatentCache c;
+        c.copies_ = copies;
+        c.dim_ = dim;
+        c.file_ = f;
+        for (bool validation : {false, true}) {
+            auto& dst = validation ? c.validation_ : c.train_;
+            const auto& seqs = data.sequences(validation);
+            for (size_t i = 0; i < seqs.size(); ++i) {
+                const std::string name = tensor_name(validation, i);
+                const io::TensorEntry& e = f.entry(name);
+                const Shape want{validation ? 1 : copies, seqs[i].frames(), dim};
+                if (e.shape != want.to_vector())
+                    fail("tensor ", i, " has shape ", e.shape_str(), ", expected ", want.str());
+                if (e.dtype != io::DType::F32) fail("tensor '", name, "' is ", io::dtype_name(e.dtype), ", expected F32");
+                const float* p = f.f32_view(name);
+                if (p == nullptr) {  // big-endian host: a converted copy
+                    c.owned_.push_back(std::make_shared<const Tensor<float>>(f.tensor<float>(name)));
+                    p = c.owned_.back()->data();
+                }
+                dst.push_back({p, want[0], want[1]});
+            }
+        }
+        if (f.entries().size() != c.train_.size() + c.validation_.size())
+            fail("the cache holds ", f.entries().size(), " tensors for ", c.train_.size() + c.validation_.size(), " sequences");
+        return c;
+    }
+
     int64_t copies_ = 1, dim_ = 0;
-    std::vector<Tensor<float>> train_, validation_;
+    io::SafetensorsFile file_;
+    std::vector<Entry> train_, validation_;
+    std::vector<std::shared_ptr<const Tensor<float>>> owned_;
 };
 
 }  // namespace sparsepose::train

@@ -11,6 +11,9 @@
 // Checks (errors name the dataset directory and the config file): the dataset's body and sparse layout
 // must be the config's ("body", paper layout), the train split must give at least one window, and the
 // arrays must have the widths the models read (the dataset reader checks the shapes of every sequence).
+// Memory: the sequences are views into the memory-mapped sequences.bin and the windows are (sequence, end
+// frame) pairs, gathered into a batch only when it is drawn, so a stage holds no copy of the dataset
+// (docs/distributed.md "Memory per rank").
 // fingerprint(): CRC-32 of dataset.json (which holds the CRC of every sequence's bytes), so a changed
 // dataset is noticed by --resume and by the sequence stage's latent cache.
 #include <array>
@@ -61,8 +64,10 @@ public:
         }
         if (!rest_ok) fail("dataset ", dir, ": rest_joints must be [22][3] finite numbers");
         for (int k = 0; k < 3; ++k) rest_pelvis_[static_cast<size_t>(k)] = rest[0][static_cast<size_t>(k)].get<double>();
-        train_ = ds.load_split("train");
-        validation_ = ds.load_split("validation");
+        // Views into the memory-mapped sequences.bin (data/dataset.hpp): no copy of the arrays in RAM; the
+        // batches gather their windows' frames from the mapping (data::make_batch).
+        train_ = ds.view_split("train");
+        validation_ = ds.view_split("validation");
         for (const auto* split : {&train_, &validation_})
             for (const auto& s : *split)
                 for (const auto& [name, width] : {std::pair<const char*, int64_t>{"sparse", 54}, {"rot6d", 132}})

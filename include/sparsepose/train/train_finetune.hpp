@@ -138,7 +138,7 @@ private:
         const auto& seqs = data_.sequences(validation);
         for (int64_t i = 0; i < B; ++i) {
             const data::Window& w = b.windows[static_cast<size_t>(i)];
-            const std::vector<float>& src = seqs[static_cast<size_t>(w.sequence)].array("sparse");
+            const data::ArrayView& src = seqs[static_cast<size_t>(w.sequence)].array("sparse");
             for (int64_t s = 0; s < S; ++s) {
                 float* dst = enc_in.data() + (i * S + s) * W * C;
                 const int64_t t = std::max<int64_t>(w.end - S + 1 + s, 0);
