@@ -27,3 +27,8 @@ else()
     target_link_libraries(bench_${b} PRIVATE sparsepose_dev)
   endforeach()
 endif()
+
+# Not a benchmark: makes the large synthetic dataset of the memory measurements (docs/distributed.md,
+# "Memory per rank"): build/bench/make_yaw_copies SRC OUT --frames 4000000
+add_executable(make_yaw_copies make_yaw_copies.cpp)
+target_link_libraries(make_yaw_copies PRIVATE sparsepose_dev)

@@ -81,7 +81,7 @@ sparsepose_add_test(tests_body AREA HALF a SOURCES test_body_rotations.cpp test_
 sparsepose_add_test(tests_io AREA HALF a SOURCES test_io_npy.cpp test_io_npz.cpp test_io_weights.cpp test_io_bvh.cpp
                     test_io_bad_input.cpp)
 sparsepose_add_test(tests_data AREA HALF a SOURCES test_data_amass.cpp test_data_dataset.cpp test_data_prepare.cpp
-                    test_data_sparse_signals.cpp test_data_bad_input.cpp test_data_split_folders.cpp)
+                    test_data_sparse_signals.cpp test_data_bad_input.cpp test_data_split_folders.cpp test_data_mmap.cpp)
 sparsepose_add_test(tests_model AREA HALF b SOURCES test_model.cpp test_eval.cpp test_eval_evaluate.cpp test_train.cpp
                     test_train_run_safety.cpp test_model_ablations.cpp test_eval_kinetic.cpp
                     test_eval_geometric.cpp test_demo_tables.cpp test_model_avatarposer.cpp test_vaehmd.cpp

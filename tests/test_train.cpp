@@ -7,6 +7,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <numeric>
 #include <set>
@@ -15,6 +16,8 @@
 #include <sparsepose/model/clip_targets.hpp>
 #include <sparsepose/train/augment.hpp>
 #include <sparsepose/train/checkpoint.hpp>
+#include <sparsepose/train/latent_cache.hpp>
+#include <sparsepose/train/stage_data.hpp>
 #include <sparsepose/train/logger.hpp>
 #include <sparsepose/train/seeds.hpp>
 #include <sparsepose/train/svg_plot.hpp>
@@ -518,4 +521,104 @@ TEST_CASE("train: the prior with CLIP targets (10 steps) and a falling loss") {
     w.clip_path = dir + "/wide.safetensors";
     CHECK(has(error_of([&] { run(w); }), "the embeddings are 8-d but the motion prior's latent is 16-d"));
 }
+TEST_CASE("stage data: the sequences are views into the memory-mapped sequences.bin; batches equal the copy path's") {
+    const std::string dir = tmp_dir("stage_views");
+    const std::string data = tiny_dataset(dir);
+    const model::Config config = model::read_config(kRepo + "/configs/tiny.json");
+    const StageData sd(data, config, 3);
+    const data::Dataset ds = data::Dataset::open(data);
+    for (bool validation : {false, true}) {
+        const auto& seqs = sd.sequences(validation);
+        REQUIRE_FALSE(seqs.empty());
+        for (const auto& s : seqs) {
+            // No copy: no owned arrays, every array inside the mapping (the one StageData's Dataset made).
+            REQUIRE(s.mapping != nullptr);
+            CHECK(s.owned.empty());
+            for (const auto& [name, a] : s.arrays) {
+                CHECK(s.mapping->contains(a.data()));
+                CHECK(s.mapping->contains(a.data() + a.size() - 1));
+            }
+        }
+        // The batches gathered from the mapping are those of the copy path (load_split), byte for byte.
+        const std::vector<data::SequenceData> copies = ds.load_split(validation ? "validation" : "train");
+        std::vector<int64_t> ids(static_cast<size_t>(sd.num_windows(validation)));
+        for (size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<int64_t>(ids.size() - 1 - i);
+        const data::Batch b = sd.batch(validation, ids, 0, ids.size());
+        std::vector<data::Window> sel;
+        for (int64_t i : ids) sel.push_back(sd.windows(validation)[static_cast<size_t>(i)]);
+        const data::Batch c = data::make_batch(copies, sel, 0, sel.size(), sd.window());
+        using Pair = std::pair<const Tensor<float>*, const Tensor<float>*>;
+        for (const auto& [x, y] : std::initializer_list<Pair>{
+                 {&b.sparse, &c.sparse}, {&b.rot6d, &c.rot6d}, {&b.trans, &c.trans}, {&b.joints, &c.joints}, {&b.real, &c.real}}) {
+            REQUIRE(x->shape() == y->shape());
+            CHECK(std::memcmp(x->data(), y->data(), sizeof(float) * static_cast<size_t>(x->numel())) == 0);
+        }
+    }
+}
+
+TEST_CASE("latent cache: written to disk, mapped, reopened with equal values; another key or a damaged file is recomputed") {
+    const std::string dir = tmp_dir("latent_cache");
+    const std::string data = tiny_dataset(dir);
+    const model::Config config = model::read_config(kRepo + "/configs/tiny.json");
+    const StageData sd(data, config, 1);
+    const model::SparseMotionEncoder<float> enc(config);
+    const std::string path = dir + "/" + kLatentCacheFile;
+    std::vector<std::string> notes;
+    auto note = [&](const std::string& n) { notes.push_back(n); };
+    const int64_t K = 3, D = enc.d_model();
+    // The reference: the encoder's latents of yaw copy k of each sequence, computed here directly.
+    auto expected = [&](bool validation, size_t i, int64_t k) {
+        const auto& s = sd.sequences(validation)[i];
+        Tensor<float> x(Shape{s.frames(), data::kSparseSignalSize});
+        std::copy(s.array("sparse").begin(), s.array("sparse").end(), x.data());
+        augment_sparse(x.data(), s.frames(), WindowAugment{yaw_of_copy(k, validation ? 1 : K), 0.0, 0.0});
+        return enc.sequence_latents(x, 128);
+    };
+    auto check_values = [&](const LatentCache& c) {
+        for (bool validation : {false, true})
+            for (size_t i = 0; i < sd.sequences(validation).size(); ++i)
+                for (int64_t k = 0; k < (validation ? 1 : K); ++k) {
+                    const Tensor<float> m = expected(validation, i, k);
+                    const int64_t N = m.dim(0);
+                    for (int64_t t : {int64_t(-2), int64_t(0), N / 2, N - 1}) {
+                        const float* p = c.latent(validation, static_cast<int64_t>(i), k, t);
+                        CHECK(std::memcmp(p, m.data() + std::max<int64_t>(t, 0) * D, sizeof(float) * static_cast<size_t>(D)) == 0);
+                    }
+                }
+    };
+    {
+        const LatentCache c = LatentCache::load_or_build(path, enc, sd, K, 123, note);
+        REQUIRE(notes.size() == 1);
+        CHECK(has(notes.back(), "computed the sparse latents"));
+        check_values(c);
+        // In the mapped file, which any safetensors reader reads: [K, N, D] per train sequence.
+        const float* p = c.latent(false, 0, 0, 0);
+        CHECK(p == c.file().f32_view("train.0"));
+        const io::SafetensorsFile f = io::SafetensorsFile::open(path);
+        CHECK(f.metadata("format") == kLatentCacheFormat);
+        CHECK(f.entry("train.1").shape == std::vector<int64_t>{K, sd.sequences(false)[1].frames(), D});
+        CHECK(f.entry("validation.0").shape == std::vector<int64_t>{1, sd.sequences(true)[0].frames(), D});
+        CHECK(has(error_of([&] { c.latent(false, 0, K, 0); }), "copy 3 of 3"));
+    }
+    {
+        const LatentCache c = LatentCache::load_or_build(path, enc, sd, K, 123, note);
+        CHECK(has(notes.back(), "using the cached sparse latents"));
+        check_values(c);
+    }
+    {
+        const LatentCache c = LatentCache::load_or_build(path, enc, sd, K, 124, note);  // another sparse run
+        CHECK(has(notes[notes.size() - 2], "are for another sparse run or dataset; recomputing them"));
+        CHECK(has(notes.back(), "computed the sparse latents"));
+        check_values(c);
+    }
+    fs::resize_file(path, fs::file_size(path) - 8);  // damaged: truncated
+    {
+        const LatentCache c = LatentCache::load_or_build(path, enc, sd, K, 124, note);
+        CHECK(has(notes[notes.size() - 2], "is unusable"));
+        CHECK(has(notes.back(), "computed the sparse latents"));
+        check_values(c);
+    }
+    CHECK_FALSE(fs::exists(path + ".tmp"));
+}
+
 }  // namespace test_train

@@ -27,6 +27,7 @@
 #include "body/forward_kinematics.hpp"
 #include "data/causal_windows.hpp"
 #include "data/sparse_signals.hpp"
+#include "io/mapped_file.hpp"
 #include "io/safetensors.hpp"
 #include "io/weights.hpp"
 #include "body/euler.hpp"
