@@ -5,8 +5,8 @@
 //
 //   auto f = io::MappedFile::open("prepared/sequences.bin", "dataset prepared");   // label names it in errors
 //   f->data(), f->size()      the bytes [0, size)
-//   f->release(off, n)        drops the pages of [off, off + n) from this process's resident set
-//                             (madvise MADV_DONTNEED: they are re-read from the file when touched again);
+//   f->release(off, n)        drops the pages holding [off, off + n) from this process's resident set
+//                             (madvise MADV_DONTNEED: they are re-read from the page cache when touched);
 //                             a no-op for the read-into-memory fallback
 //   f->mapped()               true when the bytes are a mapping of the file (false: an owned copy)
 //
@@ -93,21 +93,18 @@ public:
         return bytes_ != nullptr && b >= bytes_ && b < bytes_ + size_;
     }
 
-    // Drops the resident pages of [offset, offset + n) (whole pages inside the range only). Why: reading a
-    // large file through the mapping once (to check it) would otherwise leave all of it counted in this
-    // process's resident set until the kernel needs the memory.
+    // Drops the resident pages holding [offset, offset + n) (rounded out to whole pages) from this process.
+    // Why: reading a large file through the mapping once (to check it) would otherwise leave all of it
+    // counted in this process's resident set until the kernel needs the memory. Safe for any range: the
+    // mapping is read-only and shared, so a dropped page (also one shared with a neighbouring sequence that
+    // is in use) is only re-read from the page cache when it is touched again; no data is lost.
     void release(uint64_t offset, uint64_t n) const {
 #if SPARSEPOSE_HAVE_MMAP
-        if (map_ == nullptr || offset >= size_) return;
+        if (map_ == nullptr || offset >= size_ || n == 0) return;
         n = std::min(n, size_ - offset);
         const auto page = static_cast<uint64_t>(::sysconf(_SC_PAGESIZE));
-        const uint64_t first = (offset + page - 1) / page * page, last = (offset + n) / page * page;
-        if (offset + n == size_) {  // the file's last partial page belongs to the range alone
-            const uint64_t end = (size_ + page - 1) / page * page;
-            if (first < end) ::madvise(static_cast<unsigned char*>(map_) + first, static_cast<size_t>(end - first), MADV_DONTNEED);
-            return;
-        }
-        if (first < last) ::madvise(static_cast<unsigned char*>(map_) + first, static_cast<size_t>(last - first), MADV_DONTNEED);
+        const uint64_t first = offset / page * page, last = (offset + n + page - 1) / page * page;
+        ::madvise(static_cast<unsigned char*>(map_) + first, static_cast<size_t>(last - first), MADV_DONTNEED);
 #else
         (void)offset;
         (void)n;
