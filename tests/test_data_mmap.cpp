@@ -121,7 +121,7 @@ TEST_CASE("memory-mapped dataset: a flipped byte fails the CRC, a file truncated
         f.put(old);
     }
     CHECK(ds.view(1).frames() == 4);
-    // Truncated while mapped: touching the lost pages would be SIGBUS; the reader refuses first.
+    // Truncated while mapped: touching the lost pages would be SIGBUS; the reader's read fails first.
     fs::resize_file(dir + "/sequences.bin", ds.record(2).arrays.at("sparse").offset);
     CHECK(has(error_of([&] { ds.view(2); }), "dataset " + dir + ": cannot read sequence 'seq2'"));
     CHECK(has(error_of([&] { ds.load(2); }), "cannot read sequence 'seq2'"));
@@ -129,7 +129,7 @@ TEST_CASE("memory-mapped dataset: a flipped byte fails the CRC, a file truncated
     fs::remove_all(dir);
 }
 
-TEST_CASE("mapped file: bytes, contains, release keeps the contents, errors name the file") {
+TEST_CASE("mapped file: bytes, contains, read (not through the mapping), errors name the file") {
     const std::string dir = fresh_temp_dir("test_mmap", "file");
     const std::string path = dir + "/f.bin";
     std::vector<unsigned char> bytes(3 * 4096 + 17);
@@ -140,10 +140,14 @@ TEST_CASE("mapped file: bytes, contains, release keeps the contents, errors name
     CHECK(std::memcmp(f->data(), bytes.data(), bytes.size()) == 0);
     CHECK(f->contains(f->data() + bytes.size() - 1));
     CHECK_FALSE(f->contains(f->data() + bytes.size()));
-    f->release(0, f->size());  // dropped from the resident set, not from the file: read again
-    CHECK(std::memcmp(f->data(), bytes.data(), bytes.size()) == 0);
-    f->release(100, 5000);
-    CHECK(std::memcmp(f->data(), bytes.data(), bytes.size()) == 0);
+    std::vector<unsigned char> part(5000);
+    REQUIRE(f->read(100, part.size(), part.data()));
+    CHECK(std::memcmp(part.data(), bytes.data() + 100, part.size()) == 0);
+    CHECK(f->read(bytes.size(), 0, part.data()));
+    CHECK_FALSE(f->read(bytes.size() - 4, 5, part.data()));  // past the end
+    fs::resize_file(path, 4096);                               // truncated while open: the read says so
+    CHECK_FALSE(f->read(4000, 200, part.data()));
+    CHECK(f->read(0, 4096, part.data()));
     CHECK(has(error_of([&] { io::MappedFile::open(dir + "/missing.bin", "dataset X"); }), "dataset X: cannot open '"));
     std::ofstream(dir + "/empty.bin").close();
     CHECK(io::MappedFile::open(dir + "/empty.bin", "e")->size() == 0);

@@ -17,9 +17,9 @@
 // and the sequence.
 //
 // Memory (docs/distributed.md "Memory per rank"): sequences.bin is memory-mapped read-only (io/mapped_file.hpp),
-// so a view costs no anonymous memory; its pages are page cache, read on first touch. The checks of view()
-// read the sequence's bytes through the mapping and then drop them from the resident set again (madvise),
-// so checking a 4 GB dataset does not leave 4 GB resident. The views stay valid as long as any SequenceData
+// so a view costs no anonymous memory; its pages are page cache, mapped in when first touched. The checks
+// of view() read one sequence at a time with plain reads into a buffer freed at once, never through the
+// mapping, so checking a 4 GB dataset does not leave it resident. The views stay valid as long as any SequenceData
 // holding the mapping lives (it keeps a shared reference), also after the Dataset is gone. On a big-endian
 // host view() copies (the file is little-endian); without POSIX mmap (Windows builds) MappedFile reads the
 // whole file into memory instead.
@@ -260,55 +260,42 @@ private:
             first = std::min(first, a.offset);
             last = std::max(last, a.offset + a.bytes());
         }
-        // A file truncated since open() would fault (SIGBUS) when its lost pages are touched: refuse it.
-        std::error_code ec;
-        const auto now = std::filesystem::file_size(bin_path_, ec);
-        if (ec || now < last) fail("dataset ", dir_, ": cannot read sequence '", r.name, "' ('", bin_path_, "' is shorter now)");
-        const unsigned char* bytes = file_->data() + first;
+        // Checked from a read of the bytes, not through the mapping (io/mapped_file.hpp: the mapping stays
+        // untouched until training gathers a window), one sequence at a time. A file truncated since open()
+        // fails here; touching its lost pages through the mapping would be SIGBUS.
+        std::vector<float> buf(static_cast<size_t>((last - first + 3) / 4));
+        if (!file_->read(first, last - first, buf.data()))
+            fail("dataset ", dir_, ": cannot read sequence '", r.name, "' ('", bin_path_, "' is shorter than its index says)");
+        const auto* bytes = reinterpret_cast<const unsigned char*>(buf.data());
         const uint32_t crc = io::detail::crc32(bytes, static_cast<size_t>(last - first));
-        if (crc != r.crc32) {
-            file_->release(first, last - first);
+        if (crc != r.crc32)
             fail("dataset ", dir_, ": sequence '", r.name, "' fails its CRC-32 check (stored ", r.crc32, ", computed ", crc,
                  "); sequences.bin is corrupt");
-        }
         SequenceData s;
         s.record = r;
         const bool little = io::detail::npy_host_is_little_endian();
         for (const auto& [k, a] : r.arrays) {
             const auto n = static_cast<size_t>(a.numel());
-            const unsigned char* p = file_->data() + a.offset;
-            std::vector<float> v;
-            if (copy || !little) {
-                v.resize(n);
-                if (little) {
-                    if (n > 0) std::memcpy(v.data(), p, 4 * n);
-                } else {
-                    for (size_t e = 0; e < n; ++e) {
-                        const auto u = static_cast<uint32_t>(io::detail::npy_load_le(p + 4 * e, 4));
-                        std::memcpy(&v[e], &u, 4);
-                    }
+            // The values, decoded from little-endian (in place in buf on a little-endian host: the offsets
+            // are multiples of 64 bytes from `first`, so every array starts at a float of buf).
+            float* values = buf.data() + (a.offset - first) / 4;
+            if (!little)
+                for (size_t e = 0; e < n; ++e) {
+                    const auto u = static_cast<uint32_t>(io::detail::npy_load_le(bytes + (a.offset - first) + 4 * e, 4));
+                    std::memcpy(values + e, &u, 4);
                 }
-            }
-            // The offset is 64-byte aligned in a page-aligned mapping, so p is float-aligned.
-            const float* values = v.empty() ? reinterpret_cast<const float*>(p) : v.data();
             // Non-finite values are refused here, where they enter, naming the file (a NaN would
             // otherwise surface steps later as a degenerate rotation or a NaN loss).
             const int64_t bad = first_non_finite(values, static_cast<int64_t>(n));
-            if (bad < static_cast<int64_t>(n)) {
-                const float value = values[bad];
-                file_->release(first, last - first);
+            if (bad < static_cast<int64_t>(n))
                 fail("dataset ", dir_, ": sequence '", r.name, "' array '", k, "' frame ", bad / std::max<int64_t>(1, s.width(k)),
-                     " holds ", value, " (", bin_path_, " must hold finite values)");
-            }
+                     " holds ", values[bad], " (", bin_path_, " must hold finite values)");
             if (copy || !little)
-                s.set_array(k, std::move(v));
-            else
-                s.arrays[k] = ArrayView(values, n);
+                s.set_array(k, std::vector<float>(values, values + n));
+            else  // the same bytes, in the mapping (the offset is 64-byte aligned in a page-aligned mapping)
+                s.arrays[k] = ArrayView(reinterpret_cast<const float*>(file_->data() + a.offset), n);
         }
         if (!copy && little) s.mapping = file_;
-        // Checked: drop the pages read for the check from the resident set (training touches only the
-        // windows it draws, and those pages come back from the page cache when it does).
-        file_->release(first, last - first);
         return s;
     }
 

@@ -5,10 +5,14 @@
 //
 //   auto f = io::MappedFile::open("prepared/sequences.bin", "dataset prepared");   // label names it in errors
 //   f->data(), f->size()      the bytes [0, size)
-//   f->release(off, n)        drops the pages holding [off, off + n) from this process's resident set
-//                             (madvise MADV_DONTNEED: they are re-read from the page cache when touched);
-//                             a no-op for the read-into-memory fallback
+//   f->read(off, n, dst)      copies bytes [off, off + n) into dst with a plain read (pread), not through the
+//                             mapping; false when the file is shorter now
 //   f->mapped()               true when the bytes are a mapping of the file (false: an owned copy)
+//
+// Why read(): checking a large file once (CRC-32 of every sequence) through the mapping would leave all of
+// it mapped into this process's resident set (and the kernel's fault-around maps 64 KB around every page
+// touched, so dropping pages afterwards with madvise does not keep up); reads leave the mapping untouched
+// until training uses it, and put the file in the page cache on the way.
 //
 // Held by shared_ptr: whatever points into the bytes (data::SequenceData's array views, the latent cache)
 // keeps a reference, so the mapping lives as long as its last user. The file must not be truncated or
@@ -44,6 +48,7 @@ public:
     ~MappedFile() {
 #if SPARSEPOSE_HAVE_MMAP
         if (map_ != nullptr) ::munmap(map_, static_cast<size_t>(size_));
+        if (fd_ >= 0) ::close(fd_);
 #endif
     }
 
@@ -62,13 +67,14 @@ public:
         if (f->size_ > 0) {
             void* p = ::mmap(nullptr, static_cast<size_t>(f->size_), PROT_READ, MAP_SHARED, fd, 0);
             const int err = errno;
-            ::close(fd);  // the mapping keeps its own reference to the file
-            if (p == MAP_FAILED) fail(what, ": cannot memory-map '", path, "' (", std::strerror(err), ")");
+            if (p == MAP_FAILED) {
+                ::close(fd);
+                fail(what, ": cannot memory-map '", path, "' (", std::strerror(err), ")");
+            }
             f->map_ = p;
             f->bytes_ = static_cast<const unsigned char*>(p);
-        } else {
-            ::close(fd);
         }
+        f->fd_ = fd;  // kept for read()
 #else
         std::ifstream in(path, std::ios::binary | std::ios::ate);
         if (!in) fail(what, ": cannot open '", path, "'");
@@ -93,27 +99,32 @@ public:
         return bytes_ != nullptr && b >= bytes_ && b < bytes_ + size_;
     }
 
-    // Drops the resident pages holding [offset, offset + n) (rounded out to whole pages) from this process.
-    // Why: reading a large file through the mapping once (to check it) would otherwise leave all of it
-    // counted in this process's resident set until the kernel needs the memory. Safe for any range: the
-    // mapping is read-only and shared, so a dropped page (also one shared with a neighbouring sequence that
-    // is in use) is only re-read from the page cache when it is touched again; no data is lost.
-    void release(uint64_t offset, uint64_t n) const {
+    // Copies bytes [offset, offset + n) into dst by reading the file (not through the mapping). False when
+    // they cannot be read (the file was truncated since open).
+    bool read(uint64_t offset, uint64_t n, void* dst) const {
+        if (offset > size_ || n > size_ - offset) return false;
 #if SPARSEPOSE_HAVE_MMAP
-        if (map_ == nullptr || offset >= size_ || n == 0) return;
-        n = std::min(n, size_ - offset);
-        const auto page = static_cast<uint64_t>(::sysconf(_SC_PAGESIZE));
-        const uint64_t first = offset / page * page, last = (offset + n + page - 1) / page * page;
-        ::madvise(static_cast<unsigned char*>(map_) + first, static_cast<size_t>(last - first), MADV_DONTNEED);
+        auto* out = static_cast<unsigned char*>(dst);
+        while (n > 0) {
+            const ssize_t got = ::pread(fd_, out, static_cast<size_t>(std::min<uint64_t>(n, uint64_t(1) << 30)),
+                                        static_cast<off_t>(offset));
+            if (got < 0 && errno == EINTR) continue;
+            if (got <= 0) return false;
+            out += got;
+            offset += static_cast<uint64_t>(got);
+            n -= static_cast<uint64_t>(got);
+        }
+        return true;
 #else
-        (void)offset;
-        (void)n;
+        if (n > 0) std::memcpy(dst, bytes_ + offset, static_cast<size_t>(n));
+        return true;
 #endif
     }
 
 private:
     MappedFile() = default;
     void* map_ = nullptr;
+    int fd_ = -1;
     const unsigned char* bytes_ = nullptr;
     uint64_t size_ = 0;
     std::vector<unsigned char> copy_;  // the fallback's bytes
