@@ -26,6 +26,14 @@ inline VaeHmdConfig tiny_vaehmd(int64_t window, double dropout, int64_t blocks =
     c.beta = 1.0;
     return c;
 }
+// What a model row of the table checks: the objective (phase 1 or 2) or every output, flattened.
+inline Var<double> checked_output(const VaeHmdOutput<double>& o, const Tensor<double>& truth, const body::Skeleton& sk,
+                                  bool objective) {
+    if (objective) return vaehmd_objective(o, truth, sk, 1.0).total;
+    return concat(std::vector<Var<double>>{reshape(o.mu, Shape{o.mu.numel()}), reshape(o.logvar, Shape{o.logvar.numel()}),
+                                           reshape(o.recon, Shape{o.recon.numel()})},
+                  0);
+}
 }  // namespace detail
 
 // The objective is large (2500 x summed squared errors + 100 x summed angles: ~1e4 for random poses), so
@@ -101,12 +109,7 @@ inline void add_vaehmd_gradcheck_cases(std::vector<GradcheckCase>& table) {
         };
         auto fn = [h, truth, sk, objective](const GcVars& v) {
             h->model->store().rng().reseed(99);
-            const VaeHmdOutput<double> o = h->model->forward(v[0]);
-            if (objective) return vaehmd_objective(o, *truth, sk, 1.0).total;
-            return concat(std::vector<Var<double>>{reshape(o.mu, Shape{o.mu.numel()}),
-                                                   reshape(o.logvar, Shape{o.logvar.numel()}),
-                                                   reshape(o.recon, Shape{o.recon.numel()})},
-                          0);
+            return detail::checked_output(h->model->forward(v[0]), *truth, sk, objective);
         };
         table.push_back(detail::model_case(objective ? "vaehmd_objective" : "model.VaeHmdPose", label, make, fn, 3, 4,
                                            kWholeModelAtol));
@@ -130,12 +133,7 @@ inline void add_vaehmd_gradcheck_cases(std::vector<GradcheckCase>& table) {
         };
         auto fn = [h, truth, sk, objective](const GcVars& v) {
             h->model->store().rng().reseed(99);
-            const VaeHmdOutput<double> o = h->model->forward(v[0]);
-            if (objective) return vaehmd_objective(o, *truth, sk, 1.0).total;
-            return concat(std::vector<Var<double>>{reshape(o.mu, Shape{o.mu.numel()}),
-                                                   reshape(o.logvar, Shape{o.logvar.numel()}),
-                                                   reshape(o.recon, Shape{o.recon.numel()})},
-                          0);
+            return detail::checked_output(h->model->forward(v[0]), *truth, sk, objective);
         };
         table.push_back(detail::model_case(objective ? "vaehmd_objective" : "model.VaeHmd", label, make, fn, 3, 4,
                                            kWholeModelAtol));
