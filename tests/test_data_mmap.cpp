@@ -12,6 +12,7 @@
 #include <sparsepose/data/dataset_writer.hpp>
 #include <sparsepose/io/mapped_file.hpp>
 #include <sparsepose/io/safetensors.hpp>
+#include <sparsepose/io/safetensors_writer.hpp>
 #include <string>
 #include <vector>
 

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "../tools/cmd_fixtures.hpp"
+#include <sparsepose/io/safetensors_writer.hpp>
 #include "test_util.hpp"
 
 namespace test_fixtures_tool {

@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <sparsepose/io/safetensors.hpp>
+#include <sparsepose/io/safetensors_writer.hpp>
 #include <sparsepose/io/weights.hpp>
 #include "test_util.hpp"
 

@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sparsepose/model/clip_targets.hpp>
+#include <sparsepose/io/safetensors_writer.hpp>
 #include <sparsepose/model/config.hpp>
 #include <sparsepose/model/losses.hpp>
 #include <sparsepose/model/model_io.hpp>

@@ -15,6 +15,7 @@
 #include <cstring>
 #include <filesystem>
 #include <sparsepose/core/parallel.hpp>
+#include <sparsepose/io/safetensors_writer.hpp>
 #include <sparsepose/eval/evaluate.hpp>
 #include <sparsepose/eval/pipeline_predictor.hpp>
 #include <sparsepose/io/npy.hpp>

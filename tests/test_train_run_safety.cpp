@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 #include <sparsepose/data/dataset_writer.hpp>
 #include <sparsepose/io/safetensors.hpp>
+#include <sparsepose/io/safetensors_writer.hpp>
 #include <sparsepose/model/clip_targets.hpp>
 #include <sparsepose/train/checkpoint.hpp>
 #include <sparsepose/train/run_dir.hpp>

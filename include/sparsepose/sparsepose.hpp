@@ -29,6 +29,7 @@
 #include "data/sparse_signals.hpp"
 #include "io/mapped_file.hpp"
 #include "io/safetensors.hpp"
+#include "io/safetensors_writer.hpp"
 #include "io/weights.hpp"
 #include "body/euler.hpp"
 #include "io/bvh_writer.hpp"

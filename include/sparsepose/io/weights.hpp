@@ -19,6 +19,7 @@
 #include "../core/finite.hpp"
 #include "../nn/parameter_store.hpp"
 #include "safetensors.hpp"
+#include "safetensors_writer.hpp"
 
 namespace sparsepose::io {
 

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "../io/safetensors.hpp"
+#include "../io/safetensors_writer.hpp"
 
 namespace sparsepose::model {
 

@@ -37,6 +37,7 @@
 #include "../core/finite.hpp"
 #include "../core/ops/elementwise.hpp"
 #include "../io/safetensors.hpp"
+#include "../io/safetensors_writer.hpp"
 #include "../io/weights.hpp"
 #include "../nn/parameter_store.hpp"
 

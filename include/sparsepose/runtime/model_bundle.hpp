@@ -26,6 +26,7 @@
 #include "../body/skeleton.hpp"
 #include "../core/error.hpp"
 #include "../io/safetensors.hpp"
+#include "../io/safetensors_writer.hpp"
 #include "../io/weights.hpp"
 #include "../model/config.hpp"
 #include "../model/model_io.hpp"

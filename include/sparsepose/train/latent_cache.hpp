@@ -30,6 +30,7 @@
 
 #include "../core/error.hpp"
 #include "../io/safetensors.hpp"
+#include "../io/safetensors_writer.hpp"
 #include "../model/sparse_encoder.hpp"
 #include "augment.hpp"
 #include "stage_data.hpp"
