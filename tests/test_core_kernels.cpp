@@ -161,6 +161,39 @@ TEST_CASE("pack_weights: the panel layout, zero padding, and repacking in place"
     CHECK(P.panels()[0] == 42.0f);
 }
 
+TEST_CASE("pack_panels (op(B) = B and B^T, scaled) and pack_row_blocks: the layouts, element by element") {
+    // Expected: the layout formulas at the top of panel_kernels.hpp, evaluated here index by index.
+    const int64_t K = 5, N = 21, ldb = 24;  // two panels, the second with 5 of 16 columns
+    const std::vector<float> B = random_vector(static_cast<size_t>(K * ldb), 41), Bt = random_vector(static_cast<size_t>(N * ldb), 42);
+    std::vector<float> plain(static_cast<size_t>(k::packed_floats(K, N)), -1.0f), trans = plain;
+    k::pack_panels(false, K, N, B.data(), ldb, 0.5f, plain.data());
+    k::pack_panels(true, K, N, Bt.data(), ldb, 1.0f, trans.data());
+    int64_t wrong = 0;
+    for (int64_t p = 0; p < k::panel_count(N); ++p)
+        for (int64_t kk = 0; kk < K; ++kk)
+            for (int64_t j = 0; j < k::kPanel; ++j) {
+                const int64_t col = p * k::kPanel + j;
+                const size_t at = static_cast<size_t>((p * K + kk) * k::kPanel + j);
+                wrong += plain[at] != (col < N ? 0.5f * B[static_cast<size_t>(kk * ldb + col)] : 0.0f);
+                wrong += trans[at] != (col < N ? Bt[static_cast<size_t>(col * ldb + kk)] : 0.0f);
+            }
+    CHECK(wrong == 0);
+    // Row blocks of op(A) = A^T, A stored [K, M]: 13 rows -> blocks of 5, 4, 4 (balanced).
+    const int64_t M = 13, lda = 15;
+    REQUIRE(k::detail::row_blocks(M) == 3);
+    const std::vector<float> A = random_vector(static_cast<size_t>(K * lda), 43);
+    std::vector<float> blocks(static_cast<size_t>(M * K), -1.0f);
+    k::detail::pack_row_blocks(M, K, A.data(), lda, 0, 3, blocks.data());
+    wrong = 0;
+    for (int64_t rb = 0; rb < 3; ++rb) {
+        const int64_t i0 = k::detail::row_block_start(M, rb), mr = k::detail::row_block_start(M, rb + 1) - i0;
+        for (int64_t kk = 0; kk < K; ++kk)
+            for (int64_t i = 0; i < mr; ++i)
+                wrong += blocks[static_cast<size_t>(i0 * K + kk * mr + i)] != A[static_cast<size_t>(kk * lda + i0 + i)];
+    }
+    CHECK(wrong == 0);
+}
+
 TEST_CASE("bf16: rounding to nearest even, NaN, and the precision names") {
     // Expected values: bf16 keeps float32's top 16 bits; 1 + 2^-8 is halfway between 1 and 1 + 2^-7 and goes
     // to the even neighbour 1; 1 + 3 * 2^-8 is halfway between 1 + 2^-7 and 1 + 2^-6 and goes up.

@@ -138,6 +138,79 @@ TEST_CASE("gemm matches gemm_ref in float within float rounding") {
             }
 }
 
+TEST_CASE("gemm in float on every kernel path (avx512: the panel microkernels) against gemm_ref") {
+    // On the avx512 path float products of >= 2 rows and >= 16 columns run on kernels/panel_kernels.hpp
+    // (op(B) packed per call, alpha folded into it, a transposed op(A) packed in row blocks); the other
+    // paths use Eigen. Shapes around the microkernel's edges: row blocks of 1-6 rows (M = 2, 7, 61),
+    // partial panels and column groups (N = 16, 17, 70, 130), depth blocks of 256 (K = 1, 255, 257, 600),
+    // and the models' training shapes at reduced depth.
+    ThreadsGuard threads_guard;
+    const kernels::KernelPath saved = kernels::kernel_path();
+    const std::vector<Dims> shapes = {{2, 16, 1},    {7, 17, 255}, {61, 70, 257}, {13, 130, 600},
+                                      {120, 64, 96}, {6, 512, 33}, {200, 96, 300}};
+    uint64_t seed = 900;
+    for (kernels::KernelPath path : {kernels::KernelPath::avx512, kernels::KernelPath::avx2, kernels::KernelPath::portable}) {
+        if (!kernels::cpu_supports(path)) continue;
+        kernels::set_kernel_path(path);
+        for (int threads : {1, 2}) {
+            set_num_threads(threads);
+            for (const Dims& d : shapes)
+                for (bool ta : {false, true})
+                    for (bool tb : {false, true})
+                        for (const auto& ab : std::vector<std::pair<float, float>>{{1.0f, 0.0f}, {1.0f, 1.0f}, {0.37f, -1.5f}}) {
+                            Problem<float> p(ta, tb, d.M, d.N, d.K, 3, seed++);
+                            std::vector<float> got;
+                            if (ab.second == 0.0f) {  // beta == 0 must ignore C: poison it (not the padding)
+                                Problem<float> q = p;
+                                for (int64_t i = 0; i < q.M; ++i)
+                                    for (int64_t j = 0; j < q.N; ++j) q.C[size_t(i * q.ldc + j)] = std::nanf("");
+                                q.run(ab.first, ab.second, got);
+                            } else {
+                                p.run(ab.first, ab.second, got);
+                            }
+                            bool padding_ok = false;
+                            const double err = compare(p, got, p.reference(ab.first, ab.second), padding_ok);
+                            INFO("path=", std::string(kernels::kernel_path_name(path)), " threads=", threads, " M=", d.M,
+                                 " N=", d.N, " K=", d.K, " ta=", ta, " tb=", tb, " alpha=", ab.first, " beta=", ab.second);
+                            CHECK(err < 2e-6 * std::sqrt(double(d.K)) + 1e-6);
+                            CHECK(padding_ok);
+                        }
+        }
+    }
+    kernels::set_kernel_path(saved);
+}
+
+TEST_CASE("gemm_nt_bias (a linear layer's forward) against gemm_ref plus the bias, on every kernel path") {
+    const kernels::KernelPath saved = kernels::kernel_path();
+    uint64_t seed = 1300;
+    for (kernels::KernelPath path : {kernels::KernelPath::avx512, kernels::KernelPath::avx2, kernels::KernelPath::portable}) {
+        if (!kernels::cpu_supports(path)) continue;
+        kernels::set_kernel_path(path);
+        for (const Dims& d : std::vector<Dims>{{1, 40, 9}, {5, 8, 3}, {61, 130, 300}, {64, 512, 64}})
+            for (bool with_bias : {false, true}) {
+                Problem<float> p(false, true, d.M, d.N, d.K, 2, seed++);
+                Rng rng(seed);
+                std::vector<float> bias(size_t(d.N));
+                for (float& b : bias) b = float(rng.uniform(-1, 1));
+                std::vector<float> got = p.C;
+                for (int64_t i = 0; i < d.M; ++i)  // C's old values must be ignored
+                    for (int64_t j = 0; j < d.N; ++j) got[size_t(i * p.ldc + j)] = std::nanf("");
+                gemm_nt_bias<float>(d.M, d.N, d.K, p.A.data(), p.lda, p.B.data(), p.ldb, with_bias ? bias.data() : nullptr,
+                                    got.data(), p.ldc);
+                std::vector<double> want = p.reference(1.0, 0.0);
+                if (with_bias)
+                    for (int64_t i = 0; i < d.M; ++i)
+                        for (int64_t j = 0; j < d.N; ++j) want[size_t(i * p.ldc + j)] += bias[size_t(j)];
+                bool padding_ok = false;
+                INFO("path=", std::string(kernels::kernel_path_name(path)), " M=", d.M, " N=", d.N, " K=", d.K,
+                     " bias=", with_bias);
+                CHECK(compare(p, got, want, padding_ok) < 2e-6 * std::sqrt(double(d.K)) + 1e-6);
+                CHECK(padding_ok);
+            }
+    }
+    kernels::set_kernel_path(saved);
+}
+
 TEST_CASE("gemm: 1 and 2 threads give bit-identical results (the split never changes a dot product)") {
     ThreadsGuard guard;
     // The models' shapes (61-row per-frame products, a linear layer's transposed weight, a weight gradient

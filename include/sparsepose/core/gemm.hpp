@@ -5,12 +5,25 @@
 //          A is stored [M, K] (lda >= K) or, when trans_a, [K, M] (lda >= M); likewise B ([K, N] / [N, K]).
 //          C is stored [M, N] with ldc >= N.
 // gemm_ref is the plain triple loop (the test oracle and what a student reads);
-// gemm is the fast path: Eigen's blocked serial kernel, split across threads by us (see below).
+// gemm is the fast path. float products on a CPU with AVX-512 (the kernel path kernels::kernel_path(), chosen
+// at run time by cpuid, forced by SPARSEPOSE_KERNEL) run on the runtime's panel microkernels
+// (kernels/panel_kernels.hpp), op(B) packed per call: every product of training (the linear layers'
+// forward and both backward products, attention, the LSTM's) and of the tracker goes through the same
+// kernels. Measured with bench_gemm on the 2-core Zen 5 machine (2026-12-24, idle), the prior's
+// (1952 x 512)(512 x 1536) product: 216 GFLOP/s on 1 thread (93 % of the FMA peak) against Eigen's 155 (67 %).
+// Everything else (double, the avx2 and portable paths, one-row or narrower-than-16-column products) is
+// Eigen's blocked serial kernel, split across threads by us (see below): on an AVX2-only CPU Eigen's own
+// kernel beats our one-panel AVX2 microkernel (bench/README.md).
 // Contract: C must not alias A or B. beta == 0 ignores C's old contents (NaN in C does not propagate).
 // Bad sizes (negative dims, a leading dimension smaller than the row it strides over, null pointers with
 // non-zero sizes) raise sparsepose::Error naming "gemm" and the values.
 //
-// Threading (docs/design.md, Threads). Eigen alone gains nothing from a second thread on the models' 61-row
+// Threading of the microkernel path: one OpenMP region packs op(B) (panels split across the threads), then
+// runs column groups of 64 columns (cut into row-block ranges too when there are fewer than two groups per
+// thread); each C element is computed by one microtile whichever thread runs it, so results are
+// bit-identical for any thread count there as well.
+//
+// Threading of the Eigen path (docs/design.md, Threads). Eigen alone gains nothing from a second thread on the models' 61-row
 // products, so gemm splits the work itself. The product is cut into PANELS, column panels of C (widths a
 // multiple of 16 elements: whole 64-byte lines of float) or row panels when A is the larger operand, and
 // each panel is one SERIAL Eigen product. The panels depend only on the shape (M, N, K), never on the
@@ -24,7 +37,11 @@
 #include <algorithm>
 #include <cstdint>
 
+#include <type_traits>
+#include <vector>
+
 #include "error.hpp"
+#include "kernels/panel_kernels.hpp"
 #include "parallel.hpp"
 #include "tensor.hpp"
 
@@ -225,6 +242,87 @@ void gemm_panels(const GemmPlan& plan, int64_t first, int64_t last, GemmKernel k
     }
 }
 
+// Whether a product runs on the panel microkernels (see the top of this file): float, the avx512 kernel
+// path, at least 2 rows and one whole panel (16) of columns.
+template <class T>
+bool use_microkernels(int64_t M, int64_t N) {
+    if constexpr (!std::is_same_v<T, float>) {
+        (void)M, (void)N;
+        return false;
+    } else {
+        return M >= 2 && N >= kernels::kPanel && kernels::kernel_path() == kernels::KernelPath::avx512;
+    }
+}
+
+// The calling thread's buffer for a packed op(B); grows to the largest product seen, then allocates no more.
+inline std::vector<float>& microkernel_panel_buffer() {
+    thread_local std::vector<float> buffer;
+    return buffer;
+}
+
+// C = alpha op(A) op(B) + beta C (+ bias [N] in every row) on the AVX-512 panel microkernels. alpha is folded
+// into the packed op(B); beta is 0 (C overwritten), 1 (accumulate) or anything else (C scaled first, then
+// accumulated into). A bias is only taken with beta == 0 (the tiles then start from it).
+inline void gemm_microkernels(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha,
+                              const float* A, int64_t lda, const float* B, int64_t ldb, float beta, float* C,
+                              int64_t ldc, const float* bias = nullptr) {
+    namespace k = kernels;
+    const bool accumulate = beta != 0.0f;
+    if (accumulate && beta != 1.0f) gemm_scale_c(M, N, beta, C, ldc);
+    // One buffer: the packed op(B), then (a transposed op(A) only) op(A) packed in row blocks.
+    std::vector<float>& buffer = microkernel_panel_buffer();
+    const int64_t b_floats = k::packed_floats(K, N);
+    const size_t need = size_t(b_floats + (trans_a ? M * K : 0) + k::kPanel);
+    if (buffer.size() < need) buffer.resize(need);
+    const uintptr_t addr = reinterpret_cast<uintptr_t>(buffer.data());
+    float* panels = buffer.data() + ((64 - addr % 64) % 64) / sizeof(float);
+    float* lhs = trans_a ? panels + b_floats : nullptr;
+    const k::detail::LhsLayout layout = trans_a ? k::detail::LhsLayout::row_blocks : k::detail::LhsLayout::rows;
+    const float* a = trans_a ? lhs : A;
+    const int64_t P = k::panel_count(N), G = k::group_count(N), RB = k::detail::row_blocks(M);
+    // Panel p of op(B) is columns [16 p, 16 p + 16): rows of B when trans_b, columns of B otherwise.
+    auto pack_one = [&](int64_t p) {
+        const int64_t j0 = p * k::kPanel, nj = std::min(k::kPanel, N - j0);
+        k::pack_panels(trans_b, K, nj, trans_b ? B + j0 * ldb : B + j0, ldb, alpha, panels + p * K * k::kPanel);
+    };
+    const int threads = double(M) * double(N) * double(K) >= kGemmParallelMinWork && !in_parallel_region()
+                            ? num_threads()
+                            : 1;
+    if (threads <= 1) {
+        for (int64_t p = 0; p < P; ++p) pack_one(p);
+        if (trans_a) k::detail::pack_row_blocks(M, K, A, lda, 0, RB, lhs);
+        k::detail::panel_product(k::KernelPath::avx512, layout, 0, G, 0, RB, M, N, K, a, lda, panels, bias,
+                                 accumulate, C, ldc);
+        return;
+    }
+    // Chunks: column groups, each cut into R row-block ranges when there are fewer than 2 groups per thread.
+    const int64_t R = G >= 2 * threads ? 1 : std::min<int64_t>(RB, (2 * threads + G - 1) / G);
+    const int64_t chunks = G * R;
+#ifdef _OPENMP
+#pragma omp parallel num_threads(threads)
+#endif
+    {
+#ifdef _OPENMP
+#pragma omp for schedule(static)
+#endif
+        for (int64_t p = 0; p < P; ++p) pack_one(p);
+        if (trans_a) {
+#ifdef _OPENMP
+#pragma omp for schedule(static)
+#endif
+            for (int64_t rb = 0; rb < RB; ++rb) k::detail::pack_row_blocks(M, K, A, lda, rb, rb + 1, lhs);
+        }
+#ifdef _OPENMP
+#pragma omp for schedule(static)
+#endif
+        for (int64_t c = 0; c < chunks; ++c) {
+            const int64_t g = c / R, part = c % R;
+            k::detail::panel_product(k::KernelPath::avx512, layout, g, g + 1, RB * part / R, RB * (part + 1) / R, M,
+                                     N, K, a, lda, panels, bias, accumulate, C, ldc);
+        }
+    }
+}
+
 }  // namespace detail
 
 template <class T>
@@ -235,6 +333,12 @@ void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, T alpha, 
     if (K == 0 || alpha == T(0)) {
         detail::gemm_scale_c(M, N, beta, C, ldc);
         return;
+    }
+    if constexpr (std::is_same_v<T, float>) {
+        if (detail::use_microkernels<T>(M, N)) {
+            detail::gemm_microkernels(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc);
+            return;
+        }
     }
     const detail::GemmPlan plan = detail::gemm_plan(M, N, K);
     const detail::GemmKernel kernel = detail::gemm_kernel(M, N, K);
@@ -254,6 +358,28 @@ void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, T alpha, 
                             alpha, A, lda, B, ldb, beta, C, ldc);
     }
 #endif
+}
+
+// C [M, N] = A [M, K] B^T + bias: a linear layer's forward (B stored [N, K], PyTorch's weight layout; bias [N]
+// added to every row, or null). C's old contents are ignored (it may be uninitialized memory). On the
+// microkernel path the tiles start from the bias; elsewhere the rows are filled with it and gemm adds.
+template <class T>
+void gemm_nt_bias(int64_t M, int64_t N, int64_t K, const T* A, int64_t lda, const T* B, int64_t ldb, const T* bias,
+                  T* C, int64_t ldc) {
+    detail::gemm_check(false, true, M, N, K, A, lda, B, ldb, C, ldc);
+    if constexpr (std::is_same_v<T, float>) {
+        if (K > 0 && detail::use_microkernels<T>(M, N)) {
+            detail::gemm_microkernels(false, true, M, N, K, 1.0f, A, lda, B, ldb, 0.0f, C, ldc, bias);
+            return;
+        }
+    }
+    for (int64_t i = 0; i < M; ++i) {
+        if (bias)
+            std::copy(bias, bias + N, C + i * ldc);
+        else
+            std::fill(C + i * ldc, C + i * ldc + N, T(0));
+    }
+    gemm<T>(false, true, M, N, K, T(1), A, lda, B, ldb, T(1), C, ldc);
 }
 
 }  // namespace sparsepose

@@ -10,4 +10,5 @@
 #include "kernels/layer_norm.hpp"
 #include "kernels/lstm_cell.hpp"
 #include "kernels/packed_gemm.hpp"
+#include "kernels/panel_kernels.hpp"
 #include "kernels/softmax.hpp"

@@ -18,16 +18,11 @@
 // A is rounded to bf16 pairs once per product (into a buffer of the calling thread, grown on first use);
 // the products accumulate in float32 (C, bias and accumulate stay float32).
 //
-// Microkernels (register blocking; MR rows of A broadcast against NV panels):
-//   AVX-512: MR <= 6 rows x NV <= 4 panels (64 columns): 24 zmm accumulators + 4 panel loads + 1 broadcast
-//            out of 32 registers. The 61-row products of the paper-size model are cut into 11 row blocks
-//            (6 x 6 + 5 x 5 rows: balanced, so no block runs nearly empty).
-//   AVX2:    MR <= 6 rows x 1 panel (two ymm): 12 accumulators + 2 loads + 1 broadcast out of 16.
-//   portable: Eigen's blocked GEMM (core/gemm.hpp) on the unpacked W (PackedWeights keeps a pointer to it).
-//   AVX512_BF16 (bf16 weights): MR <= 6 rows x NV <= 4 panels as above, one vdpbf16ps (two depths) per
-//            accumulator and pair step. bf16 weights need this path (require_bf16 in cpu.hpp).
-// K is walked in blocks of kDepthBlock (the panel block of a kDepthBlock x 64 tile, 64 KB, stays in L2 and
-// mostly L1 while all row blocks pass over it); C accumulates across depth blocks in memory.
+// Microkernels and tiling: panel_kernels.hpp (shared with sparsepose::gemm, which packs op(B) per call):
+//   AVX-512 6 rows x 4 panels, AVX2 6 rows x 1 panel, AVX512_BF16 6 rows x 4 panels (bf16 weights need this
+//   path: require_bf16 in cpu.hpp); the 61-row products of the paper-size model are 11 balanced row blocks
+//   (6 x 6 + 5 x 5). portable: Eigen's blocked GEMM (core/gemm.hpp) on the unpacked W (PackedWeights keeps
+//   a pointer to it).
 //
 // Threads: each column group (64 columns) is one chunk of core/thread_pool.hpp's parallel_chunks, run by
 // whichever thread claims it; every C element is computed by the same microkernel over the same depth
@@ -47,13 +42,10 @@
 #include "bf16.hpp"
 #include "cpu.hpp"
 #include "gemv.hpp"
+#include "panel_kernels.hpp"
 
 namespace sparsepose::kernels {
 
-inline constexpr int64_t kPanel = 16;        // output columns per packed panel
-inline constexpr int64_t kGroupPanels = 4;   // panels per AVX-512 microtile (64 columns)
-inline constexpr int64_t kMaxRows = 6;       // rows of A per microtile
-inline constexpr int64_t kDepthBlock = 256;  // depth (K) per pass over C
 inline constexpr double kPackedParallelMinWork = double(1 << 19);
 
 // The weight W [N, K] packed into panels (see the top of this file), plus the unpacked W for the portable
@@ -140,19 +132,7 @@ inline void pack_weights(const float* W, int64_t N, int64_t K, int64_t ldw, Pack
     if (out.storage.size() != need) out.storage.assign(need, 0.0f);
     const uintptr_t addr = reinterpret_cast<uintptr_t>(out.storage.data());
     out.offset = int64_t(((64 - addr % 64) % 64) / sizeof(float));
-    float* dst = out.storage.data() + out.offset;
-    for (int64_t p = 0; p < P; ++p) {
-        float* panel = dst + p * K * kPanel;
-        const int64_t j0 = p * kPanel, nj = std::min(kPanel, N - j0);
-        for (int64_t j = 0; j < kPanel; ++j) {
-            if (j < nj) {
-                const float* wr = W + (j0 + j) * ldw;
-                for (int64_t k = 0; k < K; ++k) panel[k * kPanel + j] = wr[k];
-            } else {
-                for (int64_t k = 0; k < K; ++k) panel[k * kPanel + j] = 0.0f;
-            }
-        }
-    }
+    pack_panels(true, K, N, W, ldw, 1.0f, out.storage.data() + out.offset);  // op(B) = W^T
 }
 
 inline PackedWeights pack_weights(const float* W, int64_t N, int64_t K, int64_t ldw, const std::string& what = "weight",
@@ -164,242 +144,10 @@ inline PackedWeights pack_weights(const float* W, int64_t N, int64_t K, int64_t 
 
 namespace detail {
 
-// How the first depth block starts the C tile: from C (accumulate), from zero, or from the bias.
-enum class TileInit { load, zero, bias };
-
-// How a microtile starts a depth block: its first block writes C (from the bias, or zero) unless the
-// product accumulates into C; every later block adds to what the earlier ones stored.
-inline TileInit depth_block_init(bool first_block, bool accumulate, const float* bias) {
-    if (!first_block || accumulate) return TileInit::load;
-    return bias ? TileInit::bias : TileInit::zero;
-}
-
-#if SPARSEPOSE_X86_KERNELS
-// The MR x NV zmm accumulators of an AVX-512 microtile (fp32 and bf16): started from C, the bias or zero,
-// and stored back to C [MR, 16 NV] (row stride ldc).
-template <int MR, int NV>
-__attribute__((target("avx512f"), always_inline)) inline void start_tile(__m512 (&acc)[MR][NV], TileInit init,
-                                                                          const float* bias, const float* C, int64_t ldc) {
-    for (int i = 0; i < MR; ++i)
-        for (int v = 0; v < NV; ++v) {
-            if (init == TileInit::load)
-                acc[i][v] = _mm512_loadu_ps(C + i * ldc + 16 * v);
-            else if (init == TileInit::bias)
-                acc[i][v] = _mm512_loadu_ps(bias + 16 * v);
-            else
-                acc[i][v] = _mm512_setzero_ps();
-        }
-}
-template <int MR, int NV>
-__attribute__((target("avx512f"), always_inline)) inline void store_tile(const __m512 (&acc)[MR][NV], float* C,
-                                                                          int64_t ldc) {
-    for (int i = 0; i < MR; ++i)
-        for (int v = 0; v < NV; ++v) _mm512_storeu_ps(C + i * ldc + 16 * v, acc[i][v]);
-}
-
-// AVX-512 microtile: C[0:MR, 0:16 NV] (init) += A[0:MR, 0:kc] * panels (NV panels at stride pstride floats).
-template <int MR, int NV>
-__attribute__((target("avx512f,avx512bw,avx512vl,fma"))) void micro_avx512(int64_t kc, const float* A, int64_t lda,
-                                                                        const float* B, int64_t pstride, TileInit init,
-                                                                        const float* bias, float* C, int64_t ldc) {
-    __m512 acc[MR][NV];
-    start_tile<MR, NV>(acc, init, bias, C, ldc);
-    for (int64_t k = 0; k < kc; ++k) {
-        __m512 b[NV];
-        for (int v = 0; v < NV; ++v) b[v] = _mm512_loadu_ps(B + v * pstride + k * 16);
-        for (int i = 0; i < MR; ++i) {
-            const __m512 a = _mm512_set1_ps(A[i * lda + k]);
-            for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_fmadd_ps(a, b[v], acc[i][v]);
-        }
-    }
-    store_tile<MR, NV>(acc, C, ldc);
-}
-
-// AVX2 microtile: C[0:MR, 0:16] (init) += A[0:MR, 0:kc] * one panel.
-template <int MR>
-__attribute__((target("avx2,fma"))) void micro_avx2(int64_t kc, const float* A, int64_t lda, const float* B,
-                                                     TileInit init, const float* bias, float* C, int64_t ldc) {
-    __m256 acc[MR][2];
-    for (int i = 0; i < MR; ++i)
-        for (int v = 0; v < 2; ++v) {
-            if (init == TileInit::load)
-                acc[i][v] = _mm256_loadu_ps(C + i * ldc + 8 * v);
-            else if (init == TileInit::bias)
-                acc[i][v] = _mm256_loadu_ps(bias + 8 * v);
-            else
-                acc[i][v] = _mm256_setzero_ps();
-        }
-    for (int64_t k = 0; k < kc; ++k) {
-        const __m256 b0 = _mm256_loadu_ps(B + k * 16), b1 = _mm256_loadu_ps(B + k * 16 + 8);
-        for (int i = 0; i < MR; ++i) {
-            const __m256 a = _mm256_broadcast_ss(A + i * lda + k);
-            acc[i][0] = _mm256_fmadd_ps(a, b0, acc[i][0]);
-            acc[i][1] = _mm256_fmadd_ps(a, b1, acc[i][1]);
-        }
-    }
-    for (int i = 0; i < MR; ++i) {
-        _mm256_storeu_ps(C + i * ldc, acc[i][0]);
-        _mm256_storeu_ps(C + i * ldc + 8, acc[i][1]);
-    }
-}
-
-using MicroAvx512 = void (*)(int64_t, const float*, int64_t, const float*, int64_t, TileInit, const float*, float*,
-                             int64_t);
-using MicroAvx2 = void (*)(int64_t, const float*, int64_t, const float*, TileInit, const float*, float*, int64_t);
-
-// The microkernel tables: Pick<F>(mr, nv) returns F<MR, NV>::fn for 1 <= mr <= 6 rows, 1 <= nv <= 4 panels.
-template <template <int, int> class F, int MR>
-typename F<1, 1>::Fn pick_panels(int64_t nv) {
-    switch (nv) {
-        case 1: return F<MR, 1>::fn;
-        case 2: return F<MR, 2>::fn;
-        case 3: return F<MR, 3>::fn;
-        default: return F<MR, 4>::fn;
-    }
-}
-template <template <int, int> class F>
-typename F<1, 1>::Fn pick_microkernel(int64_t mr, int64_t nv) {
-    switch (mr) {
-        case 1: return pick_panels<F, 1>(nv);
-        case 2: return pick_panels<F, 2>(nv);
-        case 3: return pick_panels<F, 3>(nv);
-        case 4: return pick_panels<F, 4>(nv);
-        case 5: return pick_panels<F, 5>(nv);
-        default: return pick_panels<F, 6>(nv);
-    }
-}
-template <int MR, int NV>
-struct Avx512Micro {
-    using Fn = MicroAvx512;
-    static constexpr Fn fn = &micro_avx512<MR, NV>;
-};
-template <int MR, int NV>
-struct Avx2Micro {  // one panel per call: NV is ignored
-    using Fn = MicroAvx2;
-    static constexpr Fn fn = &micro_avx2<MR>;
-};
-inline MicroAvx512 avx512_kernel(int64_t mr, int64_t nv) { return pick_microkernel<Avx512Micro>(mr, nv); }
-inline MicroAvx2 avx2_kernel(int64_t mr) { return pick_microkernel<Avx2Micro>(mr, 1); }
-
-// AVX512_BF16 microtile: C[0:MR, 0:16 NV] (init) += A2[0:MR, 0:kpc] * bf16 panels, A2 holding bf16 PAIRS
-// (row stride lda pairs), each panel pstride bf16 values apart. One vdpbf16ps adds two depths per lane.
-template <int MR, int NV>
-__attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16,fma"))) void micro_bf16(
-    int64_t kpc, const uint32_t* A2, int64_t lda, const uint16_t* B, int64_t pstride, TileInit init, const float* bias,
-    float* C, int64_t ldc) {
-    __m512 acc[MR][NV];
-    start_tile<MR, NV>(acc, init, bias, C, ldc);
-    for (int64_t kp = 0; kp < kpc; ++kp) {
-        __m512i b[NV];
-        for (int v = 0; v < NV; ++v) b[v] = _mm512_loadu_si512(B + v * pstride + kp * 32);
-        for (int i = 0; i < MR; ++i) {
-            const __m512i a = _mm512_set1_epi32(static_cast<int>(A2[i * lda + kp]));
-            for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_dpbf16_ps(acc[i][v], (__m512bh)a, (__m512bh)b[v]);
-        }
-    }
-    store_tile<MR, NV>(acc, C, ldc);
-}
-
-using MicroBf16 = void (*)(int64_t, const uint32_t*, int64_t, const uint16_t*, int64_t, TileInit, const float*, float*,
-                           int64_t);
-template <int MR, int NV>
-struct Bf16Micro {
-    using Fn = MicroBf16;
-    static constexpr Fn fn = &micro_bf16<MR, NV>;
-};
-inline MicroBf16 bf16_kernel(int64_t mr, int64_t nv) { return pick_microkernel<Bf16Micro>(mr, nv); }
-
-// A [M, K] -> bf16 pairs A2 [M, Kp] (Kp = ceil(K / 2); an odd K's last pair has a zero second half), rounded
-// to nearest even as float_to_bf16.
-__attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16"))) inline void rows_to_bf16_pairs(
-    int64_t M, int64_t K, const float* A, int64_t lda, uint32_t* A2) {
-    const int64_t Kp = (K + 1) / 2;
-    for (int64_t i = 0; i < M; ++i) {
-        const float* a = A + i * lda;
-        uint16_t* d = reinterpret_cast<uint16_t*>(A2 + i * Kp);
-        int64_t k = 0;
-        for (; k + 32 <= K; k += 32) {
-            const __m512bh h = _mm512_cvtne2ps_pbh(_mm512_loadu_ps(a + k + 16), _mm512_loadu_ps(a + k));
-            _mm512_storeu_si512(d + k, (__m512i)h);
-        }
-        for (; k < K; ++k) d[k] = float_to_bf16(a[k]);
-        if (K % 2) d[K] = 0;
-    }
-}
-#endif
-
-// Row blocks of at most kMaxRows, balanced (61 rows -> 6 x 6 + 5 x 5). Block b covers rows
-// [row_block_start(b), row_block_start(b + 1)). Depends on M only.
-inline int64_t row_blocks(int64_t M) { return (M + kMaxRows - 1) / kMaxRows; }
-inline int64_t row_block_start(int64_t M, int64_t b) { return M * b / row_blocks(M); }
-
-// The microtiles of column groups [g0, g1) (group g = panels 4g .. 4g+3) for every row block: calls
-// tile(i0, mr, p0, np, bias_of_group, c, ldc_of_c) once per (group, row block), which runs the depth blocks
-// into c. The last group's partial panel is computed into a local tile (so the kernels always write whole
-// panels) and copied out; the bias is padded the same way. Shared by the fp32 and the bf16 products.
-template <class Tile>
-inline void for_each_microtile(int64_t g0, int64_t g1, int64_t M, int64_t N, int64_t P, const float* bias,
-                               bool accumulate, float* C, int64_t ldc, Tile&& tile) {
-    const int64_t RB = row_blocks(M);
-    alignas(64) float local[kMaxRows * kGroupPanels * kPanel];
-    alignas(64) float local_bias[kGroupPanels * kPanel];
-    for (int64_t g = g0; g < g1; ++g) {
-        const int64_t p0 = g * kGroupPanels, np = std::min(kGroupPanels, P - p0);
-        const int64_t j0 = p0 * kPanel, nj = std::min(np * kPanel, N - j0);
-        const bool edge = nj < np * kPanel;  // the last group's last panel is partial: compute into `local`
-        const float* gb = bias ? bias + j0 : nullptr;
-        if (edge && bias) {
-            std::memset(local_bias, 0, sizeof(local_bias));
-            std::memcpy(local_bias, bias + j0, size_t(nj) * sizeof(float));
-            gb = local_bias;
-        }
-        for (int64_t rb = 0; rb < RB; ++rb) {
-            const int64_t i0 = row_block_start(M, rb), mr = row_block_start(M, rb + 1) - i0;
-            float* c = C + i0 * ldc + j0;
-            int64_t cl = ldc;
-            if (edge) {
-                std::memset(local, 0, sizeof(local));
-                if (accumulate)
-                    for (int64_t i = 0; i < mr; ++i)
-                        std::memcpy(local + i * np * kPanel, c + i * ldc, size_t(nj) * sizeof(float));
-                c = local;
-                cl = np * kPanel;
-            }
-            tile(i0, mr, p0, np, gb, c, cl);
-            if (edge)
-                for (int64_t i = 0; i < mr; ++i)
-                    std::memcpy(C + (i0 + i) * ldc + j0, local + i * np * kPanel, size_t(nj) * sizeof(float));
-        }
-    }
-}
-
 // Columns groups [g0, g1) of the product, every row block, every depth block (fp32 weights).
 inline void packed_groups(KernelPath path, int64_t g0, int64_t g1, int64_t M, const float* A, int64_t lda,
                           const PackedWeights& W, const float* bias, bool accumulate, float* C, int64_t ldc) {
-#if SPARSEPOSE_X86_KERNELS
-    const int64_t K = W.K;
-    const float* panels = W.panels();
-    for_each_microtile(g0, g1, M, W.N, W.panel_count(), bias, accumulate, C, ldc,
-                       [&](int64_t i0, int64_t mr, int64_t p0, int64_t np, const float* gb, float* c, int64_t cl) {
-                           for (int64_t k0 = 0; k0 < K; k0 += kDepthBlock) {
-                               const int64_t kc = std::min(kDepthBlock, K - k0);
-                               const TileInit init = depth_block_init(k0 == 0, accumulate, gb);
-                               const float* a = A + i0 * lda + k0;
-                               const float* b = panels + p0 * K * kPanel + k0 * kPanel;
-                               if (path == KernelPath::avx512) {
-                                   avx512_kernel(mr, np)(kc, a, lda, b, K * kPanel, init, gb, c, cl);
-                               } else {
-                                   const MicroAvx2 f = avx2_kernel(mr);
-                                   for (int64_t q = 0; q < np; ++q)
-                                       f(kc, a, lda, b + q * K * kPanel, init, gb ? gb + q * kPanel : nullptr,
-                                         c + q * kPanel, cl);
-                               }
-                           }
-                       });
-#else
-    (void)path, (void)g0, (void)g1, (void)M, (void)A, (void)lda, (void)W, (void)bias, (void)accumulate, (void)C,
-        (void)ldc;
-#endif
+    panel_product(path, LhsLayout::rows, g0, g1, 0, row_blocks(M), M, W.N, W.K, A, lda, W.panels(), bias, accumulate, C, ldc);
 }
 
 // packed_groups for bf16 weights: A2 = A as bf16 pairs [M, Kp] (rows_to_bf16_pairs); depth blocks of
@@ -409,7 +157,7 @@ inline void packed_groups_bf16(int64_t g0, int64_t g1, int64_t M, const uint32_t
 #if SPARSEPOSE_X86_KERNELS
     const int64_t Kp = W.pair_count(), pair_block = kDepthBlock / 2;
     const uint16_t* panels = W.panels_bf16();
-    for_each_microtile(g0, g1, M, W.N, W.panel_count(), bias, accumulate, C, ldc,
+    for_each_microtile(g0, g1, 0, row_blocks(M), M, W.N, bias, accumulate, C, ldc,
                        [&](int64_t i0, int64_t mr, int64_t p0, int64_t np, const float* gb, float* c, int64_t cl) {
                            for (int64_t q0 = 0; q0 < Kp; q0 += pair_block) {
                                const int64_t qc = std::min(pair_block, Kp - q0);
