@@ -373,6 +373,45 @@ TEST_CASE("decoder / cross attention over a 1-token memory equals attending to t
     CHECK(max_abs_diff(fast, general) < 1e-14);
 }
 
+TEST_CASE("cross attention over a 1-token memory with attention dropout: the shortcut equals the attention op") {
+    // In training the shortcut (Note [memory of length 1]) draws the attention op's keep mask itself; with
+    // the generator in the same state both paths must drop the same (batch, head, query) weights. Expected
+    // values: the general path (the fused attention op, forced by an all-zero key padding mask), which the
+    // PyTorch fixture cases (testing/fixtures_layer_cases.hpp) check.
+    ParameterStore<double> store;
+    MultiheadAttention<double> mha(store, "", 8, 2, 0.4);
+    store.finalize();
+    store.set_training(true);
+    const Tensor<double> tgt = rnd<double>(Shape{3, 5, 8}, 3), mem = rnd<double>(Shape{3, 1, 8}, 4);
+    AttentionMask<double> none;
+    none.key_padding = Tensor<double>(Shape{3, 1});
+    auto run = [&](bool general) {
+        store.zero_grad();
+        store.rng().reseed(99);
+        Var<double> q = Var<double>::leaf(tgt.clone()), m = Var<double>::leaf(mem.clone());
+        Var<double> out = general ? mha.cross_attention(q, m, none) : mha.cross_attention(q, m);
+        backward(sum_all(mul(out, out)));
+        // The shortcut never reads the query: no gradient buffer at all (zeros), the general path's is 0.
+        std::vector<Tensor<double>> grads = {m.grad().clone(),
+                                             q.grad().defined() ? q.grad().clone() : Tensor<double>(tgt.shape())};
+        for (const auto& e : store.entries()) grads.push_back(e.grad.clone());
+        return std::make_pair(out.value().clone(), grads);
+    };
+    const auto fast = run(false), general = run(true);
+    CHECK(max_abs_diff(fast.first, general.first) < 1e-14);
+    REQUIRE(fast.second.size() == general.second.size());
+    for (size_t i = 0; i < fast.second.size(); ++i) {
+        INFO("gradient ", i);
+        CHECK(max_abs_diff(fast.second[i], general.second[i]) < 1e-12);
+    }
+    CHECK(fast.second[1].array().abs().maxCoeff() == 0.0);  // the query gets no gradient
+    // Dropout did act: the training output differs from the eval one.
+    store.set_training(false);
+    NoGradGuard ng;
+    Tensor<double> eval = mha.cross_attention(Var<double>::constant(tgt), Var<double>::constant(mem)).value();
+    CHECK(max_abs_diff(eval, fast.first) > 1e-3);
+}
+
 TEST_CASE("module parameter names and shapes follow PyTorch's state_dict") {
     ParameterStore<float> store;
     TransformerLayerConfig cfg;

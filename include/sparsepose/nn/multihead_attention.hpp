@@ -12,7 +12,7 @@
 // The projections are arranged to do the least work: self attention (query, key and value the same Var)
 // is one GEMM with the whole in_proj into [B, T, 3E]; cross attention (key and value the same Var, e.g. a
 // decoder's memory) is one GEMM for q and one for k | v, with views of the weight rows (no copies).
-// A 1-token memory without masks or active dropout takes an exact shortcut (Note [memory of length 1]).
+// A 1-token memory without masks takes an exact shortcut (Note [memory of length 1]).
 // Masks: see AttentionMask (key padding [B, Tk], boolean or additive [Tq, Tk], causal) and
 // Note [fully masked rows] in attention_op.hpp.
 #include "../core/init.hpp"
@@ -67,13 +67,29 @@ public:
                  value.shape().str(), " must be [B, Tk, E] with the batch of query ", query.shape().str());
         const AttentionDropout drop = attention_dropout();
         Var<T> heads_out;
-        if (key.node() == value.node() && key.dim(1) == 1 && mask.empty() && !drop.active()) {
+        if (key.node() == value.node() && key.dim(1) == 1 && mask.empty()) {
             // Note [memory of length 1]: softmax over a single key is exactly 1, so every query's output is
             // that key's value: out[b, i] = out_proj(v[b, 0]) for all i, and the query gets no gradient
             // (PyTorch's is exactly 0 too). Skip the q projection and the attention; project the one memory
-            // token and repeat it. (The paper's decoder attends to a 1-token memory in every layer.)
+            // token and repeat it. (The paper's decoder attends to a 1-token memory in every layer: in a
+            // paper-size prior step this saves 8 [1952 x 512 x 512] products and their two backward ones.)
             Var<T> v = linear(key, parameter_rows(*in_w_, 2 * e_, 3 * e_), parameter_rows(*in_b_, 2 * e_, 3 * e_));
-            return index_select(out_proj_.forward(v), 1, std::vector<int64_t>(static_cast<size_t>(query.dim(1)), 0));
+            const int64_t B = query.dim(0), Tq = query.dim(1);
+            if (!drop.active())
+                return index_select(out_proj_.forward(v), 1, std::vector<int64_t>(static_cast<size_t>(Tq), 0));
+            // Attention dropout drops or scales the one weight of each (batch, head, query): the head's output
+            // row is keep[b, h, i] * v[b, 0, head h]. keep is drawn exactly as the attention op draws it
+            // ([B, heads, Tq, 1] in order, the same generator), so both paths give the same values.
+            Tensor<T> keep(Shape{B, Tq, e_});
+            const int64_t d = e_ / heads_;
+            const T s = T(1.0 / (1.0 - drop.p));
+            drop.rng->draw_each(B * heads_ * Tq, [&](int64_t x, Rng& g) {
+                const T w = g.uniform() < drop.p ? T(0) : s;
+                const int64_t b = x / (heads_ * Tq), h = (x / Tq) % heads_, i = x % Tq;
+                std::fill_n(keep.data() + (b * Tq + i) * e_ + h * d, d, w);
+            });
+            Var<T> repeated = index_select(v, 1, std::vector<int64_t>(static_cast<size_t>(Tq), 0));  // [B, Tq, E]
+            return out_proj_.forward(mul(repeated, Var<T>::constant(keep)));
         }
         if (query.node() == key.node() && key.node() == value.node()) {
             Var<T> qkv = linear(query, in_w_->var(), in_b_->var());  // [B, T, 3E]
