@@ -321,6 +321,14 @@ TEST_CASE("dropout: deterministic for a seed, inverted scaling, eval identity") 
     CHECK(contains(e, "dropout"));
     CHECK(contains(e, "1.5"));
     CHECK(contains(error_of([&] { dropout(x, -0.1, true, r4); }), "[0, 1]"));
+    // The documented rule (core/ops/dropout.hpp): element i is dropped exactly when the i-th uniform() of
+    // the generator is < p; replayed here from a generator in the same state, for a p that is not a
+    // power of two.
+    Rng r5(21), replay(21);
+    Var<double> d = dropout(x, 0.3, true, r5);
+    int64_t mismatched = 0;
+    for (int64_t i = 0; i < n; ++i) mismatched += (replay.uniform() < 0.3) != (d.value()[i] == 0.0);
+    CHECK(mismatched == 0);
 }
 
 TEST_CASE("distances: cosine, l2 norm (safe at 0), squared error, mse") {

@@ -56,6 +56,15 @@ struct Node {
         if (!grad.defined()) grad = Tensor<T>(value.shape());
         return grad;
     }
+    // For a backward closure that writes its WHOLE contribution in one pass: `fresh` says the buffer was
+    // just allocated, uninitialized, and must be overwritten (a GEMM with beta 0, `=` instead of `+=`);
+    // otherwise it holds earlier contributions and must be added to. Zero-filling every activation's
+    // gradient first was part of the 6 % of a paper-size prior step spent in memset.
+    Tensor<T>& grad_buffer_to_write(bool& fresh) {
+        fresh = !grad.defined();
+        if (fresh) grad = Tensor<T>::uninitialized(value.shape());
+        return grad;
+    }
 };
 
 template <class T>
@@ -104,8 +113,12 @@ public:
 
     // Adds g into this variable's gradient (used by backward closures).
     void accumulate_grad(const Tensor<T>& g) const {
-        Tensor<T>& buf = node_->grad_buffer();
-        buf.array() += g.array();
+        bool fresh = false;
+        Tensor<T>& buf = node_->grad_buffer_to_write(fresh);
+        if (fresh)
+            buf.array() = g.array();
+        else
+            buf.array() += g.array();
     }
 
 private:

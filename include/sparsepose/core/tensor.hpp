@@ -56,6 +56,15 @@ public:
     }
 
     static Tensor zeros(const Shape& shape) { return Tensor(shape); }
+    // Allocates WITHOUT zero-filling: for an op's output that its kernel writes in full before anything reads
+    // it (a zero-fill of every activation was 6 % of a paper-size prior training step, bench_train + perf).
+    static Tensor uninitialized(const Shape& shape) {
+        Tensor t;
+        t.shape_ = shape;
+        t.owner_ = detail::allocate_aligned<T>(shape.numel());
+        t.data_ = t.owner_.get();
+        return t;
+    }
     static Tensor full(const Shape& shape, T value) {
         Tensor t(shape);
         t.fill(value);

@@ -64,14 +64,35 @@ Var<T> leaky_relu(const Var<T>& x, detail::same_t<T> slope = T(0.01)) {
 
 // op: gelu
 // out = x Phi(x) = 0.5 x (1 + erf(x / sqrt 2)); d/dx = Phi(x) + x phi(x), phi(x) = exp(-x^2/2) / sqrt(2 pi)
+// Forward and backward run on whole ranges as Eigen array expressions (the forward is
+// kernels::bias_activation's GELU, the tracker's), so erf and exp vectorise: as scalar libm calls per element
+// they were 5 % of a paper-size prior training step.
 template <class T>
 Var<T> gelu(const Var<T>& x) {
-    return detail::unary_map(
-        "gelu", x, [](T v) { return kernels::gelu(v); },
-        [](T v, T) {
-            const T cdf = T(0.5) * (T(1) + std::erf(v * detail::kSqrt1_2<T>));
-            return cdf + v * detail::kInvSqrt2Pi<T> * std::exp(T(-0.5) * v * v);
+    using A = Eigen::Array<T, Eigen::Dynamic, 1>;
+    Tensor<T> out = Tensor<T>::uninitialized(x.shape());  // every element written below
+    const T* px = x.value().data();
+    T* po = out.data();
+    detail::for_ranges(x.numel(), [&](int64_t b, int64_t e) {
+        std::copy(px + b, px + e, po + b);
+        kernels::bias_activation<T>(e - b, po + b, nullptr, kernels::Activation::gelu);
+    });
+    return make_result("gelu", std::move(out), needs_grad(x), [x](const Tensor<T>& g) {
+        const T* pv = x.value().data();
+        const T* pg = g.data();
+        bool fresh = false;  // a new gradient buffer is written, an existing one added to
+        T* gx = x.node()->grad_buffer_to_write(fresh).data();
+        detail::for_ranges(g.numel(), [&](int64_t b, int64_t e) {
+            Eigen::Map<const A> v(pv + b, e - b), gr(pg + b, e - b);
+            Eigen::Map<A> dx(gx + b, e - b);
+            auto grad = gr * (T(0.5) * (T(1) + (v * detail::kSqrt1_2<T>).erf()) +
+                              v * detail::kInvSqrt2Pi<T> * (T(-0.5) * v * v).exp());
+            if (fresh)
+                dx = grad;
+            else
+                dx += grad;
         });
+    });
 }
 
 // op: gelu_tanh

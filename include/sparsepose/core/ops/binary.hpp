@@ -43,7 +43,7 @@ void accumulate_reduced(const Var<T>& small, const Tensor<T>& g, Broadcast kind)
 // Applies f(a_i, b_j) with b broadcast to a. Shapes already validated.
 template <class T, class F>
 Tensor<T> broadcast_apply(const Tensor<T>& a, const Tensor<T>& b, Broadcast kind, F f) {
-    Tensor<T> out(a.shape());
+    Tensor<T> out = Tensor<T>::uninitialized(a.shape());  // every element written below
     const int64_t n = a.numel();
     const T* pa = a.data();
     const T* pb = b.data();

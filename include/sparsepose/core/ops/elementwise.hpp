@@ -14,6 +14,7 @@
 #include <utility>
 
 #include "../parallel.hpp"
+#include "../tape.hpp"
 
 namespace sparsepose {
 
@@ -75,6 +76,22 @@ template <class T, class D>
 void accumulate_scaled(T* gx, const T* g, int64_t n, D d) {
     for_ranges(n, [&](int64_t b, int64_t e) {
         for (int64_t i = b; i < e; ++i) gx[i] += g[i] * d(i);
+    });
+}
+
+// x's gradient (+)= g[i] * d(i): written when x has no gradient buffer yet (Node::grad_buffer_to_write),
+// added to the earlier contributions otherwise.
+template <class T, class D>
+void write_or_accumulate_scaled(Node<T>& x, const Tensor<T>& g, D d) {
+    bool fresh = false;
+    T* gx = x.grad_buffer_to_write(fresh).data();
+    const T* pg = g.data();
+    if (!fresh) {
+        accumulate_scaled(gx, pg, g.numel(), d);
+        return;
+    }
+    for_ranges(g.numel(), [&](int64_t b, int64_t e) {
+        for (int64_t i = b; i < e; ++i) gx[i] = pg[i] * d(i);
     });
 }
 

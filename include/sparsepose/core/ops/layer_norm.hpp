@@ -34,9 +34,10 @@ Var<T> layer_norm(const Var<T>& x, const Var<T>& weight, const Var<T>& bias, det
         fail("layer_norm: bias must be [", C, "] for x ", x.shape().str(), ", got ", bias.shape().str());
     if (!(eps > T(0)) || !std::isfinite(eps)) fail("layer_norm: eps must be finite and > 0, got ", eps);
 
-    Tensor<T> out(x.shape());
-    Tensor<T> xhat(Shape{R, C});
-    Tensor<T> rstd(Shape{R});
+    // Every row of the three is written by layer_norm_row below.
+    Tensor<T> out = Tensor<T>::uninitialized(x.shape());
+    Tensor<T> xhat = Tensor<T>::uninitialized(Shape{R, C});
+    Tensor<T> rstd = Tensor<T>::uninitialized(Shape{R});
     const T* px = x.value().data();
     const T* pw = has_w ? weight.value().data() : nullptr;
     const T* pb = has_b ? bias.value().data() : nullptr;
@@ -54,7 +55,8 @@ Var<T> layer_norm(const Var<T>& x, const Var<T>& weight, const Var<T>& bias, det
         const T* pg = g.data();
         const T* ph = xhat.data();
         if (x.requires_grad()) {
-            T* gx = x.node()->grad_buffer().data();
+            bool fresh = false;  // a new gradient buffer is written, an existing one added to
+            T* gx = x.node()->grad_buffer_to_write(fresh).data();
             const T* pw = has_w ? weight.value().data() : nullptr;
             const T* ps = rstd.data();
             const T invC = T(1) / T(C);
@@ -72,7 +74,8 @@ Var<T> layer_norm(const Var<T>& x, const Var<T>& weight, const Var<T>& bias, det
                     T* gxr = gx + r * C;
                     for (int64_t j = 0; j < C; ++j) {
                         const T d = pw ? gr[j] * pw[j] : gr[j];
-                        gxr[j] += s * (d - md - hr[j] * mdh);
+                        const T v = s * (d - md - hr[j] * mdh);
+                        gxr[j] = fresh ? v : gxr[j] + v;
                     }
                 }
             });

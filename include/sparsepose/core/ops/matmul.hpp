@@ -13,15 +13,18 @@ Var<T> matmul(const Var<T>& a, const Var<T>& b) {
     if (a.rank() != 2 || b.rank() != 2 || a.dim(1) != b.dim(0))
         fail("matmul: needs a [M, K] and b [K, N], got a ", a.shape().str(), " and b ", b.shape().str());
     const int64_t M = a.dim(0), K = a.dim(1), N = b.dim(1);
-    Tensor<T> out(Shape{M, N});
+    Tensor<T> out = Tensor<T>::uninitialized(Shape{M, N});  // gemm with beta 0 writes all of it
     gemm<T>(false, false, M, N, K, T(1), a.value().data(), K, b.value().data(), N, T(0), out.data(), N);
     return make_result("matmul", std::move(out), needs_grad(a, b), [a, b, M, N, K](const Tensor<T>& g) {
-        if (a.requires_grad())
-            gemm<T>(false, true, M, K, N, T(1), g.data(), N, b.value().data(), N, T(1),
-                    a.node()->grad_buffer().data(), K);
-        if (b.requires_grad())
-            gemm<T>(true, false, K, N, M, T(1), a.value().data(), K, g.data(), N, T(1),
-                    b.node()->grad_buffer().data(), N);
+        bool fresh = false;  // a new gradient buffer is written (beta 0), an existing one added to
+        if (a.requires_grad()) {
+            T* ga = a.node()->grad_buffer_to_write(fresh).data();
+            gemm<T>(false, true, M, K, N, T(1), g.data(), N, b.value().data(), N, fresh ? T(0) : T(1), ga, K);
+        }
+        if (b.requires_grad()) {
+            T* gb = b.node()->grad_buffer_to_write(fresh).data();
+            gemm<T>(true, false, K, N, M, T(1), a.value().data(), K, g.data(), N, fresh ? T(0) : T(1), gb, N);
+        }
     });
 }
 
@@ -39,18 +42,22 @@ Var<T> bmm(const Var<T>& a, const Var<T>& b) {
     const int64_t M = sa[-2], K = sa[-1], N = sb[-1];
     const int64_t batch = sa.prod(0, sa.rank() - 2);
     Shape so = sa.with(-1, N);
-    Tensor<T> out(so);
+    Tensor<T> out = Tensor<T>::uninitialized(so);  // gemm with beta 0 writes all of it
     for (int64_t i = 0; i < batch; ++i)
         gemm<T>(false, false, M, N, K, T(1), a.value().data() + i * M * K, K, b.value().data() + i * K * N, N, T(0),
                 out.data() + i * M * N, N);
     return make_result("bmm", std::move(out), needs_grad(a, b), [a, b, M, N, K, batch](const Tensor<T>& g) {
+        // A new gradient buffer is written (beta 0: the batch slices cover all of it), an existing one added to.
+        bool fresh_a = false, fresh_b = false;
+        T* ga = a.requires_grad() ? a.node()->grad_buffer_to_write(fresh_a).data() : nullptr;
+        T* gb = b.requires_grad() ? b.node()->grad_buffer_to_write(fresh_b).data() : nullptr;
         for (int64_t i = 0; i < batch; ++i) {
-            if (a.requires_grad())
-                gemm<T>(false, true, M, K, N, T(1), g.data() + i * M * N, N, b.value().data() + i * K * N, N, T(1),
-                        a.node()->grad_buffer().data() + i * M * K, K);
-            if (b.requires_grad())
-                gemm<T>(true, false, K, N, M, T(1), a.value().data() + i * M * K, K, g.data() + i * M * N, N, T(1),
-                        b.node()->grad_buffer().data() + i * K * N, N);
+            if (ga)
+                gemm<T>(false, true, M, K, N, T(1), g.data() + i * M * N, N, b.value().data() + i * K * N, N,
+                        fresh_a ? T(0) : T(1), ga + i * M * K, K);
+            if (gb)
+                gemm<T>(true, false, K, N, M, T(1), a.value().data() + i * M * K, K, g.data() + i * M * N, N,
+                        fresh_b ? T(0) : T(1), gb + i * K * N, N);
         }
     });
 }
@@ -68,19 +75,16 @@ Var<T> linear(const Var<T>& x, const Var<T>& weight, const Var<T>& bias = Var<T>
     if (has_bias && (bias.rank() != 1 || bias.dim(0) != O))
         fail("linear: bias must be [", O, "] for weight ", weight.shape().str(), ", got ", bias.shape().str());
     const int64_t rows = x.numel() / std::max<int64_t>(I, 1);
-    Tensor<T> out(x.shape().with(-1, O));
-    if (has_bias) {
-        T* po = out.data();
-        const T* pb = bias.value().data();
-        for (int64_t r = 0; r < rows; ++r) std::copy(pb, pb + O, po + r * O);
-    }
-    gemm<T>(false, true, rows, O, I, T(1), x.value().data(), I, weight.value().data(), I, has_bias ? T(1) : T(0),
-            out.data(), O);
+    Tensor<T> out = Tensor<T>::uninitialized(x.shape().with(-1, O));  // gemm_nt_bias writes all of it
+    gemm_nt_bias<T>(rows, O, I, x.value().data(), I, weight.value().data(), I, has_bias ? bias.value().data() : nullptr,
+                    out.data(), O);
     bool record = has_bias ? needs_grad(x, weight, bias) : needs_grad(x, weight);
     return make_result("linear", std::move(out), record, [x, weight, bias, rows, O, I, has_bias](const Tensor<T>& g) {
-        if (x.requires_grad())
-            gemm<T>(false, false, rows, I, O, T(1), g.data(), O, weight.value().data(), I, T(1),
-                    x.node()->grad_buffer().data(), I);
+        if (x.requires_grad()) {
+            bool fresh = false;  // a new gradient buffer is written (beta 0), an existing one added to
+            T* gx = x.node()->grad_buffer_to_write(fresh).data();
+            gemm<T>(false, false, rows, I, O, T(1), g.data(), O, weight.value().data(), I, fresh ? T(0) : T(1), gx, I);
+        }
         if (weight.requires_grad())
             gemm<T>(true, false, O, I, rows, T(1), g.data(), O, x.value().data(), I, T(1),
                     weight.node()->grad_buffer().data(), I);

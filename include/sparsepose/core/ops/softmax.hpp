@@ -40,7 +40,7 @@ template <class T>
 Tensor<T> softmax_forward(const char* op, const Tensor<T>& x, bool log_space) {
     if (x.rank() < 1) fail(op, ": needs at least one dim, got a scalar ", x.shape().str());
     const int64_t C = x.cols(), R = x.rows();
-    Tensor<T> out(x.shape());
+    Tensor<T> out = Tensor<T>::uninitialized(x.shape());  // every row written below
     const T* px = x.data();
     T* po = out.data();
     // Validate serially first: an exception must not leave an OpenMP region.

@@ -20,14 +20,13 @@ namespace detail {
 // out = f(x) element-wise; backward gx += g * dfdx(x_i, out_i).
 template <class T, class F, class D>
 Var<T> unary_map(const char* op, const Var<T>& x, F f, D dfdx) {
-    Tensor<T> out(x.shape());
+    Tensor<T> out = Tensor<T>::uninitialized(x.shape());  // every element written below
     detail::map_into(x.value().data(), out.data(), x.numel(), f);
     Tensor<T> y = out;  // shallow: the backward reads the output values
     return make_result(op, std::move(out), needs_grad(x), [x, y, dfdx](const Tensor<T>& g) {
         const T* px = x.value().data();
         const T* py = y.data();
-        detail::accumulate_scaled(x.node()->grad_buffer().data(), g.data(), g.numel(),
-                                  [&](int64_t i) { return dfdx(px[i], py[i]); });
+        detail::write_or_accumulate_scaled(*x.node(), g, [&](int64_t i) { return dfdx(px[i], py[i]); });
     });
 }
 
