@@ -56,6 +56,15 @@ struct AttentionDropout {
     double p = 0.0;
     Rng* rng = nullptr;
     bool active() const { return p > 0.0 && rng != nullptr; }
+
+    // Draws the keep multipliers of n attention weights in [B, heads, Tq, Tk] order, one uniform() each:
+    // 0 when the draw is < p, else 1 / (1 - p); f(x, multiplier) receives weight x's. The attention op and
+    // MultiheadAttention's one-token shortcut both draw through this, so they drop the same weights.
+    template <class T, class F>
+    void draw_keep(int64_t n, F&& f) const {
+        const T s = T(1.0 / (1.0 - p));
+        rng->draw_each(n, [&](int64_t x, Rng& g) { f(x, g.uniform() < p ? T(0) : s); });
+    }
 };
 
 namespace detail {
@@ -232,8 +241,7 @@ Var<T> attention_impl(const char* op, const Var<T>& qv, int64_t q_col, const Var
     Tensor<T> keep;
     if (drop.active()) {
         keep = Tensor<T>(P.shape());
-        const T s = T(1.0 / (1.0 - drop.p));
-        drop.rng->draw_each(keep.numel(), [&](int64_t x, Rng& g) { keep[x] = g.uniform() < drop.p ? T(0) : s; });
+        drop.draw_keep<T>(keep.numel(), [&](int64_t x, T w) { keep[x] = w; });
     }
     if (pairs > 0 && pp > 0) {
         std::vector<int64_t> masked_rows(static_cast<size_t>(pairs), 0);

@@ -78,13 +78,11 @@ public:
             if (!drop.active())
                 return index_select(out_proj_.forward(v), 1, std::vector<int64_t>(static_cast<size_t>(Tq), 0));
             // Attention dropout drops or scales the one weight of each (batch, head, query): the head's output
-            // row is keep[b, h, i] * v[b, 0, head h]. keep is drawn exactly as the attention op draws it
+            // row is keep[b, h, i] * v[b, 0, head h]. keep is drawn by the attention op's own draw_keep
             // ([B, heads, Tq, 1] in order, the same generator), so both paths give the same values.
-            Tensor<T> keep(Shape{B, Tq, e_});
+            Tensor<T> keep = Tensor<T>::uninitialized(Shape{B, Tq, e_});  // every element filled below
             const int64_t d = e_ / heads_;
-            const T s = T(1.0 / (1.0 - drop.p));
-            drop.rng->draw_each(B * heads_ * Tq, [&](int64_t x, Rng& g) {
-                const T w = g.uniform() < drop.p ? T(0) : s;
+            drop.draw_keep<T>(B * heads_ * Tq, [&](int64_t x, T w) {
                 const int64_t b = x / (heads_ * Tq), h = (x / Tq) % heads_, i = x % Tq;
                 std::fill_n(keep.data() + (b * Tq + i) * e_ + h * d, d, w);
             });
