@@ -9,7 +9,9 @@
 //
 // One step = zero_grad + forward + backward + (clipping off) + optimizer step, on synthetic inputs (random
 // 6D poses and sparse signals; the arithmetic does not depend on the values). The batch gathering and
-// augmentation of the real trainer are not included (they cost < 1 % at this size).
+// augmentation of the real trainer are not included (they cost < 1 % at this size). The forward pass's
+// random draws (dropout, attention dropout, VAE noise) are batch-keyed per window as in the trainer
+// (train/trainer.hpp, core/rng.hpp), so they are drawn the way training draws them.
 //
 //   bench_train [--steps N] [--stage prior|sparse|sequence] [--threads T] [--config CFG.json [--seq-frames S]]
 //
@@ -57,6 +59,22 @@ sp::Tensor<float> random_tensor(sp::Rng& rng, const sp::Shape& s) {
     for (int64_t i = 0; i < x.numel(); ++i) x[i] = static_cast<float>(rng.normal());
     return x;
 }
+
+// The trainer's batch-keyed draws for one forward pass of a B-window batch (a new key per step).
+class KeyedDraws {
+public:
+    KeyedDraws(sp::Rng& rng, int64_t B) : rng_(rng) { rng_.set_batch_key({++counter(), 0, B}); }
+    ~KeyedDraws() { rng_.clear_batch_key(); }
+    KeyedDraws(const KeyedDraws&) = delete;
+    KeyedDraws& operator=(const KeyedDraws&) = delete;
+
+private:
+    static uint64_t& counter() {
+        static uint64_t n = 0;
+        return n;
+    }
+    sp::Rng& rng_;
+};
 
 struct Figure {
     double wall_s, cpu_s;
@@ -124,7 +142,11 @@ int main(int argc, char** argv) {
             const sp::Tensor<float> mask = sp::model::all_frames<float>(B, T);
             const Figure f = time_steps(steps, [&] {
                 prior.store().zero_grad();
-                auto terms = sp::model::prior_objective(prior, sp::Var<float>::constant(x), mask, sk, cfg.loss);
+                sp::model::LossTerms<float> terms;
+                {
+                    KeyedDraws keyed(prior.store().rng(), B);
+                    terms = sp::model::prior_objective(prior, sp::Var<float>::constant(x), mask, sk, cfg.loss);
+                }
                 sp::backward(terms.total);
                 opt.step();
             });
@@ -143,7 +165,11 @@ int main(int argc, char** argv) {
             const sp::Tensor<float> mask = sp::model::all_frames<float>(B, T);
             const Figure f = time_steps(steps, [&] {
                 enc.store().zero_grad();
-                auto terms = sp::model::sparse_objective(enc, prior, sp::Var<float>::constant(sparse), motion, mask, sk, cfg.loss);
+                sp::model::LossTerms<float> terms;
+                {
+                    KeyedDraws keyed(enc.store().rng(), B);
+                    terms = sp::model::sparse_objective(enc, prior, sp::Var<float>::constant(sparse), motion, mask, sk, cfg.loss);
+                }
                 sp::backward(terms.total);
                 opt.step();
             });
@@ -163,6 +189,7 @@ int main(int argc, char** argv) {
             const sp::Tensor<float> real = sp::model::all_frames<float>(B, S);
             const Figure f = time_steps(steps, [&] {
                 seq.store().zero_grad();
+                KeyedDraws keyed(seq.store().rng(), B);
                 const bool emb = cfg.model.sequence.motion_embedding;  // false: No Motion Prior
                 auto terms = sp::model::sequence_objective(seq, cfg.loss.motion > 0 ? &prior.encoder() : nullptr,
                                                            sp::Var<float>::constant(x),

@@ -150,6 +150,36 @@ TEST_CASE("rng: batch-keyed draws do not depend on how the batch is split") {
     CHECK_FALSE(whole.batch_keyed());
 }
 
+TEST_CASE("rng: draw_each_parallel draws what draw_each draws, at any thread count") {
+    // Expected numbers: draw_each on a second generator with the same key, serially. The draw is large
+    // enough (8 windows x 8192) for the windows to be spread over threads when there are 2.
+    const int before = num_threads();
+    const int64_t windows = 8, per = 8192, n = windows * per;
+    for (int threads : {1, 2}) {
+        set_num_threads(threads);
+        Rng serial, parallel;
+        serial.set_batch_key({31, 3, windows});
+        parallel.set_batch_key({31, 3, windows});
+        for (int call = 0; call < 2; ++call) {  // successive calls stay in step
+            std::vector<double> s(static_cast<size_t>(n)), p(static_cast<size_t>(n), -1.0);
+            serial.draw_each(n, [&](int64_t i, Rng& g) { s[static_cast<size_t>(i)] = g.uniform(); });
+            parallel.draw_each_parallel(n, [&](int64_t i, Rng& g) { p[static_cast<size_t>(i)] = g.uniform(); });
+            CHECK(s == p);
+        }
+        CHECK(sparsepose_test::has(
+            sparsepose_test::error_of([&] { parallel.draw_each_parallel(n + 1, [](int64_t, Rng&) {}); }),
+            "does not split into 8 windows"));
+        // Unkeyed: the generator's own serial stream.
+        Rng plain(5), ref(5);
+        std::vector<double> p(static_cast<size_t>(n));
+        plain.draw_each_parallel(n, [&](int64_t i, Rng& g) { p[static_cast<size_t>(i)] = g.uniform(); });
+        bool same = true;
+        for (double x : p) same = same && x == ref.uniform();
+        CHECK(same);
+    }
+    set_num_threads(before);
+}
+
 TEST_CASE("rng: dropout masks of a split batch equal the whole batch's") {
     Tensor<float> x = Tensor<float>::full(Shape{4, 3, 5}, 1.0f), half = Tensor<float>::full(Shape{2, 3, 5}, 1.0f);
     Rng whole, a, b;

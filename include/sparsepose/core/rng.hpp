@@ -9,12 +9,15 @@
 // window of the batch (every tensor that is drawn for is batch-major: [B, ...]), and chunk r comes from
 // a fresh Rng(mix(key, call, first + r)), `call` counting the draws since the key was set. So window w's
 // masks depend on (key, w) only, not on which other windows share its process: a global batch split over
-// N processes draws exactly what one process draws for the whole batch.
+// N processes draws exactly what one process draws for the whole batch. The windows' chunks are also
+// independent of each other, so draw_ranges_parallel() / draw_each_parallel() draw them on several
+// threads with the same result.
 #include <array>
 #include <cmath>
 #include <cstdint>
 
 #include "error.hpp"
+#include "parallel.hpp"
 
 namespace sparsepose {
 
@@ -105,6 +108,48 @@ public:
         }
     }
 
+    // The numbers of draw_each, handed out as ranges: f(begin, end, g) must draw exactly one number per
+    // element of [begin, end) from g, in order (a tight loop or a block-wise one, which may vectorize what
+    // it does with the numbers). Unkeyed, a small draw, one thread or inside a parallel region: one range,
+    // serially, from *this. Batch-keyed: one range per window, the windows spread over num_threads()
+    // threads (each window has its own generator, so which thread draws it changes nothing). f must be
+    // safe to call concurrently for disjoint ranges (it writes its own elements only).
+    template <class F>
+    void draw_ranges_parallel(int64_t n, F&& f) {
+        if (!keyed_) {
+            f(int64_t(0), n, *this);
+            return;
+        }
+        if (n % batch_key_.rows != 0)
+            fail("Rng: a batch-keyed draw of ", n, " numbers does not split into ", batch_key_.rows,
+                 " windows (the drawn tensor must be batch-major [B, ...])");
+        const int64_t per = n / batch_key_.rows, rows = batch_key_.rows;
+        const uint64_t call = calls_++;
+        const BatchKey k = batch_key_;
+        auto window = [&](int64_t r) {
+            Rng g(mix(k.key, call, static_cast<uint64_t>(k.first + r)));
+            f(r * per, (r + 1) * per, g);
+        };
+        const int threads = num_threads();
+        if (rows < 2 || threads < 2 || n < kParallelDrawMin || in_parallel_region()) {
+            for (int64_t r = 0; r < rows; ++r) window(r);
+            return;
+        }
+#ifdef _OPENMP
+#pragma omp parallel for num_threads(threads) schedule(static)
+#endif
+        for (int64_t r = 0; r < rows; ++r) window(r);
+    }
+
+    // draw_each with the same numbers, spread over threads as draw_ranges_parallel does: f(i, g) must be
+    // safe to call concurrently for different i and must not depend on the call order across windows.
+    template <class F>
+    void draw_each_parallel(int64_t n, F&& f) {
+        draw_ranges_parallel(n, [&](int64_t b, int64_t e, Rng& g) {
+            for (int64_t i = b; i < e; ++i) f(i, g);
+        });
+    }
+
     // Full state, for checkpoints.
     struct State {
         std::array<uint64_t, 4> words;
@@ -119,6 +164,8 @@ public:
     }
 
 private:
+    // Below this many numbers a draw stays on one thread (a parallel region costs more than it saves).
+    static constexpr int64_t kParallelDrawMin = int64_t(1) << 15;
     static uint64_t mix(uint64_t key, uint64_t call, uint64_t window) {
         uint64_t z = key ^ (call * 0xd1b54a32d192ed03ULL) ^ (window * 0x9e3779b97f4a7c15ULL);
         z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;

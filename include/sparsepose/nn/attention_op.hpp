@@ -36,6 +36,7 @@
 #include "../core/gemm.hpp"
 #include "../core/kernels/softmax.hpp"
 #include "../core/parallel.hpp"
+#include "../core/ops/dropout.hpp"
 #include "../core/rng.hpp"
 #include "../core/tape.hpp"
 
@@ -57,13 +58,13 @@ struct AttentionDropout {
     Rng* rng = nullptr;
     bool active() const { return p > 0.0 && rng != nullptr; }
 
-    // Draws the keep multipliers of n attention weights in [B, heads, Tq, Tk] order, one uniform() each:
-    // 0 when the draw is < p, else 1 / (1 - p); f(x, multiplier) receives weight x's. The attention op and
-    // MultiheadAttention's one-token shortcut both draw through this, so they drop the same weights.
-    template <class T, class F>
-    void draw_keep(int64_t n, F&& f) const {
-        const T s = T(1.0 / (1.0 - p));
-        rng->draw_each(n, [&](int64_t x, Rng& g) { f(x, g.uniform() < p ? T(0) : s); });
+    // Draws the keep multipliers of n attention weights in [B, heads, Tq, Tk] order into keep[0, n), by
+    // the dropout rule (detail::draw_dropout_mask: 0 when the element's uniform() draw is < p, else
+    // 1 / (1 - p)). The attention op and MultiheadAttention's one-token shortcut both draw through this, so
+    // they drop the same weights.
+    template <class T>
+    void draw_keep(int64_t n, T* keep) const {
+        sparsepose::detail::draw_dropout_mask(*rng, n, p, keep);
     }
 };
 
@@ -134,8 +135,9 @@ int64_t attention_pair_forward(const AttentionProblem<T>& pr, int64_t b, int64_t
 // Backward of one (b, h) pair. g: dOut [B, Tq, E]. gq/gk/gv: gradient buffers laid out like q/k/v (same
 // strides), offset to head 0's first column; null when not needed. scratch: 2 * Tq * Tk values.
 template <class T>
+// bq, bk, bv: 1 adds into the gradient blocks, 0 overwrites them (a fresh buffer the pairs write whole).
 void attention_pair_backward(const AttentionProblem<T>& pr, int64_t b, int64_t h, const T* P, const T* keep,
-                             const T* g, T* gq, T* gk, T* gv, T* scratch) {
+                             const T* g, T* gq, T* gk, T* gv, T bq, T bk, T bv, T* scratch) {
     const int64_t Tq = pr.Tq, Tk = pr.Tk, d = pr.d;
     const T* qh = pr.q + b * Tq * pr.ldq + h * d;
     const T* kh = pr.k + b * Tk * pr.ldk + h * d;
@@ -149,7 +151,7 @@ void attention_pair_backward(const AttentionProblem<T>& pr, int64_t b, int64_t h
         weights = Pd;
     }
     // dV_h += P'^T dO_h   [Tk, d]
-    if (gv) gemm<T>(true, false, Tk, d, Tq, T(1), weights, Tk, gh, pr.E, T(1), gv + b * Tk * pr.ldv + h * d, pr.ldv);
+    if (gv) gemm<T>(true, false, Tk, d, Tq, T(1), weights, Tk, gh, pr.E, bv, gv + b * Tk * pr.ldv + h * d, pr.ldv);
     if (!gq && !gk) return;
     // dP' = dO_h V_h^T   [Tq, Tk]
     gemm<T>(false, true, Tq, Tk, d, T(1), gh, pr.E, vh, pr.ldv, T(0), dP, Tk);
@@ -166,8 +168,8 @@ void attention_pair_backward(const AttentionProblem<T>& pr, int64_t b, int64_t h
         for (int64_t j = 0; j < Tk; ++j) dp[j] = p[j] * (dp[j] - dot);
     }
     // dQ_h += scale dS K_h   [Tq, d];   dK_h += scale dS^T Q_h   [Tk, d]
-    if (gq) gemm<T>(false, false, Tq, d, Tk, pr.scale, dP, Tk, kh, pr.ldk, T(1), gq + b * Tq * pr.ldq + h * d, pr.ldq);
-    if (gk) gemm<T>(true, false, Tk, d, Tq, pr.scale, dP, Tk, qh, pr.ldq, T(1), gk + b * Tk * pr.ldk + h * d, pr.ldk);
+    if (gq) gemm<T>(false, false, Tq, d, Tk, pr.scale, dP, Tk, kh, pr.ldk, bq, gq + b * Tq * pr.ldq + h * d, pr.ldq);
+    if (gk) gemm<T>(true, false, Tk, d, Tq, pr.scale, dP, Tk, qh, pr.ldq, bk, gk + b * Tk * pr.ldk + h * d, pr.ldk);
 }
 
 // Runs f(pair) over the B * H pairs, on the threads when the work is worth it.
@@ -240,8 +242,8 @@ Var<T> attention_impl(const char* op, const Var<T>& qv, int64_t q_col, const Var
     Tensor<T> P(Shape{B, heads, Tq, Tk});
     Tensor<T> keep;
     if (drop.active()) {
-        keep = Tensor<T>(P.shape());
-        drop.draw_keep<T>(keep.numel(), [&](int64_t x, T w) { keep[x] = w; });
+        keep = Tensor<T>::uninitialized(P.shape());  // every element drawn
+        drop.draw_keep(keep.numel(), keep.data());
     }
     if (pairs > 0 && pp > 0) {
         std::vector<int64_t> masked_rows(static_cast<size_t>(pairs), 0);
@@ -262,16 +264,49 @@ Var<T> attention_impl(const char* op, const Var<T>& qv, int64_t q_col, const Var
     return make_result(op, std::move(out), true,
                        [qv, kv, vv, q_col, k_col, v_col, pr, P, keep, pairs, pp](const Tensor<T>& g) {
                            AttentionProblem<T> p = pr;
-                           // Gradient buffers, resolved before the threads start (grad_buffer() allocates).
-                           T* gq = qv.requires_grad() ? qv.node()->grad_buffer().data() + q_col : nullptr;
-                           T* gk = kv.requires_grad() ? kv.node()->grad_buffer().data() + k_col : nullptr;
-                           T* gv = vv.requires_grad() ? vv.node()->grad_buffer().data() + v_col : nullptr;
+                           // Gradient buffers, resolved before the threads start (they may allocate). The
+                           // pairs write every element of an operand's [B, T, E] block once, so a node's
+                           // fresh buffer whose operands' blocks are distinct and cover it (qkv: q | k | v;
+                           // q_kv: q, and k | v; three separate nodes) is overwritten (beta 0), not
+                           // zero-filled first; a shared block (attention(x, x, x)) or an old buffer is
+                           // added to.
+                           struct Operand {
+                               const Var<T>* var;
+                               int64_t col;
+                               T* grad = nullptr;
+                               T beta = T(1);
+                           };
+                           Operand ops[3] = {{&qv, q_col}, {&kv, k_col}, {&vv, v_col}};
+                           for (Operand& a : ops) {
+                               if (!a.var->requires_grad() || a.grad != nullptr) continue;
+                               Node<T>* node = a.var->node();
+                               int64_t count = 0;
+                               bool distinct = true;
+                               for (const Operand& b : ops)
+                                   if (b.var->node() == node) {
+                                       ++count;
+                                       for (const Operand& c : ops)
+                                           if (&c != &b && c.var->node() == node && c.col == b.col) distinct = false;
+                                   }
+                               const bool whole = pairs > 0 && pp > 0 && distinct && count * p.E == a.var->dim(-1);
+                               bool fresh = false;
+                               T* buf = whole ? node->grad_buffer_to_write(fresh).data() : node->grad_buffer().data();
+                               for (Operand& b : ops)
+                                   if (b.var->node() == node) {
+                                       b.grad = buf + b.col;
+                                       b.beta = fresh ? T(0) : T(1);
+                                   }
+                           }
+                           T* gq = qv.requires_grad() ? ops[0].grad : nullptr;
+                           T* gk = kv.requires_grad() ? ops[1].grad : nullptr;
+                           T* gv = vv.requires_grad() ? ops[2].grad : nullptr;
                            if (pairs == 0 || pp == 0) return;
                            for_each_attention_pair(pairs, pp * p.d, [&](int64_t bh) {
                                std::vector<T> scratch(static_cast<size_t>(2 * pp));
                                attention_pair_backward(p, bh / p.H, bh % p.H, P.data() + bh * pp,
                                                        keep.defined() ? keep.data() + bh * pp : nullptr, g.data(),
-                                                       gq, gk, gv, scratch.data());
+                                                       gq, gk, gv, ops[0].beta, ops[1].beta, ops[2].beta,
+                                                       scratch.data());
                            });
                        });
 }

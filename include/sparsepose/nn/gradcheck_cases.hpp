@@ -174,6 +174,29 @@ inline void add_nn_gradcheck_cases(std::vector<GradcheckCase>& table) {
                             [](const GcVars& v) { return attention_q_kv(v[0], v[1], 2); }));
     table.push_back(nn_case("attention_q_kv", "large threaded q [2, 60, 64] memory 9", q_kv_in(2, 60, 9, 64),
                             [](const GcVars& v) { return attention_q_kv(v[0], v[1], 4); }, 16, 2));
+    // Intermediates (not leaves) as inputs: their gradient buffers are fresh, so the backward writes them
+    // whole instead of adding to zeros; a Var passed as q, k and v at once shares its blocks, which must
+    // still add up; an intermediate whose gradient another op has started is added to.
+    table.push_back(nn_case("attention", "separate intermediates (buffers written whole)", qkv_in(2, 3, 5, 4),
+                            [](const GcVars& v) {
+                                return attention(scale(v[0], 1.5), scale(v[1], 0.5), scale(v[2], 2.0), 2);
+                            }));
+    table.push_back(nn_case("attention", "one intermediate as q, k and v (shared blocks add up)",
+                            [](Rng& r) { return GcInputs{{"x", random_tensor(r, Shape{2, 4, 4})}}; },
+                            [](const GcVars& v) {
+                                const Var<double> x = scale(v[0], 1.5);
+                                return attention(x, x, x, 2);
+                            }));
+    table.push_back(nn_case("attention_qkv", "an intermediate (buffer written whole)", packed_in(2, 4, 12),
+                            [](const GcVars& v) { return attention_qkv(scale(v[0], 1.5), 2); }));
+    table.push_back(nn_case("attention_qkv", "an intermediate another op used later (added to)", packed_in(2, 4, 12),
+                            [](const GcVars& v) {
+                                const Var<double> x = scale(v[0], 1.5);
+                                const Var<double> a = attention_qkv(x, 2);
+                                return mul(a, slice(x, 2, 4, 8));  // slice's backward runs first
+                            }));
+    table.push_back(nn_case("attention_q_kv", "intermediates (buffers written whole)", q_kv_in(2, 3, 5, 4),
+                            [](const GcVars& v) { return attention_q_kv(scale(v[0], 1.5), scale(v[1], 0.5), 2); }));
 
     // ---- the fused LSTM op ----
     // inputs: x, h0, c0, then w_ih, w_hh, b_ih, b_hh per layer

@@ -31,6 +31,7 @@
 #include "../core/gemm.hpp"
 #include "../core/kernels/lstm_cell.hpp"
 #include "../core/parallel.hpp"
+#include "../core/ops/dropout.hpp"
 #include "../core/rng.hpp"
 #include "../core/tape.hpp"
 
@@ -430,7 +431,6 @@ LstmResult<T> lstm(const Var<T>& x, const Var<T>& h0, const Var<T>& c0, const st
         if (L > 1) ping = Tensor<T>(Shape{B, TT, H});
         if (L > 2) pong = Tensor<T>(Shape{B, TT, H});
     }
-    const T keep_scale = drop ? T(1.0 / (1.0 - dropout)) : T(1);
     const T* input = x.value().data();
     Tensor<T> input_holder = x.value();
     for (int64_t l = 0; l < L; ++l) {
@@ -469,9 +469,9 @@ LstmResult<T> lstm(const Var<T>& x, const Var<T>& h0, const Var<T>& c0, const st
         f.run();
         if (l < L - 1) {
             if (drop) {
-                // Inverted dropout on the input of the next layer; the mask is drawn serially (deterministic).
-                Tensor<T> m(Shape{B, TT, H});
-                rng->draw_each(m.numel(), [&](int64_t k, Rng& g) { m[k] = g.uniform() < dropout ? T(0) : keep_scale; });
+                // Inverted dropout on the input of the next layer; the same mask at any thread count.
+                Tensor<T> m = Tensor<T>::uninitialized(Shape{B, TT, H});  // every element drawn
+                sparsepose::detail::draw_dropout_mask(*rng, m.numel(), dropout, m.data());
                 Tensor<T> dropped(Shape{B, TT, H});
                 dropped.array() = yl.array() * m.array();
                 masks[li] = m;

@@ -15,6 +15,9 @@
 // A 1-token memory without masks takes an exact shortcut (Note [memory of length 1]).
 // Masks: see AttentionMask (key padding [B, Tk], boolean or additive [Tq, Tk], causal) and
 // Note [fully masked rows] in attention_op.hpp.
+#include <algorithm>
+#include <vector>
+
 #include "../core/init.hpp"
 #include "../core/ops.hpp"
 #include "attention_op.hpp"
@@ -82,10 +85,12 @@ public:
             // ([B, heads, Tq, 1] in order, the same generator), so both paths give the same values.
             Tensor<T> keep = Tensor<T>::uninitialized(Shape{B, Tq, e_});  // every element filled below
             const int64_t d = e_ / heads_;
-            drop.draw_keep<T>(B * heads_ * Tq, [&](int64_t x, T w) {
+            std::vector<T> w(static_cast<size_t>(B * heads_ * Tq));
+            drop.draw_keep(int64_t(w.size()), w.data());
+            for (int64_t x = 0; x < int64_t(w.size()); ++x) {
                 const int64_t b = x / (heads_ * Tq), h = (x / Tq) % heads_, i = x % Tq;
-                std::fill_n(keep.data() + (b * Tq + i) * e_ + h * d, d, w);
-            });
+                std::fill_n(keep.data() + (b * Tq + i) * e_ + h * d, d, w[static_cast<size_t>(x)]);
+            }
             Var<T> repeated = index_select(v, 1, std::vector<int64_t>(static_cast<size_t>(Tq), 0));  // [B, Tq, E]
             return out_proj_.forward(mul(repeated, Var<T>::constant(keep)));
         }

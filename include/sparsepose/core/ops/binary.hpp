@@ -27,15 +27,25 @@ inline Broadcast broadcast_kind(const char* op, const Shape& a, const Shape& b) 
 
 // Reduces g (shape of the big operand) into the small operand's gradient buffer.
 template <class T>
+// A fresh buffer is written, not zero-filled and added to (Node::grad_buffer_to_write).
 void accumulate_reduced(const Var<T>& small, const Tensor<T>& g, Broadcast kind) {
-    Tensor<T>& buf = small.node()->grad_buffer();
+    bool fresh = false;
+    Tensor<T>& buf = small.node()->grad_buffer_to_write(fresh);
     switch (kind) {
-        case Broadcast::same: buf.array() += g.array(); break;
-        case Broadcast::scalar: buf[0] += g.array().sum(); break;
+        case Broadcast::same:
+            if (fresh)
+                buf.array() = g.array();
+            else
+                buf.array() += g.array();
+            break;
+        case Broadcast::scalar: buf[0] = (fresh ? T(0) : buf[0]) + g.array().sum(); break;
         case Broadcast::row: {
             auto gm = g.matrix();
             Eigen::Map<Eigen::Matrix<T, 1, Eigen::Dynamic>> row(buf.data(), gm.cols());
-            row += gm.colwise().sum();
+            if (fresh)
+                row = gm.colwise().sum();
+            else
+                row += gm.colwise().sum();
         } break;
     }
 }
