@@ -13,7 +13,9 @@
 //                      [--no-reference] [--tracker] [--contend] [--kernel avx512|avx2|portable]
 //   --contend runs a busy loop on a thread pinned to the LAST CPU of this process's affinity mask for the
 //   whole measurement (the load a game engine or a VR runtime puts on "the other core"), so everyone
-//   measures under the same load; compare the 1- and 2-thread rows of one --contend run.
+//   measures under the same load; compare the 1- and 2-thread rows of one --contend run. After a row that
+//   used the worker pool a line says how many jobs it ran, how many stalls it saw and how many jobs ran on
+//   the caller alone because of them (core/thread_pool.hpp).
 //   --streams N adds a row "<config>xN": StreamingPipeline with N streams per step (one server, N users);
 //   its times are per STEP (N frames), and "per stream" = p50 / N is printed after it.
 //   --kernel forces the GEMM kernel path (as SPARSEPOSE_KERNEL; core/kernels/cpu.hpp).
@@ -44,6 +46,7 @@
 
 #include <sparsepose/core/kernels/cpu.hpp>
 #include <sparsepose/core/parallel.hpp>
+#include <sparsepose/core/thread_pool.hpp>
 #include <sparsepose/model/config.hpp>
 #include <sparsepose/runtime/pipeline.hpp>
 #include <sparsepose/runtime/reference_pipeline.hpp>
@@ -300,7 +303,9 @@ int main(int argc, char** argv) {
                 const std::string name =
                     cfg.name + (prec == kernels::Precision::bf16 ? "/bf16" : "");
                 runtime::StreamingPipeline p(bundle, 1, prec);
+                const WorkerPool::Stats pool0 = WorkerPool::instance().stats();
                 const Stats s = run(p, x, warm, frames, nullptr);
+                const WorkerPool::Stats pool1 = WorkerPool::instance().stats();
                 std::printf("%-8s %3d %7lld %9.3f %9.3f %9.3f %9.3f %6ld |", name.c_str(), nt, static_cast<long long>(frames),
                             s.p50, s.p90, s.mean, s.cpu, s.allocations);
                 if (reference) {
@@ -315,6 +320,11 @@ int main(int argc, char** argv) {
                 } else {
                     std::printf(" %9s %9s %8s %8s %10s\n", "-", "-", "-", "-", "-");
                 }
+                if (pool1.jobs > pool0.jobs)  // the stall rule of core/thread_pool.hpp during this row
+                    std::printf("%-12s worker pool: %lld jobs, %lld stalls, %lld jobs run on the caller alone\n", "",
+                                static_cast<long long>(pool1.jobs - pool0.jobs),
+                                static_cast<long long>(pool1.stalls - pool0.stalls),
+                                static_cast<long long>(pool1.solo_jobs - pool0.solo_jobs));
                 if (streams > 1) {
                     runtime::StreamingPipeline ps(bundle, streams, prec);
                     const Stats m = run_streams(ps, x, warm, frames);

@@ -74,7 +74,7 @@ endfunction()
 # translation units, a and b, so that it builds on both cores.
 set_source_files_properties(test_core.cpp test_gemm.cpp test_ops.cpp test_core_kernels.cpp PROPERTIES UNITY_GROUP a)
 set_source_files_properties(test_gradcheck_table.cpp test_nn.cpp test_optim.cpp PROPERTIES UNITY_GROUP b)
-sparsepose_add_test(tests_core AREA CORE SOURCES test_core.cpp test_gemm.cpp test_ops.cpp test_core_kernels.cpp
+sparsepose_add_test(tests_core AREA CORE SOURCES test_core.cpp test_gemm.cpp test_ops.cpp test_core_kernels.cpp test_thread_pool.cpp
                     test_gradcheck_table.cpp test_nn.cpp test_optim.cpp)
 sparsepose_add_test(tests_body AREA HALF a SOURCES test_body_rotations.cpp test_body_forward_kinematics.cpp
                     test_body_rot6d_fixtures.cpp)

@@ -11,8 +11,19 @@
 // How a job runs: run(n, threads, fn) publishes n chunks; the calling thread and the workers CLAIM chunks
 // one at a time from a shared counter and run fn(chunk). The caller does not wait for workers to show up:
 // if a worker is asleep or descheduled, the caller simply claims every chunk itself. It only waits for
-// chunks a worker has already claimed (one chunk: tens of microseconds of work). So 2 threads are never
-// much slower than 1, whatever the other core does.
+// chunks a worker has already claimed (one chunk: tens of microseconds of work).
+// A worker descheduled in the middle of a chunk still holds that chunk up: with a busy loop on the other
+// core the scheduler runs the worker in slices of milliseconds, and the caller's wait for its last chunk
+// made the 2-thread frame up to 14 % slower than the 1-thread one (bench/README.md, --contend). So the pool
+// watches those waits. A wait longer than kStallFactor x the caller's own mean chunk time plus
+// kStallSlackMicroseconds is a STALL: the pool then runs the next jobs on the caller alone (the worker is
+// not woken), kSoloJobsMin of them after a first stall, twice as many after each further one (up to
+// kSoloJobsMax); every kCleanJobsToHalve jobs in a row in which the worker ran chunks without a stall
+// halve that count again. On an idle machine stalls are rare (a hiccup of the host costs about one
+// frame on one thread: 64 jobs, a paper-size frame being about 54); on a loaded one the frame runs as on
+// 1 thread, with a probe of the worker every few hundred to few thousand jobs. Counts, not clocks, bound the solo
+// stretch, so a frame reads the clock only when the caller has to wait. The slack is well above a chunk
+// (microseconds to tens of them) and below a scheduler slice (milliseconds).
 // Waiting: a worker spins for spin_microseconds() (default 100 us; SPARSEPOSE_SPIN_US or
 // set_spin_microseconds) after its last chunk, so the next region of the same frame finds it awake, then
 // sleeps on a condition variable (no CPU taken from other work between frames).
@@ -20,6 +31,7 @@
 // independent of the thread count as long as each chunk's work is (the kernels' contract).
 // fn must not throw. Nested calls (from inside a chunk) and calls while another thread's job is running
 // run serially on the caller. Threads are started on first use (warm-up) and joined at exit.
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -75,9 +87,40 @@ inline void set_spin_microseconds(int us) {
 
 class WorkerPool {
 public:
+    // The stall rule (top of the file).
+    static constexpr double kStallFactor = 4.0;
+    static constexpr int64_t kStallSlackMicroseconds = 500;
+    static constexpr int64_t kCleanJobsToHalve = 64;
+    static constexpr int64_t kSoloJobsMin = 64;
+    static constexpr int64_t kSoloJobsMax = 8192;
+
     static WorkerPool& instance() {
         static WorkerPool pool;
         return pool;
+    }
+
+    // What the stall rule has seen (for tests and benchmarks): jobs that reached the pool (2 or more threads
+    // and chunks), stalls among them, and jobs run solo because of a stall.
+    struct Stats {
+        int64_t jobs = 0;
+        int64_t stalls = 0;
+        int64_t solo_jobs = 0;
+    };
+    Stats stats() const {
+        return {jobs_.load(std::memory_order_relaxed), stalls_.load(std::memory_order_relaxed),
+                solo_done_.load(std::memory_order_relaxed)};
+    }
+    // Forgets the stall history (the next job may use the workers again). Waits for a running job to end.
+    void reset_stall_state() {
+        bool expected = false;
+        while (!busy_.compare_exchange_weak(expected, true)) {
+            expected = false;
+            std::this_thread::yield();
+        }
+        solo_left_ = 0;
+        solo_next_ = kSoloJobsMin;
+        clean_ = 0;
+        busy_.store(false, std::memory_order_release);
     }
 
     // fn(chunk) for every chunk in [0, n), on the calling thread and up to threads - 1 workers.
@@ -87,6 +130,15 @@ public:
         bool expected = false;
         if (threads <= 1 || n == 1 || detail::in_pool_task() || !busy_.compare_exchange_strong(expected, true)) {
             for (int64_t i = 0; i < n; ++i) fn(i);
+            return;
+        }
+        // One writer (the thread holding busy_): load + store, no read-modify-write.
+        jobs_.store(jobs_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+        if (solo_left_ > 0) {  // after a stall: this job on the caller alone
+            --solo_left_;
+            solo_done_.store(solo_done_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+            for (int64_t i = 0; i < n; ++i) fn(i);
+            busy_.store(false, std::memory_order_release);
             return;
         }
         ensure_workers(threads - 1);
@@ -103,15 +155,34 @@ public:
             std::lock_guard<std::mutex> lock(mutex_);
             cv_.notify_all();
         }
-        work(g);
+        using Clock = std::chrono::steady_clock;
+        const Clock::time_point start = Clock::now();
+        const int64_t mine = work(g);
         // Wait for chunks claimed by workers (never for a worker that claimed none).
-        for (int spins = 0; done_.load(std::memory_order_acquire) < n; ++spins) {
-            if (spins < 4096)
-                SPARSEPOSE_CPU_RELAX();
-            else
-                std::this_thread::yield();
+        bool stalled = false;
+        if (done_.load(std::memory_order_acquire) < n) {
+            const Clock::time_point waiting = Clock::now();
+            const double chunk_us =
+                mine > 0 ? std::chrono::duration<double, std::micro>(waiting - start).count() / double(mine) : 0.0;
+            const double stall_us = kStallFactor * chunk_us + double(kStallSlackMicroseconds);
+            for (int spins = 0; done_.load(std::memory_order_acquire) < n; ++spins) {
+                if (spins < 4096)
+                    SPARSEPOSE_CPU_RELAX();
+                else
+                    std::this_thread::yield();
+            }
+            stalled = std::chrono::duration<double, std::micro>(Clock::now() - waiting).count() > stall_us;
         }
         word_.store((uint64_t(g) << 32) | kClosed, std::memory_order_release);
+        if (stalled) {
+            stalls_.store(stalls_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+            solo_left_ = solo_next_;
+            solo_next_ = std::min(2 * solo_next_, kSoloJobsMax);
+            clean_ = 0;
+        } else if (mine < n && ++clean_ >= kCleanJobsToHalve) {  // the workers ran chunks, without a stall
+            solo_next_ = std::max(solo_next_ / 2, kSoloJobsMin);
+            clean_ = 0;
+        }
         busy_.store(false, std::memory_order_release);
     }
 
@@ -139,13 +210,15 @@ private:
         }
     }
 
-    // Claims and runs chunks of job g until none is left (or the job is no longer g).
-    void work(uint32_t g) {
+    // Claims and runs chunks of job g until none is left (or the job is no longer g); returns how many
+    // chunks this thread ran.
+    int64_t work(uint32_t g) {
+        int64_t ran = 0;
         for (;;) {
             uint64_t w = word_.load(std::memory_order_acquire);
-            if (uint32_t(w >> 32) != g) return;
+            if (uint32_t(w >> 32) != g) return ran;
             const uint64_t idx = w & 0xffffffffu;
-            if (idx == kClosed || idx >= uint64_t(n_.load(std::memory_order_relaxed))) return;
+            if (idx == kClosed || idx >= uint64_t(n_.load(std::memory_order_relaxed))) return ran;
             if (!word_.compare_exchange_weak(w, w + 1, std::memory_order_acq_rel)) continue;
             // A successful claim of job g: the caller is still inside run() for g (it waits for this chunk),
             // so ctx_ / call_ are g's.
@@ -153,6 +226,7 @@ private:
             call_(ctx_, int64_t(idx));
             detail::in_pool_task() = false;
             done_.fetch_add(1, std::memory_order_release);
+            ++ran;
         }
     }
 
@@ -193,6 +267,13 @@ private:
     std::mutex mutex_;
     std::condition_variable cv_;
     std::atomic<bool> stop_{false};
+    // The stall rule's state: only read and written by the thread holding busy_.
+    int64_t solo_left_ = 0;
+    int64_t solo_next_ = kSoloJobsMin;
+    int64_t clean_ = 0;  // jobs in a row in which the workers ran chunks without a stall
+    std::atomic<int64_t> jobs_{0};
+    std::atomic<int64_t> stalls_{0};
+    std::atomic<int64_t> solo_done_{0};
 };
 
 }  // namespace sparsepose

@@ -1,0 +1,74 @@
+// WorkerPool (core/thread_pool.hpp): every chunk runs once, and the stall rule. Expected behaviour from
+// the rule written at the top of core/thread_pool.hpp; the stall is simulated by a worker chunk that
+// sleeps far longer than the threshold (the caller's own chunks take microseconds).
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <chrono>
+#include <thread>
+#include <vector>
+
+#include <sparsepose/core/thread_pool.hpp>
+
+using namespace sparsepose;
+
+namespace {
+
+// Jobs until the worker has run a chunk of one: chunk 0 (on the caller) waits 2 ms, time for the worker
+// to wake and claim chunk 1, which then takes `worker_ms`. Returns whether a worker ran a chunk.
+bool job_with_worker_chunk(WorkerPool& pool, std::chrono::milliseconds worker_ms) {
+    const std::thread::id caller = std::this_thread::get_id();
+    for (int attempt = 0; attempt < 100; ++attempt) {
+        std::atomic<int> on_worker{0};
+        pool.run(8, 2, [&](int64_t i) {
+            if (std::this_thread::get_id() == caller) {
+                if (i == 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+            } else {
+                on_worker.fetch_add(1);
+                std::this_thread::sleep_for(worker_ms);
+            }
+        });
+        if (on_worker.load() > 0) return true;
+    }
+    return false;
+}
+
+}  // namespace
+
+TEST_CASE("WorkerPool: every chunk runs exactly once, on the caller and the worker") {
+    WorkerPool& pool = WorkerPool::instance();
+    pool.reset_stall_state();
+    for (int64_t n : {1, 2, 7, 64, 1000}) {
+        std::vector<std::atomic<int>> runs(static_cast<size_t>(n));
+        for (auto& r : runs) r.store(0);
+        pool.run(n, 2, [&](int64_t i) { runs[static_cast<size_t>(i)].fetch_add(1); });
+        for (int64_t i = 0; i < n; ++i) CHECK(runs[static_cast<size_t>(i)].load() == 1);
+    }
+}
+
+TEST_CASE("WorkerPool: after a stall (a worker late inside its chunk) the next jobs run on the caller alone") {
+    WorkerPool& pool = WorkerPool::instance();
+    pool.reset_stall_state();
+    const std::thread::id caller = std::this_thread::get_id();
+    const WorkerPool::Stats before = pool.stats();
+    // The worker's chunk takes 30 ms: the caller waits ~28 ms for it, far above kStallFactor x its own
+    // mean chunk (2 ms over 7 chunks) + 500 us.
+    REQUIRE(job_with_worker_chunk(pool, std::chrono::milliseconds(30)));
+    CHECK(pool.stats().stalls == before.stalls + 1);
+
+    // The next kSoloJobsMin jobs: every chunk on the calling thread, every chunk still run once.
+    std::atomic<int64_t> off_caller{0}, chunks{0};
+    for (int64_t j = 0; j < WorkerPool::kSoloJobsMin; ++j)
+        pool.run(16, 2, [&](int64_t) {
+            chunks.fetch_add(1);
+            if (std::this_thread::get_id() != caller) off_caller.fetch_add(1);
+        });
+    CHECK(off_caller.load() == 0);
+    CHECK(chunks.load() == 16 * WorkerPool::kSoloJobsMin);
+    CHECK(pool.stats().solo_jobs == before.solo_jobs + WorkerPool::kSoloJobsMin);
+
+    // Then the worker is probed again: it runs chunks, and a quick one is no stall.
+    CHECK(job_with_worker_chunk(pool, std::chrono::milliseconds(0)));
+    CHECK(pool.stats().solo_jobs == before.solo_jobs + WorkerPool::kSoloJobsMin);
+    pool.reset_stall_state();
+}
