@@ -72,7 +72,7 @@ endfunction()
 #
 # tests_core: the engine (tensor, tape, gemm, ops, layers, optimizers, the gradient-check table) in two
 # translation units, a and b, so that it builds on both cores.
-set_source_files_properties(test_core.cpp test_gemm.cpp test_ops.cpp test_core_kernels.cpp PROPERTIES UNITY_GROUP a)
+set_source_files_properties(test_core.cpp test_gemm.cpp test_ops.cpp test_core_kernels.cpp test_thread_pool.cpp PROPERTIES UNITY_GROUP a)
 set_source_files_properties(test_gradcheck_table.cpp test_nn.cpp test_optim.cpp PROPERTIES UNITY_GROUP b)
 sparsepose_add_test(tests_core AREA CORE SOURCES test_core.cpp test_gemm.cpp test_ops.cpp test_core_kernels.cpp test_thread_pool.cpp
                     test_gradcheck_table.cpp test_nn.cpp test_optim.cpp)
