@@ -29,7 +29,9 @@ const std::string kData = SPARSEPOSE_SOURCE_DIR "/data";
 const std::string kShared = extra_data_dir().value_or(fs::path("no-extra-data")).string();
 const std::string kPack = "/mosh_smpl/sup_history_smpl_qpose_pack.npz";
 
-std::string tmp(const std::string& name) { return (fs::temp_directory_path() / ("sparsepose_test_amass_" + name)).string(); }
+// A fresh path per call: ctest runs test cases as parallel processes, and a fixed name let two of them
+// overwrite each other's file between write and load.
+std::string tmp(const std::string& name) { return unique_temp_path("test_amass", name).string(); }
 io::NpyArray f8(const std::vector<int64_t>& shape, const std::vector<double>& v) { return io::make_npy(shape, v.data()); }
 io::NpyArray str(const std::string& s) {
     io::NpyArray a;
