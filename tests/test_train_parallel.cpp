@@ -150,7 +150,7 @@ TEST_CASE("rng: batch-keyed draws do not depend on how the batch is split") {
     CHECK_FALSE(whole.batch_keyed());
 }
 
-TEST_CASE("rng: draw_each_parallel draws what draw_each draws, at any thread count") {
+TEST_CASE("rng: draw_ranges_parallel draws what draw_each draws, at any thread count") {
     // Expected numbers: draw_each on a second generator with the same key, serially. The draw is large
     // enough (8 windows x 8192) for the windows to be spread over threads when there are 2.
     const int before = num_threads();
@@ -163,16 +163,20 @@ TEST_CASE("rng: draw_each_parallel draws what draw_each draws, at any thread cou
         for (int call = 0; call < 2; ++call) {  // successive calls stay in step
             std::vector<double> s(static_cast<size_t>(n)), p(static_cast<size_t>(n), -1.0);
             serial.draw_each(n, [&](int64_t i, Rng& g) { s[static_cast<size_t>(i)] = g.uniform(); });
-            parallel.draw_each_parallel(n, [&](int64_t i, Rng& g) { p[static_cast<size_t>(i)] = g.uniform(); });
+            parallel.draw_ranges_parallel(n, [&](int64_t b, int64_t e, Rng& g) {
+                for (int64_t i = b; i < e; ++i) p[static_cast<size_t>(i)] = g.uniform();
+            });
             CHECK(s == p);
         }
         CHECK(sparsepose_test::has(
-            sparsepose_test::error_of([&] { parallel.draw_each_parallel(n + 1, [](int64_t, Rng&) {}); }),
+            sparsepose_test::error_of([&] { parallel.draw_ranges_parallel(n + 1, [](int64_t, int64_t, Rng&) {}); }),
             "does not split into 8 windows"));
         // Unkeyed: the generator's own serial stream.
         Rng plain(5), ref(5);
         std::vector<double> p(static_cast<size_t>(n));
-        plain.draw_each_parallel(n, [&](int64_t i, Rng& g) { p[static_cast<size_t>(i)] = g.uniform(); });
+        plain.draw_ranges_parallel(n, [&](int64_t b, int64_t e, Rng& g) {
+            for (int64_t i = b; i < e; ++i) p[static_cast<size_t>(i)] = g.uniform();
+        });
         bool same = true;
         for (double x : p) same = same && x == ref.uniform();
         CHECK(same);

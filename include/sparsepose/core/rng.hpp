@@ -10,8 +10,8 @@
 // a fresh Rng(mix(key, call, first + r)), `call` counting the draws since the key was set. So window w's
 // masks depend on (key, w) only, not on which other windows share its process: a global batch split over
 // N processes draws exactly what one process draws for the whole batch. The windows' chunks are also
-// independent of each other, so draw_ranges_parallel() / draw_each_parallel() draw them on several
-// threads with the same result.
+// independent of each other, so draw_ranges_parallel() draws them on several threads with the same
+// result.
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -139,15 +139,6 @@ public:
 #pragma omp parallel for num_threads(threads) schedule(static)
 #endif
         for (int64_t r = 0; r < rows; ++r) window(r);
-    }
-
-    // draw_each with the same numbers, spread over threads as draw_ranges_parallel does: f(i, g) must be
-    // safe to call concurrently for different i and must not depend on the call order across windows.
-    template <class F>
-    void draw_each_parallel(int64_t n, F&& f) {
-        draw_ranges_parallel(n, [&](int64_t b, int64_t e, Rng& g) {
-            for (int64_t i = b; i < e; ++i) f(i, g);
-        });
     }
 
     // Full state, for checkpoints.

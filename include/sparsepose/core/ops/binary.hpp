@@ -25,29 +25,26 @@ inline Broadcast broadcast_kind(const char* op, const Shape& a, const Shape& b) 
          " do not broadcast (need equal shapes, a one-element tensor, or a row vector matching the last dim)");
 }
 
-// Reduces g (shape of the big operand) into the small operand's gradient buffer.
+// Reduces g (shape of the big operand) into the small operand's gradient buffer. A fresh buffer is
+// written, not zero-filled and added to (Node::grad_buffer_to_write).
 template <class T>
-// A fresh buffer is written, not zero-filled and added to (Node::grad_buffer_to_write).
 void accumulate_reduced(const Var<T>& small, const Tensor<T>& g, Broadcast kind) {
+    if (kind == Broadcast::same) {
+        small.accumulate_grad(g);
+        return;
+    }
     bool fresh = false;
     Tensor<T>& buf = small.node()->grad_buffer_to_write(fresh);
-    switch (kind) {
-        case Broadcast::same:
-            if (fresh)
-                buf.array() = g.array();
-            else
-                buf.array() += g.array();
-            break;
-        case Broadcast::scalar: buf[0] = (fresh ? T(0) : buf[0]) + g.array().sum(); break;
-        case Broadcast::row: {
-            auto gm = g.matrix();
-            Eigen::Map<Eigen::Matrix<T, 1, Eigen::Dynamic>> row(buf.data(), gm.cols());
-            if (fresh)
-                row = gm.colwise().sum();
-            else
-                row += gm.colwise().sum();
-        } break;
+    if (kind == Broadcast::scalar) {
+        buf[0] = (fresh ? T(0) : buf[0]) + g.array().sum();
+        return;
     }
+    auto gm = g.matrix();
+    Eigen::Map<Eigen::Matrix<T, 1, Eigen::Dynamic>> row(buf.data(), gm.cols());
+    if (fresh)
+        row = gm.colwise().sum();
+    else
+        row += gm.colwise().sum();
 }
 
 // Applies f(a_i, b_j) with b broadcast to a. Shapes already validated.

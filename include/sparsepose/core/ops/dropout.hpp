@@ -6,7 +6,7 @@
 //   expectation is unchanged; p = 1 zeroes everything. The mask takes one rng.uniform() per element in
 //   row-major order; element i is dropped when that draw is < p. The same mask at any thread count: an
 //   unkeyed generator draws serially, a batch-keyed one (training) draws each window's chunk from the
-//   window's own generator, the chunks spread over the threads (Rng::draw_each_parallel).
+//   window's own generator, the chunks spread over the threads (Rng::draw_ranges_parallel).
 // eval (training = false) or p = 0: the identity; returns x itself and does not touch rng.
 // Backward: gx += g * mask (mask holds 0 or 1 / (1 - p)).
 #include <algorithm>
