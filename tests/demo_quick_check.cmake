@@ -1,8 +1,9 @@
-# ctest demo_quick: runs `sparsepose demo --quick --out OUT --force` (the default rows, 2 seeds each) from the
-# source directory, then checks that the demo wrote every file it promises, that metrics.json has the eval
-# command's keys for every run, and that tables.json holds Tables 1 and 4 with every row's two seeds.
+# ctest demo_quick: runs `sparsepose demo --quick --jobs 2 --out OUT --force` (the default rows, 2 seeds each,
+# two runs training at once) from the source directory, then checks that the demo wrote every file it
+# promises, that metrics.json has the eval command's keys for every run, that tables.json holds Tables 1
+# and 4 with every row's two seeds, and that ours-seed1 trained alone at --jobs 1 has the same metrics.
 #   cmake -DTOOL=<sparsepose> -DSRC=<source dir> -DOUT=<output dir> -P demo_quick_check.cmake
-execute_process(COMMAND ${TOOL} demo --quick --force --quiet --out ${OUT} WORKING_DIRECTORY ${SRC}
+execute_process(COMMAND ${TOOL} demo --quick --force --quiet --jobs 2 --out ${OUT} WORKING_DIRECTORY ${SRC}
                 RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 message("${out}")
 if(NOT rc EQUAL 0)
@@ -78,6 +79,24 @@ foreach(i RANGE ${last})
   endforeach()
 endforeach()
 message("demo_quick: all files and keys present")
+
+# --jobs: a run's result does not depend on what trained beside it. ours-seed1 (with its prior, sparse
+# encoder and the Motion Distance prior) trained one run after the other, alone, must give the same
+# metrics.json entry, number for number, as in the --jobs 2 demo above.
+execute_process(COMMAND ${TOOL} demo --quick --force --quiet --jobs 1 --rows ours --seeds 1 --out ${OUT}_jobs1
+                WORKING_DIRECTORY ${SRC} RESULT_VARIABLE rc OUTPUT_VARIABLE out1 ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "sparsepose demo --quick --jobs 1 --rows ours --seeds 1 exited with ${rc}:\n${err}")
+endif()
+file(READ ${OUT}_jobs1/metrics.json j1)
+string(JSON name0 GET "${j}" models 0 name)
+string(JSON name1 GET "${j1}" models 0 name)
+string(JSON ours0 GET "${j}" models 0)
+string(JSON ours1 GET "${j1}" models 0)
+if(NOT name0 STREQUAL "ours-seed1" OR NOT name1 STREQUAL "ours-seed1" OR NOT ours0 STREQUAL ours1)
+  message(FATAL_ERROR "ours-seed1 at --jobs 2 (${name0}) and alone at --jobs 1 (${name1}) differ:\n${ours0}\n${ours1}")
+endif()
+message("demo_quick: ours-seed1 the same at --jobs 1 and 2")
 
 # --resume on the finished demo: nothing is trained again (every run says it is finished, the dataset is
 # kept), everything is evaluated again, and the tables are the same bytes. With --force it is refused.

@@ -4,11 +4,17 @@
 // worked out by hand.
 #include <doctest/doctest.h>
 
+#include <atomic>
+#include <chrono>
+#include <mutex>
 #include <set>
 #include <sparsepose/demo.hpp>
+#include <sparsepose/demo_schedule.hpp>
 #include <sparsepose/eval/paper_tables.hpp>
 #include <sparsepose/model/table1_rows.hpp>
 #include <sstream>
+#include <stdexcept>
+#include <thread>
 
 #include "test_util.hpp"
 
@@ -168,4 +174,61 @@ TEST_CASE("shipped Table 1 variant configs = table1_config of configs/small.json
             CHECK(c.name == size + "_" + row);
         }
     }
+}
+
+// demo_schedule.hpp: the demo's training runs on --jobs threads. Expected behaviour from the rule at the top
+// of the header: a job starts only after the jobs it needs have finished, independent jobs overlap, one
+// job's error stops the jobs that have not started and is rethrown.
+TEST_CASE("demo schedule: 1 job runs the list in order; 2 jobs respect dependencies and overlap independent jobs") {
+    using demo::ScheduledJob;
+    // 0 <- 1 (1 needs 0), 2 independent, 3 needs 1 and 2: the shape of a seed's prior -> sparse -> sequence
+    // beside another row.
+    const std::vector<ScheduledJob> list = {{"a", {}}, {"b", {0}}, {"c", {}}, {"d", {1, 2}}};
+    std::vector<size_t> order;
+    demo::run_scheduled(list, 1, [&](size_t i) { order.push_back(i); });
+    CHECK(order == std::vector<size_t>{0, 1, 2, 3});
+
+    std::mutex m;
+    std::vector<bool> done(list.size(), false);
+    std::vector<int> calls(list.size(), 0);
+    bool dependency_broken = false;
+    std::atomic<bool> c_started{false};
+    bool overlapped = false;
+    demo::run_scheduled(list, 2, [&](size_t i) {
+        {
+            std::lock_guard<std::mutex> lock(m);
+            ++calls[i];
+            for (size_t d : list[i].needs) dependency_broken = dependency_broken || !done[d];
+        }
+        if (i == 2) c_started = true;
+        if (i == 0) {
+            // a waits (up to 10 s) for the independent c, which the second thread takes meanwhile: proof that
+            // two jobs run at once.
+            const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+            while (!c_started && std::chrono::steady_clock::now() < until) std::this_thread::yield();
+            overlapped = c_started;
+        }
+        std::lock_guard<std::mutex> lock(m);
+        done[i] = true;
+    });
+    CHECK_FALSE(dependency_broken);
+    CHECK(overlapped);
+    CHECK(calls == std::vector<int>{1, 1, 1, 1});
+}
+
+TEST_CASE("demo schedule: an error stops what has not started and reaches the caller; bad lists are refused") {
+    using demo::ScheduledJob;
+    const std::vector<ScheduledJob> list = {{"a", {}}, {"b", {0}}, {"c", {1}}};
+    for (int jobs : {1, 2}) {
+        std::vector<int> ran(list.size(), 0);
+        CHECK_THROWS_WITH(demo::run_scheduled(list, jobs,
+                                              [&](size_t i) {
+                                                  ran[i] = 1;
+                                                  if (i == 0) throw std::runtime_error("a failed");
+                                              }),
+                          "a failed");
+        CHECK(ran == std::vector<int>{1, 0, 0});  // b and c need a: never started
+    }
+    CHECK_THROWS_WITH(demo::run_scheduled({{"a", {1}}, {"b", {}}}, 2, [](size_t) {}),
+                      doctest::Contains("job a needs a later job"));
 }

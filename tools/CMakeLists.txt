@@ -93,6 +93,11 @@ if(SPARSEPOSE_BUILD_TESTS)
   add_test(NAME demo_quick COMMAND ${CMAKE_COMMAND} -DTOOL=$<TARGET_FILE:sparsepose_tool> -DSRC=${PROJECT_SOURCE_DIR}
            -DOUT=${CMAKE_CURRENT_BINARY_DIR}/demo_quick -P ${PROJECT_SOURCE_DIR}/tests/demo_quick_check.cmake)
   set_tests_properties(demo_quick PROPERTIES LABELS long TIMEOUT 900)
+  # sparsepose demo: usage errors (refused before anything is prepared or trained).
+  add_test(NAME tool_demo_bad_jobs COMMAND sparsepose_tool demo --jobs 0 --out demo_bad_jobs)
+  set_tests_properties(tool_demo_bad_jobs PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "--jobs must be between 1 and 64")
+  add_test(NAME tool_demo_jobs_not_integer COMMAND sparsepose_tool demo --jobs two --out demo_bad_jobs)
+  set_tests_properties(tool_demo_jobs_not_integer PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "option --jobs needs an integer, got 'two'")
   # sparsepose eval: usage errors.
   add_test(NAME tool_eval_no_run COMMAND sparsepose_tool eval --data nowhere)
   set_tests_properties(tool_eval_no_run PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "missing required option --run")

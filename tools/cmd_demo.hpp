@@ -3,6 +3,7 @@
 // (include/sparsepose/demo.hpp), this file parses the arguments.
 #include <sparsepose/core/parallel.hpp>
 #include <sparsepose/demo.hpp>
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -16,7 +17,7 @@ inline Command demo_command() {
     c.summary = "prepare the bundled data, train the rows of the paper's Tables 1 and 4, evaluate, print both tables";
     c.help =
         "usage: sparsepose demo [--out DIR] [--rows default|all|ROW,ROW,...] [--seeds N] [--quick] [--force]\n"
-        "                       [--resume] [--threads N] [--data data] [--split data/splits/default.json]\n"
+        "                       [--resume] [--threads N] [--jobs N] [--data data] [--split data/splits/default.json]\n"
         "                       [--config configs/small.json]\n"
         "\n"
         "Run from the repository root. Prepares the bundled AMASS data, trains every requested row of the\n"
@@ -35,13 +36,17 @@ inline Command demo_command() {
         "                   dataset, resumes every run from its checkpoint (finished runs are only read),\n"
         "                   evaluates everything again; needs the same --data, --split, --config, --quick\n"
         "  --quick          one short epoch per stage (a smoke test; the numbers mean nothing)\n"
-        "  --threads N      threads (default 1: the small models gain little from a second thread, and at 2\n"
-        "                   threads OpenMP's spinning barriers are several times slower when anything else runs)\n"
+        "  --threads N      threads per training run (default 1: the small models gain little from a second\n"
+        "                   thread, and at 2 threads OpenMP's spinning barriers are several times slower when\n"
+        "                   anything else runs)\n"
+        "  --jobs N         training runs at once (default: the machine's cores / --threads, at least 1): the\n"
+        "                   rows and seeds train independently, so 2 runs of 1 thread on 2 cores take about half\n"
+        "                   the time, with the same tables at any N; progress bars are off when N > 1\n"
         "  --quiet          no progress bars\n"
         "\n"
         "exit: 0 done (whatever the comparison shows), 2 bad usage or bad input\n";
     c.run = [](const std::vector<std::string>& argv) -> int {
-        Args args(argv, {"out", "threads", "data", "split", "config", "rows", "seeds"}, {"quick", "force", "resume", "quiet"});
+        Args args(argv, {"out", "threads", "jobs", "data", "split", "config", "rows", "seeds"}, {"quick", "force", "resume", "quiet"});
         if (!args.positional().empty()) throw UsageError("unexpected argument '" + args.positional()[0] + "'");
         demo::DemoRequest q;
         q.out_dir = args.value_or("out", q.out_dir);
@@ -63,6 +68,11 @@ inline Command demo_command() {
         const long long threads = args.integer("threads", 1);
         if (threads < 1) throw UsageError("--threads must be >= 1");
         set_num_threads(static_cast<int>(threads));
+        // The cores this process may use (OpenMP's count, which follows the CPU affinity mask).
+        const long long cores = std::max(1, detail::hardware_threads());
+        const long long jobs = args.integer("jobs", std::max(1LL, cores / threads));
+        if (jobs < 1 || jobs > 64) throw UsageError("--jobs must be between 1 and 64");
+        q.jobs = static_cast<int>(jobs);
         demo::run_demo(q);
         return kExitOk;
     };

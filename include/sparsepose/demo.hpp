@@ -23,14 +23,18 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <algorithm>
 #include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
+#include <sstream>
 #include <string>
 #include <vector>
 
 #include "data/prepare.hpp"
+#include "demo_schedule.hpp"
 #include "eval/comparison.hpp"
 #include "eval/paper_tables.hpp"
 #include "model/ablations.hpp"
@@ -179,6 +183,10 @@ struct DemoRequest {
     // Continue a demo in out_dir (a killed one, or one asked for more rows or seeds): its dataset is kept,
     // every run resumes from its checkpoint (a finished run is only read), then everything is evaluated.
     bool resume = false;
+    // Training runs at once (each on num_threads() threads; demo_schedule.hpp): the rows and seeds are
+    // independent, so on 2 cores two 1-thread runs finish the demo in about half the time of one after
+    // the other, with the same tables.
+    int jobs = 1;
     std::ostream* out = &std::cout;
 };
 
@@ -286,6 +294,7 @@ inline void run_demo(const DemoRequest& q) {
                              {"rows", q.rows},
                              {"seeds", q.seeds},
                              {"threads", num_threads()},
+                             {"jobs", q.jobs},
                              {"resumed", resuming},
                              {"licence",
                               "the bundled motion data are AMASS / CMU / ACCAD and other AMASS subsets under the AMASS "
@@ -294,7 +303,7 @@ inline void run_demo(const DemoRequest& q) {
     std::string row_list;
     for (const auto& r : q.rows) row_list += (row_list.empty() ? "" : ", ") + r;
     out << "sparsepose demo" << (q.quick ? " --quick" : "") << ": rows " << row_list << "; " << q.seeds << " seed(s) each; "
-        << num_threads() << " thread(s), output in " << O << "/\n";
+        << num_threads() << " thread(s) per run, " << q.jobs << " run(s) at once, output in " << O << "/\n";
 
     // 1. prepare (kept when resuming: the runs' checkpoints are tied to the dataset's bytes)
     out << "\n[1/3] prepare " << q.data_dir << " (" << q.split << ")\n" << std::flush;
@@ -322,11 +331,31 @@ inline void run_demo(const DemoRequest& q) {
     const nlohmann::json old_timings = previous.contains("seconds") && previous.at("seconds").is_object()
                                            ? previous.at("seconds")
                                            : nlohmann::json::object();
-    size_t k = 0;
-    for (const auto& s : plan.train) {
-        ++k;
-        out << "\n[2/3] train " << s.dir << " (" << s.stage << " stage, seed " << s.seed << ", " << k << "/"
-            << plan.train.size() << ")\n" << std::flush;
+    // Each run writes its messages into its own buffer, printed as one block when it ends (with --jobs 2
+    // two runs train at once; their progress bars would overwrite each other, so they are off then).
+    const int jobs = std::max(1, std::min<int>(q.jobs, static_cast<int>(plan.train.size())));
+    const bool bars = q.progress && jobs == 1;
+    std::map<std::string, size_t> index_of;
+    std::vector<ScheduledJob> schedule;
+    for (size_t i = 0; i < plan.train.size(); ++i) {
+        const PlannedTrainRun& s = plan.train[i];
+        ScheduledJob job{s.dir, {}};
+        for (const std::string& dep : {s.prior, s.sparse})
+            if (!dep.empty()) job.needs.push_back(index_of.at(dep));
+        index_of[s.dir] = i;
+        schedule.push_back(job);
+    }
+    std::mutex out_mutex;
+    size_t started = 0;
+    run_scheduled(schedule, jobs, [&](size_t i) {
+        const PlannedTrainRun& s = plan.train[i];
+        std::ostringstream buffer;
+        std::ostream& run_out = jobs == 1 ? out : buffer;
+        {
+            std::lock_guard<std::mutex> lock(out_mutex);
+            out << "\n[2/3] train " << s.dir << " (" << s.stage << " stage, seed " << s.seed << ", " << ++started << "/"
+                << plan.train.size() << (jobs == 1 ? ")\n" : "), started\n") << std::flush;
+        }
         train::TrainOptions o;
         o.stage = train::parse_stage(s.stage);
         o.config_path = config_path.at(s.config);
@@ -336,19 +365,21 @@ inline void run_demo(const DemoRequest& q) {
         o.sparse_dir = s.sparse.empty() ? "" : R + s.sparse;
         o.seed = s.seed;
         o.resume = resuming;
-        o.progress = q.progress;
-        o.out = &out;
+        o.progress = bars;
+        o.out = &run_out;
         fs::create_directories(fs::path(o.out_dir).parent_path());
         const auto ts = std::chrono::steady_clock::now();
         const train::TrainResult tr = train::run(o);
         if (!tr.loop.finished) fail("demo: training ", s.dir, " did not finish");
         double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count();
+        std::lock_guard<std::mutex> lock(out_mutex);
         if (resuming && tr.loop.steps_this_process == 0 && old_timings.contains(s.dir) && old_timings.at(s.dir).is_number())
             secs = old_timings.at(s.dir).get<double>();  // finished before: its original training time
         timings[s.dir] = secs;
+        if (jobs > 1) out << "\n[2/3] " << s.dir << " finished:\n" << buffer.str();
         out << "  " << s.dir << ": " << tr.loop.steps << " steps in " << std::fixed << std::setprecision(1) << secs << " s -> "
-            << tr.loop.model_path << "\n" << std::defaultfloat;
-    }
+            << tr.loop.model_path << "\n" << std::defaultfloat << std::flush;
+    });
 
     // 3. evaluate
     out << "\n[3/3] evaluate on the test split\n" << std::flush;

@@ -160,6 +160,7 @@
 #include "train/train_sparse.hpp"
 #include "train/trainer.hpp"
 #include "demo.hpp"
+#include "demo_schedule.hpp"
 // The PyTorch reference-case runners (`sparsepose fixtures`, the test suites).
 #include "testing/fixture_registry.hpp"
 #include "testing/fixtures_functional.hpp"

@@ -29,6 +29,8 @@
 //
 // Threads: one OpenMP loop over the B * H (batch, head) pairs when the work is large enough; each pair is
 // computed by one thread from start to end, so the result does not depend on the thread count.
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -175,10 +177,13 @@ void attention_pair_backward(const AttentionProblem<T>& pr, int64_t b, int64_t h
 // Runs f(pair) over the B * H pairs, on the threads when the work is worth it.
 template <class F>
 void for_each_attention_pair(int64_t pairs, int64_t work_per_pair, F&& f) {
-    const bool par = pairs > 1 && num_threads() > 1 && !in_parallel_region() && pairs * work_per_pair >= 32768;
+    const int threads = num_threads();
+    const bool par = pairs > 1 && threads > 1 && !in_parallel_region() && pairs * work_per_pair >= 32768;
     (void)par;
+    (void)threads;
 #ifdef _OPENMP
-#pragma omp parallel for schedule(static) if (par)
+    // num_threads() explicitly: a thread OpenMP did not start (the demo's run threads) has the default team size
+#pragma omp parallel for num_threads(threads) schedule(static) if (par)
 #endif
     for (int64_t bh = 0; bh < pairs; ++bh) f(bh);
 }
@@ -280,14 +285,15 @@ Var<T> attention_impl(const char* op, const Var<T>& qv, int64_t q_col, const Var
                            for (Operand& a : ops) {
                                if (!a.var->requires_grad() || a.grad != nullptr) continue;
                                Node<T>* node = a.var->node();
+                               // The column offsets of the operands on this node, sorted: distinct when no
+                               // two are equal.
+                               std::array<int64_t, 3> cols{};
                                int64_t count = 0;
-                               bool distinct = true;
                                for (const Operand& b : ops)
-                                   if (b.var->node() == node) {
-                                       ++count;
-                                       for (const Operand& c : ops)
-                                           if (&c != &b && c.var->node() == node && c.col == b.col) distinct = false;
-                                   }
+                                   if (b.var->node() == node) cols[static_cast<size_t>(count++)] = b.col;
+                               std::sort(cols.begin(), cols.begin() + count);
+                               const bool distinct =
+                                   std::adjacent_find(cols.begin(), cols.begin() + count) == cols.begin() + count;
                                const bool whole = pairs > 0 && pp > 0 && distinct && count * p.E == a.var->dim(-1);
                                bool fresh = false;
                                T* buf = whole ? node->grad_buffer_to_write(fresh).data() : node->grad_buffer().data();
