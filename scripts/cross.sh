@@ -12,7 +12,7 @@
 #   the portable kernel path. Runs the C example under qemu-aarch64 (Debian's qemu-user), and c_track_csv on
 #   the shipped model and the bundled OpenXR recording, whose every number must be within 1e-5 m of the
 #   reference output tests/data/track/cmu_01_01_openxr.demo_tracker.txt (written on x86-64 with AVX-512;
-#   tests_runtime keeps it true to the model; measured difference on the portable ARM path: 2.3e-7 m).
+#   tests_runtime keeps it true to the model; measured difference on the portable ARM path: 2.85e-7 m).
 #
 # The compilers come from scripts/deps.sh (run by the README's test command). Exit 0 when every check passed.
 set -uo pipefail
