@@ -9,6 +9,7 @@
 // path of every other suite is also exercised.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -284,7 +285,7 @@ TEST_CASE("pack_weights in bf16: the pair layout, zero padding of an odd depth")
 }
 
 TEST_CASE("layer_norm_row: against layer_norm_row_ref, with and without residual / affine, in place") {
-    for (int64_t C : {1, 7, 64, 513}) {
+    for (int64_t C : {1, 7, 16, 17, 64, 512, 513}) {
         const std::vector<float> x = random_vector(static_cast<size_t>(C), 20, -3, 5), r = random_vector(static_cast<size_t>(C), 21),
                                  w = random_vector(static_cast<size_t>(C), 22), b = random_vector(static_cast<size_t>(C), 23);
         for (int variant = 0; variant < 3; ++variant) {
@@ -322,6 +323,61 @@ TEST_CASE("softmax_row / log_softmax_row: against the references, masked keys, a
     std::vector<float> masked(4, ninf);
     CHECK_FALSE(k::softmax_row(4, masked.data()));
     CHECK(masked == std::vector<float>(4, 0.0f));
+}
+
+TEST_CASE("lane_sum / lane_max: the documented order (16 lanes, then a fixed tree), against the plain sum") {
+    for (int64_t n : {0, 1, 15, 16, 17, 61, 512, 513}) {
+        const std::vector<float> x = random_vector(static_cast<size_t>(n), 40 + n, -3, 5);
+        const float s = k::lane_sum<float>(n, [&](int64_t j) { return x[size_t(j)]; });
+        // The order written out: lane k sums x[k], x[k + 16], ...; then lanes k and k + 8, k + 4, k + 2, k + 1.
+        float lanes[16] = {};
+        for (int64_t j = 0; j < n; ++j) lanes[j % 16] += x[size_t(j)];
+        for (int w = 8; w >= 1; w /= 2)
+            for (int q = 0; q < w; ++q) lanes[q] += lanes[q + w];
+        INFO("n=", n);
+        CHECK(s == lanes[0]);  // bit for bit: the order is the kernel's contract
+        const double ref = k::lane_sum_ref(n, [&](int64_t j) { return x[size_t(j)]; });
+        CHECK(std::abs(double(s) - ref) <= 1e-6 * double(n) * 5 + 1e-12);
+        const float m = k::lane_max<float>(n, -std::numeric_limits<float>::infinity(), [&](int64_t j) { return x[size_t(j)]; });
+        CHECK(m == (n ? *std::max_element(x.begin(), x.end()) : -std::numeric_limits<float>::infinity()));
+    }
+}
+
+TEST_CASE("gemm_packed_activation equals gemm_packed then bias_activation, bit for bit, on every path and thread count") {
+    PathGuard guard;
+    struct Dims {
+        int64_t M, N, K;
+    };
+    const std::vector<Dims> dims = {{1, 100, 64}, {7, 65, 33}, {61, 1024, 512}};
+    std::vector<k::Precision> precisions = {k::Precision::fp32};
+    if (k::cpu_supports_bf16()) precisions.push_back(k::Precision::bf16);
+    for (k::KernelPath path : supported_paths())
+        for (k::Precision prec : precisions) {
+            if (prec == k::Precision::bf16 && path != k::KernelPath::avx512) continue;
+            for (const Dims& d : dims)
+                for (k::Activation act : {k::Activation::relu, k::Activation::gelu, k::Activation::gelu_tanh})
+                    for (int nt : {1, 2}) {
+                        sparsepose::set_num_threads(nt);
+                        const int64_t ldc = d.N + 3;
+                        const std::vector<float> A = random_vector(static_cast<size_t>(d.M * d.K), 50 + d.M);
+                        const std::vector<float> W = random_vector(static_cast<size_t>(d.N * d.K), 51 + d.N, -0.2f, 0.2f);
+                        const std::vector<float> bias = random_vector(static_cast<size_t>(d.N), 52);
+                        const k::PackedWeights P = k::pack_weights(W.data(), d.N, d.K, d.K, "test.weight", prec);
+                        std::vector<float> fused(static_cast<size_t>(d.M * ldc), 7.0f), twopass = fused, ref = fused;
+                        k::gemm_packed_activation(d.M, A.data(), d.K, P, bias.data(), act, fused.data(), ldc, path);
+                        k::gemm_packed(d.M, A.data(), d.K, P, nullptr, false, twopass.data(), ldc, path);
+                        for (int64_t i = 0; i < d.M; ++i) k::bias_activation(d.N, twopass.data() + i * ldc, bias.data(), act);
+                        INFO("path=", std::string(k::kernel_path_name(path)), " bf16=", prec == k::Precision::bf16, " M=", d.M,
+                             " N=", d.N, " threads=", nt);
+                        CHECK(fused == twopass);  // padding columns (7.0) untouched in both
+                        // Against the plain references (fp32: the product within float rounding of K terms).
+                        if (prec == k::Precision::fp32) {
+                            k::gemm_packed_ref(d.M, d.N, d.K, A.data(), d.K, W.data(), d.K, nullptr, false, ref.data(), ldc);
+                            for (int64_t i = 0; i < d.M; ++i) k::bias_activation_ref(d.N, ref.data() + i * ldc, bias.data(), act);
+                            CHECK(max_abs_diff(fused, ref) <= 2e-6 * double(d.K) + 1e-5);
+                        }
+                    }
+        }
 }
 
 TEST_CASE("bias_activation: relu, gelu (erf) and gelu_tanh against the references") {

@@ -7,6 +7,7 @@
 #include "kernels/bf16.hpp"
 #include "kernels/cpu.hpp"
 #include "kernels/gemv.hpp"
+#include "kernels/lane_sum.hpp"
 #include "kernels/layer_norm.hpp"
 #include "kernels/lstm_cell.hpp"
 #include "kernels/packed_gemm.hpp"

@@ -334,8 +334,7 @@ private:
                 kernels::layer_norm_row(D, x1 + r * D, x + r * D, e.norm1.weight, e.norm1.bias, e.norm1.eps, x1 + r * D);
             });
             // x = norm2(x1 + linear2(act(linear1(x1))))
-            kernels::gemm_packed(R, x1, D, e.ff1.w, nullptr, false, ff, Ff_);
-            detail::for_rows(R, 8 * Ff_, [&](int64_t r) { kernels::bias_activation(Ff_, ff + r * Ff_, e.ff1.b, e.act); });
+            kernels::gemm_packed_activation(R, x1, D, e.ff1.w, e.ff1.b, e.act, ff, Ff_);
             kernels::gemm_packed(R, ff, Ff_, e.ff2.w, e.ff2.b, false, x, D);
             detail::for_rows(R, 4 * D, [&](int64_t r) {
                 kernels::layer_norm_row(D, x + r * D, x1 + r * D, e.norm2.weight, e.norm2.bias, e.norm2.eps, x + r * D);
@@ -359,8 +358,7 @@ private:
         kernels::gemm_packed(N, o, D, e.out.w, e.out.b, false, x1, D);
         for (int64_t n = 0; n < N; ++n)
             kernels::layer_norm_row(D, x1 + n * D, x + n * L * D, e.norm1.weight, e.norm1.bias, e.norm1.eps, x1 + n * D);
-        kernels::gemm_packed(N, x1, D, e.ff1.w, nullptr, false, ff, Ff_);
-        for (int64_t n = 0; n < N; ++n) kernels::bias_activation(Ff_, ff + n * Ff_, e.ff1.b, e.act);
+        kernels::gemm_packed_activation(N, x1, D, e.ff1.w, e.ff1.b, e.act, ff, Ff_);
         kernels::gemm_packed(N, ff, Ff_, e.ff2.w, e.ff2.b, false, m, D);
         for (int64_t n = 0; n < N; ++n)
             kernels::layer_norm_row(D, m + n * D, x1 + n * D, e.norm2.weight, e.norm2.bias, e.norm2.eps, m + n * D);

@@ -8,10 +8,13 @@
 //   rstd = 1 / sqrt(var + eps),  xhat = (x - mean) rstd,  out = xhat * weight + bias
 // xhat [C] and rstd (one value) are written when non-null (the training op saves them for backward).
 // out may alias in or residual. Two passes over the row (mean, then variance of the centred values): no
-// cancellation for rows with a large mean.
+// cancellation for rows with a large mean. Both sums are lane sums (lane_sum.hpp): 16 partial sums in a
+// fixed order, not one chain of dependent additions.
 // layer_norm_row_ref is the same formula in double precision, the oracle of tests/test_core_kernels.cpp.
 #include <cmath>
 #include <cstdint>
+
+#include "lane_sum.hpp"
 
 namespace sparsepose::kernels {
 
@@ -19,32 +22,24 @@ template <class T>
 void layer_norm_row(int64_t C, const T* in, const T* residual, const T* weight, const T* bias, T eps, T* out,
                     T* xhat = nullptr, T* rstd = nullptr) {
     const T invC = T(1) / T(C);
-    T m = 0;
     if (residual)
-        for (int64_t j = 0; j < C; ++j) {
-            const T x = in[j] + residual[j];
-            out[j] = x;  // out holds x from here on
-            m += x;
-        }
-    else
-        for (int64_t j = 0; j < C; ++j) {
-            out[j] = in[j];
-            m += in[j];
-        }
-    m *= invC;
-    T v = 0;
-    for (int64_t j = 0; j < C; ++j) v += (out[j] - m) * (out[j] - m);
-    v *= invC;
+        for (int64_t j = 0; j < C; ++j) out[j] = in[j] + residual[j];  // out holds x from here on
+    else if (out != in)
+        for (int64_t j = 0; j < C; ++j) out[j] = in[j];
+    const T m = lane_sum<T>(C, [out](int64_t j) { return out[j]; }) * invC;
+    const T v = lane_sum<T>(C, [out, m](int64_t j) { return (out[j] - m) * (out[j] - m); }) * invC;
     const T s = T(1) / std::sqrt(v + eps);
     if (rstd) *rstd = s;
-    for (int64_t j = 0; j < C; ++j) {
-        const T h = (out[j] - m) * s;
-        if (xhat) xhat[j] = h;
-        T y = h;
-        if (weight) y *= weight[j];
-        if (bias) y += bias[j];
-        out[j] = y;
-    }
+    if (xhat)
+        for (int64_t j = 0; j < C; ++j) xhat[j] = (out[j] - m) * s;
+    if (weight && bias)
+        for (int64_t j = 0; j < C; ++j) out[j] = (out[j] - m) * s * weight[j] + bias[j];
+    else if (weight)
+        for (int64_t j = 0; j < C; ++j) out[j] = (out[j] - m) * s * weight[j];
+    else if (bias)
+        for (int64_t j = 0; j < C; ++j) out[j] = (out[j] - m) * s + bias[j];
+    else
+        for (int64_t j = 0; j < C; ++j) out[j] = (out[j] - m) * s;
 }
 
 template <class T>

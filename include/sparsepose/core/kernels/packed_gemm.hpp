@@ -3,7 +3,9 @@
 //
 // Shapes:  A: [M, K] row-major (lda >= K)     W: [N, K] row-major (PyTorch's weight layout), packed once
 //          bias: [N] or null                  C: [M, N] row-major (ldc >= N)
-//   gemm_packed:  C = A W^T (+ bias) (+ C when accumulate)
+//   gemm_packed:             C = A W^T (+ bias) (+ C when accumulate)
+//   gemm_packed_activation:  C = act(A W^T + bias)   (the bias + activation of each 64-column block done by
+//                            the thread that computed it, in the same chunk)
 //
 // Packed layout (PackedWeights): W cut into PANELS of kPanel = 16 output columns; panel p holds W's rows
 // 16p .. 16p+15, stored k-major, so one k step of a panel is 16 consecutive floats (one 64-byte line):
@@ -39,6 +41,7 @@
 #include "../gemm.hpp"
 #include "../parallel.hpp"
 #include "../thread_pool.hpp"
+#include "activation.hpp"
 #include "bf16.hpp"
 #include "cpu.hpp"
 #include "gemv.hpp"
@@ -181,13 +184,21 @@ inline std::vector<uint32_t>& bf16_pair_buffer() {
 
 // C [M, N] = A [M, K] W^T (+ bias [N]) (+ C when accumulate). W packed by pack_weights. C must not alias A.
 // path: the kernel path (default: kernel_path()). Throws on a shape mismatch, naming the sizes.
-inline void gemm_packed(int64_t M, const float* A, int64_t lda, const PackedWeights& W, const float* bias,
-                        bool accumulate, float* C, int64_t ldc, KernelPath path = kernel_path()) {
+namespace detail {
+
+// gemm_packed, then epilogue(j0, j1) on columns [j0, j1) of all M rows of C, called once per column range
+// by the thread that computed it, right after (the block is still in that core's cache, and the epilogue
+// needs no fork / join of its own). gemm_packed passes a no-op; gemm_packed_activation a bias + activation.
+template <class Epilogue>
+void gemm_packed_then(int64_t M, const float* A, int64_t lda, const PackedWeights& W, const float* bias,
+                      bool accumulate, float* C, int64_t ldc, KernelPath path, Epilogue&& epilogue) {
     if (W.empty()) fail("gemm_packed: the weight was never packed (pack_weights)");
     if (M < 0 || lda < W.K || ldc < W.N || (M > 0 && (A == nullptr || C == nullptr)))
         fail("gemm_packed: A [", M, ", ", W.K, "] (lda ", lda, ") times packed W^T [", W.K, ", ", W.N, "] into C (ldc ",
              ldc, "): bad size, stride or null pointer");
     if (M == 0) return;
+    const int64_t group_columns = kGroupPanels * kPanel;
+    auto group_epilogue = [&](int64_t g) { epilogue(g * group_columns, std::min(W.N, (g + 1) * group_columns)); };
     if (W.precision == Precision::bf16) {
         if (!cpu_supports_bf16() || path != KernelPath::avx512) require_bf16(path, "gemm_packed");
         if (bias && accumulate) {
@@ -209,10 +220,12 @@ inline void gemm_packed(int64_t M, const float* A, int64_t lda, const PackedWeig
                                 : 1;
         if (threads <= 1) {
             detail::packed_groups_bf16(0, groups, M, a2, W, bias, accumulate, C, ldc);
+            epilogue(0, W.N);
             return;
         }
         parallel_chunks(groups, threads, [&](int64_t g) {
             detail::packed_groups_bf16(g, g + 1, M, a2, W, bias, accumulate, C, ldc);
+            group_epilogue(g);
         });
         return;
     }
@@ -220,6 +233,7 @@ inline void gemm_packed(int64_t M, const float* A, int64_t lda, const PackedWeig
         if (path != KernelPath::portable) require_kernel_path(path, "gemm_packed");
         if (M == 1) {  // Eigen's GEMV on maps: allocation-free (gemm's one-row path is not)
             gemv(W.N, W.K, W.source, W.ld, A, bias, accumulate, C);
+            epilogue(0, W.N);
             return;
         }
         if (bias && !accumulate)
@@ -228,6 +242,7 @@ inline void gemm_packed(int64_t M, const float* A, int64_t lda, const PackedWeig
             for (int64_t i = 0; i < M; ++i)
                 for (int64_t j = 0; j < W.N; ++j) C[i * ldc + j] += bias[j];
         gemm<float>(false, true, M, W.N, W.K, 1.0f, A, lda, W.source, W.ld, bias || accumulate ? 1.0f : 0.0f, C, ldc);
+        epilogue(0, W.N);
         return;
     }
     if (bias && accumulate) {  // C += bias first; the microkernels then start from C
@@ -242,11 +257,31 @@ inline void gemm_packed(int64_t M, const float* A, int64_t lda, const PackedWeig
                             : 1;
     if (threads <= 1) {
         detail::packed_groups(path, 0, groups, M, A, lda, W, bias, accumulate, C, ldc);
+        epilogue(0, W.N);
         return;
     }
     // One chunk per 64-column group, claimed by whichever thread is free (core/thread_pool.hpp).
     parallel_chunks(groups, threads, [&](int64_t g) {
         detail::packed_groups(path, g, g + 1, M, A, lda, W, bias, accumulate, C, ldc);
+        group_epilogue(g);
+    });
+}
+
+}  // namespace detail
+
+inline void gemm_packed(int64_t M, const float* A, int64_t lda, const PackedWeights& W, const float* bias,
+                        bool accumulate, float* C, int64_t ldc, KernelPath path = kernel_path()) {
+    detail::gemm_packed_then(M, A, lda, W, bias, accumulate, C, ldc, path, [](int64_t, int64_t) {});
+}
+
+// C = act(A W^T + bias): the feed-forward's first layer. The same values as gemm_packed without the bias,
+// then bias_activation (activation.hpp) on each row, bit for bit: the bias is added by bias_activation, after
+// the product, as that two-pass form does. Each 64-column block gets its bias + activation from the thread
+// that computed it.
+inline void gemm_packed_activation(int64_t M, const float* A, int64_t lda, const PackedWeights& W, const float* bias,
+                                   Activation act, float* C, int64_t ldc, KernelPath path = kernel_path()) {
+    detail::gemm_packed_then(M, A, lda, W, nullptr, false, C, ldc, path, [&](int64_t j0, int64_t j1) {
+        for (int64_t i = 0; i < M; ++i) bias_activation(j1 - j0, C + i * ldc + j0, bias ? bias + j0 : nullptr, act);
     });
 }
 

@@ -15,6 +15,7 @@
 // fixed order, so results do not depend on the thread count.
 #include <cmath>
 
+#include "../kernels/lane_sum.hpp"
 #include "../kernels/layer_norm.hpp"
 #include "../tape.hpp"
 #include "elementwise.hpp"
@@ -64,12 +65,11 @@ Var<T> layer_norm(const Var<T>& x, const Var<T>& weight, const Var<T>& bias, det
                 for (int64_t r = r0; r < r1; ++r) {
                     const T* gr = pg + r * C;
                     const T* hr = ph + r * C;
-                    T sum_d = 0, sum_dh = 0;
-                    for (int64_t j = 0; j < C; ++j) {
-                        const T d = pw ? gr[j] * pw[j] : gr[j];
-                        sum_d += d;
-                        sum_dh += d * hr[j];
-                    }
+                    // d = g * weight (or g); lane sums (kernels/lane_sum.hpp), not one chain of additions
+                    const T sum_d = pw ? kernels::lane_sum<T>(C, [&](int64_t j) { return gr[j] * pw[j]; })
+                                       : kernels::lane_sum<T>(C, [&](int64_t j) { return gr[j]; });
+                    const T sum_dh = pw ? kernels::lane_sum<T>(C, [&](int64_t j) { return gr[j] * pw[j] * hr[j]; })
+                                        : kernels::lane_sum<T>(C, [&](int64_t j) { return gr[j] * hr[j]; });
                     const T md = sum_d * invC, mdh = sum_dh * invC, s = ps[r];
                     T* gxr = gx + r * C;
                     for (int64_t j = 0; j < C; ++j) {
