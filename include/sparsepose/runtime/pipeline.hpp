@@ -15,12 +15,14 @@
 // E = embedding_dim, S = sequence window, H = LSTM hidden, G = 4H, I0 = 54 + E (54 without the embedding)):
 //   per frame, computed ONCE and kept in rings (they do not depend on the window position):
 //     h_in[t]  = W_in X_t + b_in                         [D]       ring of W    (the PE is added after it)
+//     u[t]     = X_t (W_qkv,0 W_in)^T                    [3D]      ring of W    (layer 0's q | k | v less a
+//                                                                  per-position offset: compose_first_qkv)
 //     M*_t     = sparse encoder over the window ending at t  [D]
 //     E_t      = W_e M*_t + b_e                          [E]       (Eq. in Fig. 2)
 //     gx0[t]   = W_ih0 [n(X_t) | E_t]                    [G]       ring of S    (n = Eq. 4-7, per frame only)
 //   per frame, over the window:
 //     tokens   = [latent_token ; h_in[t-W+1 .. t]] + PE[0 .. W]     [L, D]
-//     layers 0 .. nl-2 in full (post-norm): qkv [L, 3D] = tokens W_qkv^T + b; per head P = softmax(Q K^T / sqrt(dh))
+//     layers 0 .. nl-2 in full (post-norm): qkv [L, 3D] = tokens W_qkv^T + b (layer 0: u[f] + offset, no product); per head P = softmax(Q K^T / sqrt(dh))
 //       [L, L], O = P V; out_proj; norm1; FF [L, Ff]; norm2
 //     last layer: only the latent token's row: k, v [L, 2D] of all tokens, q [D] of token 0, attention of one
 //       query, out_proj, norm1, FF and norm2 of one row -> M*_t
@@ -73,13 +75,22 @@ namespace detail {
 // fork/join costs 1-2 us with warm threads, and on a busy machine a second thread may not run at once.
 inline constexpr double kParallelMinWork = double(1 << 17);
 
-// Row passes over n rows: split across threads above kParallelMinWork (each row one chunk of
-// parallel_chunks, core/thread_pool.hpp: by one thread, the same code whichever).
+// A chunk of a row pass holds at least this much work: with one row per chunk, the claims of 488 layer-norm
+// rows (8 streams) on the pool's one shared counter cost more than the rows themselves (2 threads were
+// twice as slow as 1).
+inline constexpr double kRowChunkMinWork = double(1 << 15);
+
+// Row passes over n rows: split across threads above kParallelMinWork, in chunks of consecutive rows of at
+// least kRowChunkMinWork work (chunks of parallel_chunks, core/thread_pool.hpp: each row computed by the
+// same code whichever thread runs it).
 template <class Fn>
 void for_rows(int64_t n, int64_t work_per_row, Fn&& fn) {
     const int nt = num_threads();
     if (nt > 1 && n > 1 && double(n) * double(work_per_row) >= kParallelMinWork) {
-        parallel_chunks(n, nt, fn);
+        const int64_t per = std::max<int64_t>(1, int64_t(kRowChunkMinWork / double(std::max<int64_t>(work_per_row, 1))));
+        parallel_chunks((n + per - 1) / per, nt, [&](int64_t c) {
+            for (int64_t r = c * per, end = std::min(n, r + per); r < end; ++r) fn(r);
+        });
         return;
     }
     for (int64_t r = 0; r < n; ++r) fn(r);
@@ -168,6 +179,7 @@ public:
                 enc_.push_back(std::move(e));
             }
             pe_ = nn::sinusoidal_table<float>(L_, D_);
+            if (nl >= 2) compose_first_qkv(me.input().weights(), me.transformer().layer(0).weights().self_attn);
             hin_ring_ = Tensor<float>(Shape{N_, W_, D_});
             x_ = Tensor<float>(Shape{N_ * L_, D_});
             x1_ = Tensor<float>(Shape{N_ * L_, D_});
@@ -219,6 +231,14 @@ public:
                 if (stepping(n))
                     std::copy(hin_new_.data() + n * D_, hin_new_.data() + (n + 1) * D_,
                               hin_ring_.data() + (n * W_ + frame(n) % W_) * D_);
+            if (composed_) {  // u[t] = X_t (W_qkv W_in)^T: layer 0's q | k | v of this frame's token, less its offset
+                const int64_t D3 = 3 * D_;
+                kernels::gemm_packed(N, sparse_raw, F, qkv0_w_, nullptr, false, qkv0_new_.data(), D3);
+                for (int64_t n = 0; n < N; ++n)
+                    if (stepping(n))
+                        std::copy(qkv0_new_.data() + n * D3, qkv0_new_.data() + (n + 1) * D3,
+                                  qkv0_ring_.data() + (n * W_ + frame(n) % W_) * D3);
+            }
             encode_window();  // -> latent_ (M*_t) [N, D]
             // E_t = W_e M*_t + b_e, into in0[:, 54 ..]
             kernels::gemm_packed(N, latent_.data(), D_, emb_w_.w, emb_w_.b, false, in0 + F, I0_);
@@ -295,6 +315,59 @@ private:
     // The frame index t this step computes for stream n (its frames so far).
     int64_t frame(int64_t n) const { return frames_[static_cast<size_t>(n)]; }
 
+    // Layer 0's q | k | v without its 61-row product. Its input row k + 1 is x = W_in X_f + b_in + PE[k + 1]
+    // (f the frame at that window position) and row 0 is token + PE[0], so, with the matrices multiplied out
+    // once here (in double, then rounded to float):
+    //   qkv0[k + 1] = X_f Wc^T + off[k + 1],  Wc = W_qkv W_in [3D, 54],  off[k + 1] = W_qkv (b_in + PE[k + 1]) + b_qkv
+    //   qkv0[0]     = off[0] = W_qkv (token + PE[0]) + b_qkv
+    // u[f] = X_f Wc^T is computed once per frame (a 54-deep product) and kept in a ring like h_in. The same
+    // values as the product over the window, within float rounding (the sums are grouped differently); in
+    // bf16 this product stays float32. Only when layer 0 is a full layer (2 or more layers).
+    void compose_first_qkv(const nn::LinearWeights<float>& input, const nn::MultiheadAttentionWeights<float>& attn) {
+        const int64_t D = D_, D3 = 3 * D_;
+        const float* wq = attn.in_proj_weight;  // [3D, D]
+        qkv0_source_ = Tensor<float>(Shape{D3, F});
+        qkv0_offset_ = Tensor<float>(Shape{L_, D3});
+        for (int64_t r = 0; r < D3; ++r) {
+            const float* wr = wq + r * D;
+            for (int64_t c = 0; c < F; ++c) {
+                double a = 0;
+                for (int64_t j = 0; j < D; ++j) a += double(wr[j]) * double(input.weight[j * F + c]);
+                qkv0_source_.data()[r * F + c] = float(a);
+            }
+            for (int64_t k = 0; k < L_; ++k) {
+                double a = attn.in_proj_bias ? double(attn.in_proj_bias[r]) : 0.0;
+                for (int64_t j = 0; j < D; ++j) {
+                    const double xk = k == 0 ? double(token_[j]) : (input.bias ? double(input.bias[j]) : 0.0);
+                    a += double(wr[j]) * (xk + double(pe_.data()[k * D + j]));
+                }
+                qkv0_offset_.data()[k * D3 + r] = float(a);
+            }
+        }
+        kernels::pack_weights(qkv0_source_.data(), D3, F, F, qkv0_w_, attn.name + " x " + input.name);
+        qkv0_ring_ = Tensor<float>(Shape{N_, W_, D3});
+        qkv0_new_ = Tensor<float>(Shape{N_, D3});
+        composed_ = true;
+    }
+
+    // qkv [N L, 3D] of layer 0 from the ring of u and the offsets (compose_first_qkv).
+    void first_qkv_from_ring(float* qkv) const {
+        const int64_t L = L_, D3 = 3 * D_;
+        const float* off = qkv0_offset_.data();
+        for (int64_t n = 0; n < N_; ++n) {
+            const int64_t t = frame(n);
+            float* qs = qkv + n * L * D3;
+            std::copy(off, off + D3, qs);
+            for (int64_t k = 0; k < W_; ++k) {
+                const int64_t f = std::max<int64_t>(t - W_ + 1 + k, 0);
+                const float* u = qkv0_ring_.data() + (n * W_ + f % W_) * D3;
+                const float* o = off + (k + 1) * D3;
+                float* row = qs + (k + 1) * D3;
+                for (int64_t j = 0; j < D3; ++j) row[j] = u[j] + o[j];
+            }
+        }
+    }
+
     // The sparse encoder over frames t-W+1 .. t (padded by frame 0) of every stream (t = frame(n)) -> latent_ [N, D].
     void encode_window() {
         const int64_t L = L_, D = D_, D3 = 3 * D_, N = N_, R = N_ * L_;  // R: token rows of all streams
@@ -320,7 +393,10 @@ private:
         for (int64_t l = 0; l + 1 < nl; ++l) {
             const EncLayer& e = enc_[static_cast<size_t>(l)];
             float* qkv = qkv_.data();
-            kernels::gemm_packed(R, x, D, e.qkv, e.b_qkv, false, qkv, D3);
+            if (l == 0 && composed_)
+                first_qkv_from_ring(qkv);
+            else
+                kernels::gemm_packed(R, x, D, e.qkv, e.b_qkv, false, qkv, D3);
             // Self attention of each stream's L tokens, one (stream, head) per task.
             detail::for_rows(N * nh_, 2 * L * L * dh_, [&](int64_t i) {
                 const int64_t n = i / nh_, hd = i % nh_;
@@ -411,6 +487,10 @@ private:
     std::vector<LstmLayer> lstm_;
     Tensor<float> bias_, pe_, hin_ring_, x_, x1_, qkv_, scores_, attn_, ff_, q0_, latent_;
     Tensor<float> in0_, hin_new_, gx0_new_, gx0_ring_, gates_, rec_, y_a_, y_b_, c_, out_;
+    // Layer 0's composed q | k | v (compose_first_qkv): Wc [3D, 54] packed, the offsets [L, 3D], the ring of u.
+    bool composed_ = false;
+    kernels::PackedWeights qkv0_w_;
+    Tensor<float> qkv0_source_, qkv0_offset_, qkv0_ring_, qkv0_new_;
 };
 
 }  // namespace sparsepose::runtime
