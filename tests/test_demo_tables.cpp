@@ -216,6 +216,34 @@ TEST_CASE("demo schedule: 1 job runs the list in order; 2 jobs respect dependenc
     CHECK(calls == std::vector<int>{1, 1, 1, 1});
 }
 
+TEST_CASE("demo schedule: a free thread takes the costliest ready job") {
+    using demo::ScheduledJob;
+    // prior and blocker start at once (2 jobs). blocker keeps the second thread busy until a job after the
+    // prior has started, so that first job is the free thread's own pick among a, long, b (all need the
+    // prior): "long" (cost 12), although it comes later in the list.
+    const std::vector<ScheduledJob> list = {{"prior", {}}, {"blocker", {}}, {"a", {0}}, {"long", {0}, 12.0}, {"b", {0}}};
+    std::mutex m;
+    std::vector<size_t> after_prior;
+    std::atomic<bool> picked{false};
+    demo::run_scheduled(list, 2, [&](size_t i) {
+        if (i == 1) {
+            const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+            while (!picked && std::chrono::steady_clock::now() < until) std::this_thread::yield();
+            return;
+        }
+        if (i >= 2) {
+            std::lock_guard<std::mutex> lock(m);
+            after_prior.push_back(i);
+            picked = true;
+        }
+    });
+    REQUIRE(after_prior.size() == 3);
+    CHECK(after_prior[0] == 3);
+    std::vector<size_t> order;  // 1 job: the list order, whatever the costs
+    demo::run_scheduled(list, 1, [&](size_t i) { order.push_back(i); });
+    CHECK(order == std::vector<size_t>{0, 1, 2, 3, 4});
+}
+
 TEST_CASE("demo schedule: an error stops what has not started and reaches the caller; bad lists are refused") {
     using demo::ScheduledJob;
     const std::vector<ScheduledJob> list = {{"a", {}}, {"b", {0}}, {"c", {1}}};

@@ -192,6 +192,9 @@ struct DemoRequest {
 
 // The demo's With Finetuned Motion Prior row sees every 10th of the other rows' sequence windows.
 inline constexpr int kFinetunedStrideFactor = 10;
+// Its runs' time against any other run's, for the schedule (demo_schedule.hpp): measured 966-1,405 s against
+// 60-130 s for the other runs of `--rows all` on 2 cores (README).
+inline constexpr double kFinetunedRunCost = 12.0;
 
 namespace detail {
 
@@ -339,7 +342,7 @@ inline void run_demo(const DemoRequest& q) {
     std::vector<ScheduledJob> schedule;
     for (size_t i = 0; i < plan.train.size(); ++i) {
         const PlannedTrainRun& s = plan.train[i];
-        ScheduledJob job{s.dir, {}};
+        ScheduledJob job{s.dir, {}, s.config == "finetuned_prior" ? kFinetunedRunCost : 1.0};
         for (const std::string& dep : {s.prior, s.sparse})
             if (!dep.empty()) job.needs.push_back(index_of.at(dep));
         index_of[s.dir] = i;

@@ -2,9 +2,11 @@
 // Runs a list of jobs with dependencies on up to `jobs` threads at once: the demo's training runs, where a
 // seed's sparse encoder needs that seed's prior, but the rows and seeds are otherwise independent.
 //
-// List scheduling: a free thread takes the first job in list order whose dependencies have all finished
-// (the list is in dependency order, so the first job is always ready). jobs = 1 runs the list in order on
-// the calling thread. Each job's result does not depend on which thread ran it or on what ran beside it
+// List scheduling: a free thread takes, among the jobs whose dependencies have all finished, the one with
+// the largest cost (the expected run time, in any unit), the first in list order on ties (the list is in
+// dependency order, so some job is always ready). Long jobs thus start as early as their dependencies allow
+// instead of last (in `--rows all` the With Finetuned Motion Prior runs take 10-20 x any other run).
+// jobs = 1 runs the list in order on the calling thread. Each job's result does not depend on which thread ran it or on what ran beside it
 // (the demo's runs share no state: each has its own tape, generator and files), so the demo's tables are
 // the same bytes at any --jobs.
 //
@@ -26,6 +28,7 @@ namespace sparsepose::demo {
 struct ScheduledJob {
     std::string name;
     std::vector<size_t> needs;  // indices of earlier jobs that must finish first
+    double cost = 1.0;          // expected run time, any unit (see above)
 };
 
 // run(i) runs job i; it is called from up to `jobs` threads at once, never twice for one i.
@@ -56,11 +59,8 @@ inline void run_scheduled(const std::vector<ScheduledJob>& list, int jobs, const
             changed.wait(lock, [&] {
                 if (first_error || started == list.size()) return true;
                 for (size_t i = 0; i < list.size(); ++i)
-                    if (ready(i)) {
-                        pick = i;
-                        return true;
-                    }
-                return false;
+                    if (ready(i) && (pick == list.size() || list[i].cost > list[pick].cost)) pick = i;
+                return pick != list.size();
             });
             if (pick == list.size()) return;  // an error, or every job taken
             state[pick] = State::running;
