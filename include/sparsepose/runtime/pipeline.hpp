@@ -38,8 +38,8 @@
 // pipeline was built (build a new pipeline after changing a model's weights).
 // Precision (kernels/bf16.hpp): fp32 (default) or bf16. With bf16 the products of the sparse encoder's
 // transformer layers (q | k | v, out_proj, linear1, linear2 over the L tokens: about 97 % of the frame's
-// multiply-adds at paper size) keep their weights in bfloat16 and run vdpbf16ps with float32 sums. The rest
-// stays float32, chosen by measurement (docs/tracker.md, "Precision"): the LSTM and the head in bf16 made the
+// multiply-adds at paper size; layer 0's q | k | v is the composed per-frame product u[t], float32) keep
+// their weights in bfloat16 and run vdpbf16ps with float32 sums. The rest stays float32, chosen by measurement (docs/tracker.md, "Precision"): the LSTM and the head in bf16 made the
 // demo model's jitter 36 % higher and its joints 7 x further from fp32 for 0.4 ms of a 13 ms frame; the
 // 1-row input and embedding products (W_in of the raw positions, W_e) cost nothing measurable in fp32.
 // Layer norms, softmax, activations and the LSTM cell are float32 in both. Needs AVX512_BF16 (checked

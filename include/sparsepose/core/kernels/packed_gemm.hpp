@@ -182,8 +182,6 @@ inline std::vector<uint32_t>& bf16_pair_buffer() {
 
 }  // namespace detail
 
-// C [M, N] = A [M, K] W^T (+ bias [N]) (+ C when accumulate). W packed by pack_weights. C must not alias A.
-// path: the kernel path (default: kernel_path()). Throws on a shape mismatch, naming the sizes.
 namespace detail {
 
 // gemm_packed, then epilogue(j0, j1) on columns [j0, j1) of all M rows of C, called once per column range
@@ -269,6 +267,8 @@ void gemm_packed_then(int64_t M, const float* A, int64_t lda, const PackedWeight
 
 }  // namespace detail
 
+// C [M, N] = A [M, K] W^T (+ bias [N]) (+ C when accumulate). W packed by pack_weights. C must not alias A.
+// path: the kernel path (default: kernel_path()). Throws on a shape mismatch, naming the sizes.
 inline void gemm_packed(int64_t M, const float* A, int64_t lda, const PackedWeights& W, const float* bias,
                         bool accumulate, float* C, int64_t ldc, KernelPath path = kernel_path()) {
     detail::gemm_packed_then(M, A, lda, W, bias, accumulate, C, ldc, path, [](int64_t, int64_t) {});
