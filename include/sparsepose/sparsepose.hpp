@@ -179,6 +179,7 @@
 #include "core/kernels/attention.hpp"
 #include "core/kernels/cpu.hpp"
 #include "core/kernels/gemv.hpp"
+#include "core/kernels/lane_sum.hpp"
 #include "core/kernels/layer_norm.hpp"
 #include "core/kernels/lstm_cell.hpp"
 #include "core/kernels/packed_gemm.hpp"

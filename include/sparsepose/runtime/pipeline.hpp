@@ -49,10 +49,13 @@
 // waits for a worker that has not started, and every value is computed by the same serial code whoever
 // runs it, so results do not depend on the thread count.
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <limits>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "../core/error.hpp"
@@ -201,6 +204,7 @@ public:
         y_b_ = Tensor<float>(Shape{N_ * S_, H_});
         c_ = Tensor<float>(Shape{N_, H_});
         out_ = Tensor<float>(Shape{N_, model::kPoseDim});
+        warm_thread_buffers();
     }
 
     // Forget history (of every stream); the next step() is a cold start.
@@ -310,6 +314,29 @@ private:
                  "]");
         kernels::pack_weights(w.weight, out, in, in, dst.w, w.name, precision);
         dst.b = w.bias;
+    }
+
+    // sparsepose::gemm (the attention's products over the window) packs into a buffer of the calling thread,
+    // grown on its first use. A pool worker that happened to run no attention chunk in a stream's first
+    // frames (on a busy machine the caller may run them all) would grow its buffer in the middle of the
+    // stream, an allocation in step(). So every thread runs the window's attention once here: each of the nt
+    // chunks waits (up to 0.2 s) until all nt have started, so they run on nt different threads (best effort
+    // on a machine so busy that a worker does not start within that time).
+    void warm_thread_buffers() {
+        const int nt = num_threads();
+        if (!emb_ || nt < 2 || in_parallel_region()) return;
+        WorkerPool::instance().reset_stall_state();  // else a recent stall would run every chunk on this thread
+        std::atomic<int> started{0};
+        const int64_t L = L_, D3 = 3 * D_;
+        parallel_chunks(nt, nt, [&](int64_t) {
+            started.fetch_add(1);
+            std::vector<float> q(static_cast<size_t>(L * D3), 0.0f), o(static_cast<size_t>(L * D_)),
+                P(static_cast<size_t>(L * L));
+            kernels::attention_head(L, L, dh_, 1.0f, q.data(), D3, q.data() + D_, D3, q.data() + 2 * D_, D3, o.data(), D_,
+                                    P.data());
+            const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(200);
+            while (started.load() < nt && std::chrono::steady_clock::now() < until) std::this_thread::yield();
+        });
     }
 
     // The frame index t this step computes for stream n (its frames so far).
