@@ -380,6 +380,84 @@ TEST_CASE("gemm_packed_activation equals gemm_packed then bias_activation, bit f
         }
 }
 
+TEST_CASE("gemm_packed_activation_beside: the side task runs once, on any thread, and the product is unchanged") {
+    PathGuard guard;
+    const int64_t M = 61, N = 1024, K = 512;  // above the parallel size: the side task is a chunk of the job
+    const std::vector<float> A = random_vector(static_cast<size_t>(M * K), 80);
+    const std::vector<float> W = random_vector(static_cast<size_t>(N * K), 81, -0.1f, 0.1f);
+    const std::vector<float> bias = random_vector(static_cast<size_t>(N), 82);
+    for (k::KernelPath path : supported_paths())
+        for (int nt : {1, 2}) {
+            sparsepose::set_num_threads(nt);
+            const k::PackedWeights P = k::pack_weights(W.data(), N, K, K, "test.weight");
+            std::vector<float> plain(static_cast<size_t>(M * N)), beside = plain;
+            k::gemm_packed_activation(M, A.data(), K, P, bias.data(), k::Activation::gelu, plain.data(), N, path);
+            // The side task: a small product of its own (as the tracker's LSTM steps are), counted.
+            int calls = 0;
+            std::vector<float> side_out(static_cast<size_t>(3 * N)), side_ref = side_out;
+            k::gemm_packed_activation_beside(M, A.data(), K, P, bias.data(), k::Activation::gelu, beside.data(), N,
+                                             [&] {
+                                                 ++calls;
+                                                 k::gemm_packed(3, A.data(), K, P, nullptr, false, side_out.data(), N, path);
+                                             },
+                                             path);
+            k::gemm_packed(3, A.data(), K, P, nullptr, false, side_ref.data(), N, path);
+            INFO("path=", std::string(k::kernel_path_name(path)), " threads=", nt);
+            CHECK(calls == 1);
+            CHECK(beside == plain);       // bit for bit
+            CHECK(side_out == side_ref);  // the side task's own product, as on the calling thread alone
+        }
+}
+
+TEST_CASE("gemm_packed_per_head: every head's q, k, v columns are done when its task runs; C equals gemm_packed") {
+    PathGuard guard;
+    struct Dims {
+        int64_t M, D, heads, K;
+    };
+    // The paper size's q | k | v (D 512, 4 heads of 128), and a small one below the parallel size.
+    const std::vector<Dims> dims = {{61, 512, 4, 512}, {5, 128, 2, 40}};
+    std::vector<k::Precision> precisions = {k::Precision::fp32};
+    if (k::cpu_supports_bf16()) precisions.push_back(k::Precision::bf16);
+    for (k::KernelPath path : supported_paths())
+        for (k::Precision prec : precisions) {
+            if (prec == k::Precision::bf16 && path != k::KernelPath::avx512) continue;
+            for (const Dims& d : dims)
+                for (int nt : {1, 2}) {
+                    sparsepose::set_num_threads(nt);
+                    const int64_t N = 3 * d.D, dh = d.D / d.heads, ldc = N + 5;
+                    const std::vector<float> A = random_vector(static_cast<size_t>(d.M * d.K), 90 + d.M);
+                    const std::vector<float> W = random_vector(static_cast<size_t>(N * d.K), 91, -0.1f, 0.1f);
+                    const std::vector<float> bias = random_vector(static_cast<size_t>(N), 92);
+                    const k::PackedWeights P = k::pack_weights(W.data(), N, d.K, d.K, "test.in_proj_weight", prec);
+                    std::vector<float> expect(static_cast<size_t>(d.M * ldc), 7.0f), C = expect;
+                    k::gemm_packed(d.M, A.data(), d.K, P, bias.data(), false, expect.data(), ldc, path);
+                    std::vector<int> calls(static_cast<size_t>(d.heads), 0), complete(static_cast<size_t>(d.heads), 1);
+                    k::gemm_packed_per_head(d.M, A.data(), d.K, P, bias.data(), C.data(), ldc, 3, d.heads,
+                                            [&](int64_t h) {
+                                                ++calls[static_cast<size_t>(h)];
+                                                for (int64_t part = 0; part < 3; ++part)
+                                                    for (int64_t i = 0; i < d.M; ++i)
+                                                        for (int64_t j = part * d.D + h * dh; j < part * d.D + (h + 1) * dh; ++j)
+                                                            if (C[static_cast<size_t>(i * ldc + j)] != expect[static_cast<size_t>(i * ldc + j)])
+                                                                complete[static_cast<size_t>(h)] = 0;
+                                            },
+                                            path);
+                    INFO("path=", std::string(k::kernel_path_name(path)), " bf16=", prec == k::Precision::bf16, " M=", d.M,
+                         " threads=", nt);
+                    CHECK(calls == std::vector<int>(static_cast<size_t>(d.heads), 1));
+                    CHECK(complete == std::vector<int>(static_cast<size_t>(d.heads), 1));
+                    CHECK(C == expect);  // bit for bit, padding columns (7.0) untouched
+                }
+        }
+    // Heads that are not whole 64-column groups: a clear error naming the sizes.
+    const std::vector<float> W = random_vector(static_cast<size_t>(3 * 40 * 8), 93);
+    const k::PackedWeights P = k::pack_weights(W.data(), 3 * 40, 8, 8, "test.in_proj_weight");
+    std::vector<float> A(8), C(3 * 40);
+    CHECK_THROWS_WITH_AS(k::gemm_packed_per_head(1, A.data(), 8, P, nullptr, C.data(), 3 * 40, 3, 4, [](int64_t) {}),
+                         doctest::Contains("120 weight rows are not 3 parts of 4 heads of a multiple of 64 rows"),
+                         sparsepose::Error);
+}
+
 TEST_CASE("bias_activation: relu, gelu (erf) and gelu_tanh against the references") {
     for (k::Activation a : {k::Activation::relu, k::Activation::gelu, k::Activation::gelu_tanh})
         for (bool with_bias : {false, true}) {
@@ -445,18 +523,32 @@ TEST_CASE("lstm_cell: against lstm_cell_ref (bias, recurrent product, previous c
     }
 }
 
-inline sparsepose::model::Config pipeline_config() {
+// The pipelines below run on two sparse-encoder shapes: heads of 10 columns (the plain q | k | v product,
+// then the attention as its own pass) and heads of 64 (whole column groups: each head's q | k | v and
+// attention in one chunk, gemm_packed_per_head, as at paper size), the second big enough (window 24,
+// feed-forward 1024) for its products to be split across threads, the LSTM's history steps a chunk of
+// the feed-forward's job. 3 sequence layers with 2 full encoder layers: LSTM layers 0 and 1 run their
+// history steps beside the encoder, layer 2 after it.
+inline sparsepose::model::Config pipeline_config(int64_t d_model = 40, int64_t heads = 4, int64_t window = 9,
+                                                 int64_t feedforward = 72) {
     nlohmann::json j = nlohmann::json::parse(R"({
       "format": "sparsepose-config", "version": 1, "name": "kernels", "seed": 5, "window": 9,
       "model": {"prior": {"d_model": 40, "layers": 2, "heads": 4, "feedforward": 72, "activation": "gelu"},
                 "sparse": {"d_model": 40, "layers": 3, "heads": 4, "feedforward": 72, "activation": "gelu"},
-                "embedding_dim": 12, "sequence": {"hidden": 20, "layers": 2}}})");
+                "embedding_dim": 12, "sequence": {"hidden": 20, "layers": 3}}})");
+    for (const char* part : {"prior", "sparse"}) {  // the sparse latent is matched to the prior's
+        j["model"][part]["d_model"] = d_model;
+        j["model"][part]["heads"] = heads;
+        j["model"][part]["feedforward"] = feedforward;
+    }
+    j["window"] = window;
     return sparsepose::model::parse_config(j, "test_core_kernels");
 }
+inline std::vector<sparsepose::model::Config> pipeline_configs() { return {pipeline_config(), pipeline_config(128, 2, 24, 1024)}; }
 
 TEST_CASE("StreamingPipeline on every kernel path equals ReferencePipeline (the training ops) within 1e-5") {
     PathGuard guard;
-    const sparsepose::model::Config cfg = pipeline_config();
+    for (const sparsepose::model::Config& cfg : pipeline_configs()) {
     sparsepose::model::SequenceModel<float> seq(cfg);
     sparsepose::model::SparseMotionEncoder<float> sparse(cfg);
     const sparsepose::runtime::ModelBundle bundle = sparsepose::runtime::borrow_model_bundle(seq, cfg, &sparse, &cfg);
@@ -474,14 +566,16 @@ TEST_CASE("StreamingPipeline on every kernel path equals ReferencePipeline (the 
                 const float* b = ref.step(x.data());
                 for (int64_t j = 0; j < 132; ++j) worst = std::max(worst, std::abs(double(a[j]) - double(b[j])));
             }
-            INFO("path=", std::string(k::kernel_path_name(path)), " threads=", threads);
+            INFO("path=", std::string(k::kernel_path_name(path)), " threads=", threads, " d_model=", cfg.model.sparse.d_model);
             CHECK(worst < 1e-5);
         }
+    }
 }
 
 TEST_CASE("StreamingPipeline in bf16: close to ReferencePipeline, thread-independent, N streams equal single ones") {
     PathGuard guard;
-    const sparsepose::model::Config cfg = pipeline_config();
+    for (const sparsepose::model::Config& cfg : pipeline_configs()) {
+    INFO("d_model=", cfg.model.sparse.d_model);
     sparsepose::model::SequenceModel<float> seq(cfg);
     sparsepose::model::SparseMotionEncoder<float> sparse(cfg);
     const sparsepose::runtime::ModelBundle bundle = sparsepose::runtime::borrow_model_bundle(seq, cfg, &sparse, &cfg);
@@ -527,11 +621,12 @@ TEST_CASE("StreamingPipeline in bf16: close to ReferencePipeline, thread-indepen
     CHECK(worst_ref > 0.0);
     CHECK(worst_multi == 0.0);   // stream 0 of three equals the single stream, bit for bit
     CHECK(out[0] == out[1]);     // 1 and 2 threads: bit for bit
+    }
 }
 
 TEST_CASE("StreamingPipeline with N streams per step equals N single-stream pipelines") {
     PathGuard guard;
-    const sparsepose::model::Config cfg = pipeline_config();
+    for (const sparsepose::model::Config& cfg : pipeline_configs()) {
     sparsepose::model::SequenceModel<float> seq(cfg);
     sparsepose::model::SparseMotionEncoder<float> sparse(cfg);
     const sparsepose::runtime::ModelBundle bundle = sparsepose::runtime::borrow_model_bundle(seq, cfg, &sparse, &cfg);
@@ -549,13 +644,17 @@ TEST_CASE("StreamingPipeline with N streams per step equals N single-stream pipe
             for (int64_t n = 0; n < N; ++n)
                 for (int64_t c = 0; c < 54; ++c)
                     x[static_cast<size_t>(n * 54 + c)] = float(0.4 * std::sin(0.07 * double(t * (c + 1)) + double(n)) + 0.02 * c);
+            if (t == 11) {  // stream 1 starts again (a cold start beside streams in mid-history)
+                many.reset_stream(1);
+                single[1].reset();
+            }
             const float* y = many.step(x.data());
             for (int64_t n = 0; n < N; ++n) {
                 const float* y1 = single[static_cast<size_t>(n)].step(x.data() + n * 54);
                 for (int64_t j = 0; j < 132; ++j) worst = std::max(worst, std::abs(double(y[n * 132 + j]) - double(y1[j])));
             }
         }
-        INFO("path=", std::string(k::kernel_path_name(path)));
+        INFO("path=", std::string(k::kernel_path_name(path)), " d_model=", cfg.model.sparse.d_model);
         // The AVX paths compute every row with the same microkernel whatever the row count: bit-identical.
         // The portable path is Eigen's GEMM, whose blocking depends on M: float rounding only.
         if (path == k::KernelPath::portable)
@@ -563,6 +662,11 @@ TEST_CASE("StreamingPipeline with N streams per step equals N single-stream pipe
         else
             CHECK(worst == 0.0);
     }
+    }
+    const sparsepose::model::Config cfg = pipeline_config();
+    sparsepose::model::SequenceModel<float> seq(cfg);
+    sparsepose::model::SparseMotionEncoder<float> sparse(cfg);
+    const sparsepose::runtime::ModelBundle bundle = sparsepose::runtime::borrow_model_bundle(seq, cfg, &sparse, &cfg);
     CHECK_THROWS_WITH_AS(sparsepose::runtime::StreamingPipeline(bundle, 0), doctest::Contains("streams must be in 1 .. 4096"),
                          sparsepose::Error);
 }

@@ -28,7 +28,10 @@
 //       query, out_proj, norm1, FF and norm2 of one row -> M*_t
 //     LSTM layer 0: S steps from zero state over gx0 of frames t-S+1 .. t (+ b_ih + b_hh + W_hh h_{k-1});
 //     layers l > 0: G_l [S, G] = Y_{l-1} W_ih_l^T, then the recurrence; only the last step's h reaches the head:
-//     out [132] = W_head h_{S-1} + b_head (raw 6D)
+//     out [132] = W_head h_{S-1} + b_head (raw 6D). Steps 0 .. S-2 (the "history") read only frames before t,
+//     so they run beside the encoder's feed-forward products (layer l's history as a side task of encoder
+//     layer l's linear1: at 2 threads on the other thread, no fork / join of its own); step S-1 of each
+//     layer runs after gx0[t].
 // Everything runs on buffers allocated in the constructor, through the kernel library (core/kernels/: the
 // same layer norm, softmax, activation, attention and LSTM cell as the training ops), no tape, no Var, no
 // Tensor allocation in step(). Weights: read through the layers' typed weights views (nn::LinearWeights,
@@ -181,6 +184,9 @@ public:
                 e.act = kernels_activation(w.activation);
                 enc_.push_back(std::move(e));
             }
+            // Each head's q | k | v product and attention in one chunk (gemm_packed_per_head) where the head
+            // is whole column groups of the product (dh a multiple of 64: the paper size's 128).
+            heads_fused_ = dh_ % (kernels::kGroupPanels * kernels::kPanel) == 0;
             pe_ = nn::sinusoidal_table<float>(L_, D_);
             if (nl >= 2) compose_first_qkv(me.input().weights(), me.transformer().layer(0).weights().self_attn);
             hin_ring_ = Tensor<float>(Shape{N_, W_, D_});
@@ -200,9 +206,8 @@ public:
         gx0_ring_ = Tensor<float>(Shape{N_, S_, G_});
         gates_ = Tensor<float>(Shape{N_ * S_, G_});
         rec_ = Tensor<float>(Shape{N_, G_});
-        y_a_ = Tensor<float>(Shape{N_ * S_, H_});
-        y_b_ = Tensor<float>(Shape{N_ * S_, H_});
-        c_ = Tensor<float>(Shape{N_, H_});
+        y_ = Tensor<float>(Shape{nls_ * N_ * S_, H_});
+        c_ = Tensor<float>(Shape{nls_ * N_, H_});
         out_ = Tensor<float>(Shape{N_, model::kPoseDim});
         warm_thread_buffers();
     }
@@ -228,6 +233,11 @@ public:
         auto stepping = [active](int64_t n) { return active == nullptr || active[n] != 0; };
         float* in0 = in0_.data();
         for (int64_t n = 0; n < N; ++n) std::copy(sparse_raw + n * F, sparse_raw + (n + 1) * F, in0 + n * I0_);
+        // The LSTM's history steps (frames t-S+1 .. t-1) read only the rings, filled by earlier steps, unless a
+        // stream is at its first frame (its window is frame 0, this one, repeated): then they run after it.
+        history_early_ = emb_ && S_ >= 2 && enc_.size() >= 2;
+        for (int64_t n = 0; n < N; ++n)
+            if (stepping(n) && frame(n) == 0) history_early_ = false;
         if (emb_) {
             // h_in[t] = W_in X_t + b_in (raw signals), into each stepping stream's ring at its own frame t
             kernels::gemm_packed(N, sparse_raw, F, in_.w, in_.b, false, hin_new_.data(), D_);
@@ -377,20 +387,24 @@ private:
         composed_ = true;
     }
 
-    // qkv [N L, 3D] of layer 0 from the ring of u and the offsets (compose_first_qkv).
-    void first_qkv_from_ring(float* qkv) const {
+    // Head hd's q, k and v columns of layer 0's qkv [N L, 3D] from the ring of u and the offsets
+    // (compose_first_qkv).
+    void first_qkv_from_ring(float* qkv, int64_t hd) const {
         const int64_t L = L_, D3 = 3 * D_;
         const float* off = qkv0_offset_.data();
         for (int64_t n = 0; n < N_; ++n) {
             const int64_t t = frame(n);
             float* qs = qkv + n * L * D3;
-            std::copy(off, off + D3, qs);
-            for (int64_t k = 0; k < W_; ++k) {
-                const int64_t f = std::max<int64_t>(t - W_ + 1 + k, 0);
-                const float* u = qkv0_ring_.data() + (n * W_ + f % W_) * D3;
-                const float* o = off + (k + 1) * D3;
-                float* row = qs + (k + 1) * D3;
-                for (int64_t j = 0; j < D3; ++j) row[j] = u[j] + o[j];
+            for (int64_t part = 0; part < 3; ++part) {
+                const int64_t j0 = part * D_ + hd * dh_, j1 = j0 + dh_;
+                std::copy(off + j0, off + j1, qs + j0);
+                for (int64_t k = 0; k < W_; ++k) {
+                    const int64_t f = std::max<int64_t>(t - W_ + 1 + k, 0);
+                    const float* u = qkv0_ring_.data() + (n * W_ + f % W_) * D3;
+                    const float* o = off + (k + 1) * D3;
+                    float* row = qs + (k + 1) * D3;
+                    for (int64_t j = j0; j < j1; ++j) row[j] = u[j] + o[j];
+                }
             }
         }
     }
@@ -420,24 +434,45 @@ private:
         for (int64_t l = 0; l + 1 < nl; ++l) {
             const EncLayer& e = enc_[static_cast<size_t>(l)];
             float* qkv = qkv_.data();
-            if (l == 0 && composed_)
-                first_qkv_from_ring(qkv);
-            else
-                kernels::gemm_packed(R, x, D, e.qkv, e.b_qkv, false, qkv, D3);
-            // Self attention of each stream's L tokens, one (stream, head) per task.
-            detail::for_rows(N * nh_, 2 * L * L * dh_, [&](int64_t i) {
-                const int64_t n = i / nh_, hd = i % nh_;
+            // Self attention of stream n's L tokens in head hd.
+            auto attend = [&](int64_t n, int64_t hd) {
                 const float* qs = qkv + n * L * D3 + hd * dh_;
                 kernels::attention_head(L, L, dh_, scale, qs, D3, qs + D, D3, qs + 2 * D, D3, attn + n * L * D + hd * dh_, D,
-                                        scores_.data() + i * L * L);
-            });
+                                        scores_.data() + (n * nh_ + hd) * L * L);
+            };
+            if (heads_fused_) {
+                // One chunk per head: its q | k | v columns (layer 0: from the ring), then its attention, on one
+                // thread (kernels::gemm_packed_per_head).
+                auto per_head = [&](int64_t hd) {
+                    for (int64_t n = 0; n < N; ++n) attend(n, hd);
+                };
+                if (l == 0 && composed_)
+                    detail::for_rows(nh_, N * L * (3 + 2 * L) * dh_, [&](int64_t hd) {
+                        first_qkv_from_ring(qkv, hd);
+                        per_head(hd);
+                    });
+                else
+                    kernels::gemm_packed_per_head(R, x, D, e.qkv, e.b_qkv, qkv, D3, 3, nh_, per_head);
+            } else {
+                if (l == 0 && composed_)
+                    for (int64_t hd = 0; hd < nh_; ++hd) first_qkv_from_ring(qkv, hd);
+                else
+                    kernels::gemm_packed(R, x, D, e.qkv, e.b_qkv, false, qkv, D3);
+                // one (stream, head) per task
+                detail::for_rows(N * nh_, 2 * L * L * dh_, [&](int64_t i) { attend(i / nh_, i % nh_); });
+            }
             // x1 = norm1(x + out_proj(attn))
             kernels::gemm_packed(R, attn, D, e.out.w, e.out.b, false, x1, D);
             detail::for_rows(R, 4 * D, [&](int64_t r) {
                 kernels::layer_norm_row(D, x1 + r * D, x + r * D, e.norm1.weight, e.norm1.bias, e.norm1.eps, x1 + r * D);
             });
             // x = norm2(x1 + linear2(act(linear1(x1))))
-            kernels::gemm_packed_activation(R, x1, D, e.ff1.w, e.ff1.b, e.act, ff, Ff_);
+            // (beside it, on another thread when there is one: LSTM layer l's history steps, run_lstm)
+            if (history_early_ && l < nls_)
+                kernels::gemm_packed_activation_beside(R, x1, D, e.ff1.w, e.ff1.b, e.act, ff, Ff_,
+                                                       [this, l] { lstm_history(l); });
+            else
+                kernels::gemm_packed_activation(R, x1, D, e.ff1.w, e.ff1.b, e.act, ff, Ff_);
             kernels::gemm_packed(R, ff, Ff_, e.ff2.w, e.ff2.b, false, x, D);
             detail::for_rows(R, 4 * D, [&](int64_t r) {
                 kernels::layer_norm_row(D, x + r * D, x1 + r * D, e.norm2.weight, e.norm2.bias, e.norm2.eps, x + r * D);
@@ -467,38 +502,74 @@ private:
             kernels::layer_norm_row(D, m + n * D, x1 + n * D, e.norm2.weight, e.norm2.bias, e.norm2.eps, m + n * D);
     }
 
-    // The LSTM stack over the S frames ending at t = frame(n) (zero state) of every stream, then the head -> out_ [N, 132].
+    // The LSTM stack over the S frames ending at t = frame(n) (zero state) of every stream, then the head -> out_
+    // [N, 132]. Steps 0 .. S-2 of each layer (frames t-S+1 .. t-1: lstm_history) need nothing of this frame, so
+    // past a stream's first frame they run early, beside the encoder's feed-forward products (layer l's beside
+    // encoder layer l's linear1: encode_window; at 2 threads on the other thread); the rest run here. Then
+    // step S-1 of every layer (lstm_last_step). Each value is computed by the same code either way.
     void run_lstm() {
-        const int64_t S = S_, H = H_, G = G_, N = N_;
+        const int64_t early = history_early_ ? std::min<int64_t>(nls_, int64_t(enc_.size()) - 1) : 0;
+        for (int64_t l = early; l < nls_; ++l) lstm_history(l);
+        lstm_last_step();
+    }
+
+    // Layer l's steps 0 .. S-2 from zero state, every stream: y_l rows 0 .. S-2 and c_l after step S-2.
+    // Layer 0's gates come from the ring of gx0; layer l > 0's are y_{l-1} W_ih^T (rows 0 .. S-2 of each stream).
+    void lstm_history(int64_t l) {
+        const int64_t S = S_, H = H_, G = G_, N = N_, steps = S_ - 1;
+        if (steps < 1) return;
+        const LstmLayer& w = lstm_[static_cast<size_t>(l)];
         float* gates = gates_.data();  // [N, S, G]
-        float* y_in = y_a_.data();     // [N, S, H]
-        float* y_out = y_b_.data();
+        float* y = y_.data() + l * N * S * H;  // [N, S, H]
+        float* c = c_.data() + l * N * H;      // [N, H]
+        for (int64_t n = 0; n < N; ++n) {
+            if (l == 0) {
+                const int64_t t = frame(n);
+                for (int64_t k = 0; k < steps; ++k) {
+                    const float* src = gx0_ring_.data() + (n * S + std::max<int64_t>(t - S + 1 + k, 0) % S) * G;
+                    std::copy(src, src + G, gates + (n * S + k) * G);
+                }
+            } else {
+                const float* y_prev = y_.data() + (l - 1) * N * S * H;
+                kernels::gemm_packed(steps, y_prev + n * S * H, H, w.w_ih, nullptr, false, gates + n * S * G, G);
+            }
+        }
+        const float* bias = bias_.data() + l * G;
+        for (int64_t k = 0; k < steps; ++k) {
+            // rec [N, G] = h_{k-1} W_hh^T of every stream (rows at stride S H)
+            if (k > 0) kernels::gemm_packed(N, y + (k - 1) * H, S * H, w.w_hh, nullptr, false, rec_.data(), G);
+            for (int64_t n = 0; n < N; ++n)
+                kernels::lstm_cell<float>(H, H, gates + (n * S + k) * G, bias, k > 0 ? rec_.data() + n * G : nullptr, H,
+                                          k > 0 ? c + n * H : nullptr, c + n * H, y + (n * S + k) * H);
+        }
+    }
+
+    // Step S-1 (this frame) of every layer, after lstm_history of all layers; then the head on the last
+    // layer's output.
+    void lstm_last_step() {
+        const int64_t S = S_, H = H_, G = G_, N = N_, k = S_ - 1;
+        float* gates = gates_.data();
         for (int64_t l = 0; l < nls_; ++l) {
             const LstmLayer& w = lstm_[static_cast<size_t>(l)];
+            float* y = y_.data() + l * N * S * H;
+            float* c = c_.data() + l * N * H;
             if (l == 0) {
-                for (int64_t n = 0; n < N; ++n)
-                    for (int64_t k = 0; k < S; ++k) {
-                        const int64_t t = frame(n);
-                        const float* src = gx0_ring_.data() + (n * S + std::max<int64_t>(t - S + 1 + k, 0) % S) * G;
-                        std::copy(src, src + G, gates + (n * S + k) * G);
-                    }
-            } else {
-                kernels::gemm_packed(N * S, y_in, H, w.w_ih, nullptr, false, gates, G);
-            }
-            const float* bias = bias_.data() + l * G;
-            for (int64_t k = 0; k < S; ++k) {
-                // rec [N, G] = h_{k-1} W_hh^T of every stream (rows at stride S H)
-                if (k > 0) kernels::gemm_packed(N, y_out + (k - 1) * H, S * H, w.w_hh, nullptr, false, rec_.data(), G);
                 for (int64_t n = 0; n < N; ++n) {
-                    float* c = c_.data() + n * H;
-                    kernels::lstm_cell<float>(H, H, gates + (n * S + k) * G, bias, k > 0 ? rec_.data() + n * G : nullptr, H,
-                                              k > 0 ? c : nullptr, c, y_out + (n * S + k) * H);
+                    const float* src = gx0_ring_.data() + (n * S + frame(n) % S) * G;
+                    std::copy(src, src + G, gates + (n * S + k) * G);
                 }
+            } else {
+                const float* y_prev = y_.data() + (l - 1) * N * S * H;
+                kernels::gemm_packed(N, y_prev + k * H, S * H, w.w_ih, nullptr, false, gates + k * G, S * G);
             }
-            std::swap(y_in, y_out);
+            if (k > 0) kernels::gemm_packed(N, y + (k - 1) * H, S * H, w.w_hh, nullptr, false, rec_.data(), G);
+            for (int64_t n = 0; n < N; ++n)
+                kernels::lstm_cell<float>(H, H, gates + (n * S + k) * G, bias_.data() + l * G,
+                                          k > 0 ? rec_.data() + n * G : nullptr, H, k > 0 ? c + n * H : nullptr,
+                                          c + n * H, y + (n * S + k) * H);
         }
-        // y_in: the last layer's outputs [N, S, H]; the head reads each stream's last step.
-        kernels::gemm_packed(N, y_in + (S - 1) * H, S * H, head_.w, head_.b, false, out_.data(), model::kPoseDim);
+        const float* y_last = y_.data() + (nls_ - 1) * N * S * H;
+        kernels::gemm_packed(N, y_last + k * H, S * H, head_.w, head_.b, false, out_.data(), model::kPoseDim);
     }
 
     ModelBundle bundle_;
@@ -513,7 +584,10 @@ private:
     std::vector<EncLayer> enc_;
     std::vector<LstmLayer> lstm_;
     Tensor<float> bias_, pe_, hin_ring_, x_, x1_, qkv_, scores_, attn_, ff_, q0_, latent_;
-    Tensor<float> in0_, hin_new_, gx0_new_, gx0_ring_, gates_, rec_, y_a_, y_b_, c_, out_;
+    Tensor<float> in0_, hin_new_, gx0_new_, gx0_ring_, gates_, rec_, y_, c_, out_;
+    // This step runs the LSTM's history steps beside the encoder (run_lstm, encode_window).
+    bool history_early_ = false;
+    bool heads_fused_ = false;  // full layers: q | k | v and attention per head (encode_window)
     // Layer 0's composed q | k | v (compose_first_qkv): Wc [3D, 54] packed, the offsets [L, 3D], the ring of u.
     bool composed_ = false;
     kernels::PackedWeights qkv0_w_;

@@ -5,7 +5,9 @@
 //          bias: [N] or null                  C: [M, N] row-major (ldc >= N)
 //   gemm_packed:             C = A W^T (+ bias) (+ C when accumulate)
 //   gemm_packed_activation:  C = act(A W^T + bias)   (the bias + activation of each 64-column block done by
-//                            the thread that computed it, in the same chunk)
+//                            the thread that computed it, in the same chunk; _beside: with a side task)
+//   gemm_packed_per_head:    C = A W^T + bias, W the q | k | v of attention heads: one chunk per head, with
+//                            the head's own work (its attention) after it, on the same thread
 //
 // Packed layout (PackedWeights): W cut into PANELS of kPanel = 16 output columns; panel p holds W's rows
 // 16p .. 16p+15, stored k-major, so one k step of a panel is 16 consecutive floats (one 64-byte line):
@@ -35,6 +37,7 @@
 #include <cstdint>
 #include <cstring>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "../error.hpp"
@@ -187,14 +190,25 @@ namespace detail {
 // gemm_packed, then epilogue(j0, j1) on columns [j0, j1) of all M rows of C, called once per column range
 // by the thread that computed it, right after (the block is still in that core's cache, and the epilogue
 // needs no fork / join of its own). gemm_packed passes a no-op; gemm_packed_activation a bias + activation.
-template <class Epilogue>
+// side(): work independent of the product, run once as one more chunk of the product's job (chunk 0, the
+// first claimed), so with 2 threads one thread runs it while the other computes column groups; without
+// threads it runs first. It must not run bf16 products (the caller's bf16 pair buffer holds this product's
+// A). NoSide: none.
+struct NoSide {
+    void operator()() const {}
+};
+template <class Epilogue, class Side = NoSide>
 void gemm_packed_then(int64_t M, const float* A, int64_t lda, const PackedWeights& W, const float* bias,
-                      bool accumulate, float* C, int64_t ldc, KernelPath path, Epilogue&& epilogue) {
+                      bool accumulate, float* C, int64_t ldc, KernelPath path, Epilogue&& epilogue,
+                      Side&& side = Side()) {
     if (W.empty()) fail("gemm_packed: the weight was never packed (pack_weights)");
     if (M < 0 || lda < W.K || ldc < W.N || (M > 0 && (A == nullptr || C == nullptr)))
         fail("gemm_packed: A [", M, ", ", W.K, "] (lda ", lda, ") times packed W^T [", W.K, ", ", W.N, "] into C (ldc ",
              ldc, "): bad size, stride or null pointer");
-    if (M == 0) return;
+    if (M == 0) {
+        side();
+        return;
+    }
     const int64_t group_columns = kGroupPanels * kPanel;
     auto group_epilogue = [&](int64_t g) { epilogue(g * group_columns, std::min(W.N, (g + 1) * group_columns)); };
     if (W.precision == Precision::bf16) {
@@ -217,11 +231,15 @@ void gemm_packed_then(int64_t M, const float* A, int64_t lda, const PackedWeight
                                 ? int(std::min<int64_t>(num_threads(), groups))
                                 : 1;
         if (threads <= 1) {
+            side();
             detail::packed_groups_bf16(0, groups, M, a2, W, bias, accumulate, C, ldc);
             epilogue(0, W.N);
             return;
         }
-        parallel_chunks(groups, threads, [&](int64_t g) {
+        constexpr int64_t sides = std::is_same<std::decay_t<Side>, NoSide>::value ? 0 : 1;
+        parallel_chunks(groups + sides, threads, [&](int64_t chunk) {
+            if (chunk < sides) return side();
+            const int64_t g = chunk - sides;
             detail::packed_groups_bf16(g, g + 1, M, a2, W, bias, accumulate, C, ldc);
             group_epilogue(g);
         });
@@ -229,6 +247,7 @@ void gemm_packed_then(int64_t M, const float* A, int64_t lda, const PackedWeight
     }
     if (path == KernelPath::portable || !cpu_supports(path)) {
         if (path != KernelPath::portable) require_kernel_path(path, "gemm_packed");
+        side();
         if (M == 1) {  // Eigen's GEMV on maps: allocation-free (gemm's one-row path is not)
             gemv(W.N, W.K, W.source, W.ld, A, bias, accumulate, C);
             epilogue(0, W.N);
@@ -254,12 +273,17 @@ void gemm_packed_then(int64_t M, const float* A, int64_t lda, const PackedWeight
                             ? int(std::min<int64_t>(num_threads(), groups))
                             : 1;
     if (threads <= 1) {
+        side();
         detail::packed_groups(path, 0, groups, M, A, lda, W, bias, accumulate, C, ldc);
         epilogue(0, W.N);
         return;
     }
-    // One chunk per 64-column group, claimed by whichever thread is free (core/thread_pool.hpp).
-    parallel_chunks(groups, threads, [&](int64_t g) {
+    // One chunk per 64-column group (after the side task's chunk, if any), claimed by whichever thread is
+    // free (core/thread_pool.hpp).
+    constexpr int64_t sides = std::is_same<std::decay_t<Side>, NoSide>::value ? 0 : 1;
+    parallel_chunks(groups + sides, threads, [&](int64_t chunk) {
+        if (chunk < sides) return side();
+        const int64_t g = chunk - sides;
         detail::packed_groups(path, g, g + 1, M, A, lda, W, bias, accumulate, C, ldc);
         group_epilogue(g);
     });
@@ -283,6 +307,86 @@ inline void gemm_packed_activation(int64_t M, const float* A, int64_t lda, const
     detail::gemm_packed_then(M, A, lda, W, nullptr, false, C, ldc, path, [&](int64_t j0, int64_t j1) {
         for (int64_t i = 0; i < M; ++i) bias_activation(j1 - j0, C + i * ldc + j0, bias ? bias + j0 : nullptr, act);
     });
+}
+
+// gemm_packed_activation with a side task: side() (work that neither reads nor writes A or C) runs once, as
+// one more chunk of the product's job, the first one claimed. With 2 threads one thread runs it while the
+// other computes column groups, and then joins them: serial work overlapped with a product at no fork / join
+// of its own (the tracker runs its LSTM's history steps beside the encoder's feed-forward this way,
+// runtime/pipeline.hpp). Without threads (or below the parallel size) side() runs first. C is the same, bit
+// for bit, as gemm_packed_activation's. side must not throw nor run bf16 products; inside a chunk, its
+// products run on its thread alone.
+template <class Side>
+void gemm_packed_activation_beside(int64_t M, const float* A, int64_t lda, const PackedWeights& W, const float* bias,
+                                   Activation act, float* C, int64_t ldc, Side&& side,
+                                   KernelPath path = kernel_path()) {
+    detail::gemm_packed_then(
+        M, A, lda, W, nullptr, false, C, ldc, path,
+        [&](int64_t j0, int64_t j1) {
+            for (int64_t i = 0; i < M; ++i) bias_activation(j1 - j0, C + i * ldc + j0, bias ? bias + j0 : nullptr, act);
+        },
+        side);
+}
+
+// The q | k | v projection of multi-head attention, one head per chunk, with the head's own work after it:
+//   W [parts D, K]: `parts` blocks of D rows (q, k, v), each `heads` runs of dh = D / heads rows
+//   C [M, parts D] = A W^T + bias; chunk h computes C's columns p D + h dh .. p D + (h + 1) dh - 1 of every
+//   part p (head h's q, k and v), then calls per_head(h) on the same thread, while they are in its cache.
+// So a head's attention runs where its q, k and v were computed, with no fork / join of its own (at 2
+// threads the column split of a plain product left each head's k and v half on the other core). Needs dh a
+// multiple of 64 (the microkernels' column groups): a clear error otherwise. C's values are the same, bit
+// for bit, as gemm_packed's. The portable path runs gemm_packed, then per_head for every head.
+template <class PerHead>
+void gemm_packed_per_head(int64_t M, const float* A, int64_t lda, const PackedWeights& W, const float* bias, float* C,
+                          int64_t ldc, int64_t parts, int64_t heads, PerHead&& per_head,
+                          KernelPath path = kernel_path()) {
+    if (W.empty()) fail("gemm_packed_per_head: the weight was never packed (pack_weights)");
+    const int64_t group_columns = kGroupPanels * kPanel;
+    const int64_t D = parts > 0 ? W.N / parts : 0, dh = heads > 0 ? D / heads : 0;
+    if (parts < 1 || heads < 1 || dh < 1 || parts * heads * dh != W.N || dh % group_columns != 0)
+        fail("gemm_packed_per_head: ", W.N, " weight rows are not ", parts, " parts of ", heads,
+             " heads of a multiple of ", group_columns, " rows");
+    if (M < 0 || lda < W.K || ldc < W.N || (M > 0 && (A == nullptr || C == nullptr)))
+        fail("gemm_packed_per_head: A [", M, ", ", W.K, "] (lda ", lda, ") times packed W^T [", W.K, ", ", W.N,
+             "] into C (ldc ", ldc, "): bad size, stride or null pointer");
+    if (M == 0) return;
+    const bool bf16 = W.precision == Precision::bf16;
+    if (!bf16 && (path == KernelPath::portable || !cpu_supports(path))) {
+        gemm_packed(M, A, lda, W, bias, false, C, ldc, path);
+        for (int64_t h = 0; h < heads; ++h) per_head(h);
+        return;
+    }
+    const uint32_t* a2 = nullptr;
+    if (bf16) {
+        if (!cpu_supports_bf16() || path != KernelPath::avx512) require_bf16(path, "gemm_packed_per_head");
+        std::vector<uint32_t>& buffer = detail::bf16_pair_buffer();
+        const size_t need = size_t(M * W.pair_count());
+        if (buffer.size() < need) buffer.resize(need);
+#if SPARSEPOSE_X86_KERNELS
+        detail::rows_to_bf16_pairs(M, W.K, A, lda, buffer.data());
+#endif
+        a2 = buffer.data();
+    }
+    const int64_t head_groups = dh / group_columns, part_groups = D / group_columns;
+    auto head_chunk = [&](int64_t h) {
+        for (int64_t p = 0; p < parts; ++p) {
+            const int64_t g0 = p * part_groups + h * head_groups;
+            if (bf16)
+                detail::packed_groups_bf16(g0, g0 + head_groups, M, a2, W, bias, false, C, ldc);
+            else
+                detail::packed_groups(path, g0, g0 + head_groups, M, A, lda, W, bias, false, C, ldc);
+        }
+        per_head(h);
+    };
+    const double work = double(M) * double(W.N) * double(W.K);
+    const int threads = work >= (bf16 ? 2 : 1) * kPackedParallelMinWork && heads > 1 && !in_parallel_region()
+                            ? int(std::min<int64_t>(num_threads(), heads))
+                            : 1;
+    if (threads <= 1) {
+        for (int64_t h = 0; h < heads; ++h) head_chunk(h);
+        return;
+    }
+    parallel_chunks(heads, threads, head_chunk);
 }
 
 }  // namespace sparsepose::kernels
