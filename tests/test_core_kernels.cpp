@@ -20,6 +20,7 @@
 #include <sparsepose/runtime/pipeline.hpp>
 #include <sparsepose/runtime/reference_pipeline.hpp>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace test_core_kernels {
@@ -380,7 +381,7 @@ TEST_CASE("gemm_packed_activation equals gemm_packed then bias_activation, bit f
         }
 }
 
-TEST_CASE("gemm_packed_activation_beside: the side task runs once, on any thread, and the product is unchanged") {
+TEST_CASE("gemm_packed_activation_beside: the side task runs once, on the calling thread; the product is unchanged") {
     PathGuard guard;
     const int64_t M = 61, N = 1024, K = 512;  // above the parallel size: the side task is a chunk of the job
     const std::vector<float> A = random_vector(static_cast<size_t>(M * K), 80);
@@ -394,16 +395,20 @@ TEST_CASE("gemm_packed_activation_beside: the side task runs once, on any thread
             k::gemm_packed_activation(M, A.data(), K, P, bias.data(), k::Activation::gelu, plain.data(), N, path);
             // The side task: a small product of its own (as the tracker's LSTM steps are), counted.
             int calls = 0;
+            bool on_caller = true;
+            const std::thread::id caller = std::this_thread::get_id();
             std::vector<float> side_out(static_cast<size_t>(3 * N)), side_ref = side_out;
             k::gemm_packed_activation_beside(M, A.data(), K, P, bias.data(), k::Activation::gelu, beside.data(), N,
                                              [&] {
                                                  ++calls;
+                                                 on_caller = on_caller && std::this_thread::get_id() == caller;
                                                  k::gemm_packed(3, A.data(), K, P, nullptr, false, side_out.data(), N, path);
                                              },
                                              path);
             k::gemm_packed(3, A.data(), K, P, nullptr, false, side_ref.data(), N, path);
             INFO("path=", std::string(k::kernel_path_name(path)), " threads=", nt);
             CHECK(calls == 1);
+            CHECK(on_caller);             // a worker never holds it
             CHECK(beside == plain);       // bit for bit
             CHECK(side_out == side_ref);  // the side task's own product, as on the calling thread alone
         }

@@ -72,3 +72,40 @@ TEST_CASE("WorkerPool: after a stall (a worker late inside its chunk) the next j
     CHECK(pool.stats().solo_jobs == before.solo_jobs + WorkerPool::kSoloJobsMin);
     pool.reset_stall_state();
 }
+
+TEST_CASE("WorkerPool: a caller task runs once, on the calling thread, while the worker starts on the chunks") {
+    WorkerPool& pool = WorkerPool::instance();
+    pool.reset_stall_state();
+    const std::thread::id caller = std::this_thread::get_id();
+    bool overlapped = false;
+    for (int attempt = 0; attempt < 100 && !overlapped; ++attempt) {
+        std::vector<std::atomic<int>> runs(8);
+        for (auto& r : runs) r.store(0);
+        std::atomic<int> on_worker{0};
+        int calls = 0;
+        bool on_caller = true;
+        pool.run(
+            8, 2,
+            [&](int64_t i) {
+                runs[static_cast<size_t>(i)].fetch_add(1);
+                if (std::this_thread::get_id() != caller) on_worker.fetch_add(1);
+            },
+            [&] {
+                ++calls;
+                on_caller = on_caller && std::this_thread::get_id() == caller;
+                // The worker claims chunks while the caller is busy here (wait up to 20 ms for one).
+                const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(20);
+                while (on_worker.load() == 0 && std::chrono::steady_clock::now() < until) std::this_thread::yield();
+                overlapped = on_worker.load() > 0;
+            });
+        CHECK(calls == 1);
+        CHECK(on_caller);
+        for (auto& r : runs) CHECK(r.load() == 1);
+    }
+    CHECK(overlapped);
+    // Serially (one thread): the caller task first, then the chunks in order.
+    std::vector<int> order;
+    parallel_chunks_beside(3, 1, [&] { order.push_back(-1); }, [&](int64_t i) { order.push_back(int(i)); });
+    CHECK(order == std::vector<int>{-1, 0, 1, 2});
+    pool.reset_stall_state();
+}

@@ -61,6 +61,9 @@ inline std::atomic<int>& pool_spin_setting() {
     static std::atomic<int> us{-1};
     return us;
 }
+struct NoCallerTask {
+    void operator()() const {}
+};
 inline int parse_spin_us(const char* v) {
     char* end = nullptr;
     const long n = std::strtol(v, &end, 10);
@@ -123,12 +126,19 @@ public:
         busy_.store(false, std::memory_order_release);
     }
 
-    // fn(chunk) for every chunk in [0, n), on the calling thread and up to threads - 1 workers.
-    template <class Fn>
-    void run(int64_t n, int threads, Fn&& fn) {
-        if (n <= 0) return;
+    // fn(chunk) for every chunk in [0, n), on the calling thread and up to threads - 1 workers. caller_task
+    // (optional): work of the calling thread's own, run right after the job is published, while the workers
+    // start on the chunks; then the caller claims chunks too. Serially: caller_task first. (A worker never
+    // holds it, so a descheduled worker cannot keep the frame waiting for it.)
+    template <class Fn, class CallerTask = detail::NoCallerTask>
+    void run(int64_t n, int threads, Fn&& fn, CallerTask&& caller_task = CallerTask()) {
+        if (n <= 0) {
+            caller_task();
+            return;
+        }
         bool expected = false;
         if (threads <= 1 || n == 1 || detail::in_pool_task() || !busy_.compare_exchange_strong(expected, true)) {
+            caller_task();
             for (int64_t i = 0; i < n; ++i) fn(i);
             return;
         }
@@ -137,7 +147,10 @@ public:
         if (solo_left_ > 0) {  // after a stall: this job on the caller alone
             --solo_left_;
             solo_done_.store(solo_done_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+            detail::in_pool_task() = true;  // products inside caller_task and fn stay on this thread
+            caller_task();
             for (int64_t i = 0; i < n; ++i) fn(i);
+            detail::in_pool_task() = false;
             busy_.store(false, std::memory_order_release);
             return;
         }
@@ -155,8 +168,13 @@ public:
             std::lock_guard<std::mutex> lock(mutex_);
             cv_.notify_all();
         }
+        if (!std::is_same<std::decay_t<CallerTask>, detail::NoCallerTask>::value) {
+            detail::in_pool_task() = true;  // its products run on this thread (the pool is this job's)
+            caller_task();
+            detail::in_pool_task() = false;
+        }
         using Clock = std::chrono::steady_clock;
-        const Clock::time_point start = Clock::now();
+        const Clock::time_point start = Clock::now();  // after caller_task: the stall rule times chunks only
         const int64_t mine = work(g);
         // Wait for chunks claimed by workers (never for a worker that claimed none).
         bool stalled = false;
@@ -296,9 +314,12 @@ inline Threading threading() {
 
 // fn(chunk) for chunk in [0, n) on up to `threads` threads (the caller included); serial inside a parallel
 // region or a pool chunk. With OpenMP, thread t runs the contiguous range [n t / T, n (t + 1) / T).
-template <class Fn>
-void parallel_chunks(int64_t n, int threads, Fn&& fn) {
+// caller_task (optional, parallel_chunks_beside): the calling thread's own work, done while the other
+// threads start on the chunks (WorkerPool::run); serially, first. With OpenMP: by thread 0 before its range.
+template <class Fn, class CallerTask = detail::NoCallerTask>
+void parallel_chunks(int64_t n, int threads, Fn&& fn, CallerTask&& caller_task = CallerTask()) {
     if (threads <= 1 || n <= 1 || in_parallel_region()) {
+        caller_task();
         for (int64_t i = 0; i < n; ++i) fn(i);
         return;
     }
@@ -307,12 +328,19 @@ void parallel_chunks(int64_t n, int threads, Fn&& fn) {
 #pragma omp parallel num_threads(threads)
         {
             const int64_t t = omp_get_thread_num(), nt = omp_get_num_threads();
+            if (t == 0) caller_task();
             for (int64_t i = n * t / nt; i < n * (t + 1) / nt; ++i) fn(i);
         }
         return;
     }
 #endif
-    WorkerPool::instance().run(n, threads, fn);
+    WorkerPool::instance().run(n, threads, fn, caller_task);
+}
+
+// parallel_chunks with the calling thread's own work beside the chunks (see above).
+template <class CallerTask, class Fn>
+void parallel_chunks_beside(int64_t n, int threads, CallerTask&& caller_task, Fn&& fn) {
+    parallel_chunks(n, threads, fn, caller_task);
 }
 
 }  // namespace sparsepose

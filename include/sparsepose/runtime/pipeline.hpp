@@ -29,9 +29,9 @@
 //     LSTM layer 0: S steps from zero state over gx0 of frames t-S+1 .. t (+ b_ih + b_hh + W_hh h_{k-1});
 //     layers l > 0: G_l [S, G] = Y_{l-1} W_ih_l^T, then the recurrence; only the last step's h reaches the head:
 //     out [132] = W_head h_{S-1} + b_head (raw 6D). Steps 0 .. S-2 (the "history") read only frames before t,
-//     so they run beside the encoder's feed-forward products (layer l's history as a side task of encoder
-//     layer l's linear1: at 2 threads on the other thread, no fork / join of its own); step S-1 of each
-//     layer runs after gx0[t].
+//     so they run beside the encoder's feed-forward products (layer l's history as the side task of encoder
+//     layer l's linear1: the calling thread runs it while the other thread starts on the product's column
+//     groups, no fork / join of its own); step S-1 of each layer runs after gx0[t].
 // Everything runs on buffers allocated in the constructor, through the kernel library (core/kernels/: the
 // same layer norm, softmax, activation, attention and LSTM cell as the training ops), no tape, no Var, no
 // Tensor allocation in step(). Weights: read through the layers' typed weights views (nn::LinearWeights,
@@ -467,7 +467,7 @@ private:
                 kernels::layer_norm_row(D, x1 + r * D, x + r * D, e.norm1.weight, e.norm1.bias, e.norm1.eps, x1 + r * D);
             });
             // x = norm2(x1 + linear2(act(linear1(x1))))
-            // (beside it, on another thread when there is one: LSTM layer l's history steps, run_lstm)
+            // (beside it, on this thread while the other starts on the product: LSTM layer l's history, run_lstm)
             if (history_early_ && l < nls_)
                 kernels::gemm_packed_activation_beside(R, x1, D, e.ff1.w, e.ff1.b, e.act, ff, Ff_,
                                                        [this, l] { lstm_history(l); });
@@ -505,7 +505,8 @@ private:
     // The LSTM stack over the S frames ending at t = frame(n) (zero state) of every stream, then the head -> out_
     // [N, 132]. Steps 0 .. S-2 of each layer (frames t-S+1 .. t-1: lstm_history) need nothing of this frame, so
     // past a stream's first frame they run early, beside the encoder's feed-forward products (layer l's beside
-    // encoder layer l's linear1: encode_window; at 2 threads on the other thread); the rest run here. Then
+    // encoder layer l's linear1: encode_window; at 2 threads the other thread computes that product meanwhile);
+    // the rest run here. Then
     // step S-1 of every layer (lstm_last_step). Each value is computed by the same code either way.
     void run_lstm() {
         const int64_t early = history_early_ ? std::min<int64_t>(nls_, int64_t(enc_.size()) - 1) : 0;

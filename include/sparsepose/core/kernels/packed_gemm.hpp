@@ -190,13 +190,11 @@ namespace detail {
 // gemm_packed, then epilogue(j0, j1) on columns [j0, j1) of all M rows of C, called once per column range
 // by the thread that computed it, right after (the block is still in that core's cache, and the epilogue
 // needs no fork / join of its own). gemm_packed passes a no-op; gemm_packed_activation a bias + activation.
-// side(): work independent of the product, run once as one more chunk of the product's job (chunk 0, the
-// first claimed), so with 2 threads one thread runs it while the other computes column groups; without
-// threads it runs first. It must not run bf16 products (the caller's bf16 pair buffer holds this product's
-// A). NoSide: none.
-struct NoSide {
-    void operator()() const {}
-};
+// side(): work independent of the product, run once by the calling thread right after the product's job
+// is published (parallel_chunks_beside), so with 2 threads the other thread computes column groups
+// meanwhile; without threads it runs first. It must not run bf16 products (the caller's bf16 pair buffer
+// holds this product's A).
+using NoSide = sparsepose::detail::NoCallerTask;
 template <class Epilogue, class Side = NoSide>
 void gemm_packed_then(int64_t M, const float* A, int64_t lda, const PackedWeights& W, const float* bias,
                       bool accumulate, float* C, int64_t ldc, KernelPath path, Epilogue&& epilogue,
@@ -236,10 +234,7 @@ void gemm_packed_then(int64_t M, const float* A, int64_t lda, const PackedWeight
             epilogue(0, W.N);
             return;
         }
-        constexpr int64_t sides = std::is_same<std::decay_t<Side>, NoSide>::value ? 0 : 1;
-        parallel_chunks(groups + sides, threads, [&](int64_t chunk) {
-            if (chunk < sides) return side();
-            const int64_t g = chunk - sides;
+        parallel_chunks_beside(groups, threads, side, [&](int64_t g) {
             detail::packed_groups_bf16(g, g + 1, M, a2, W, bias, accumulate, C, ldc);
             group_epilogue(g);
         });
@@ -278,12 +273,9 @@ void gemm_packed_then(int64_t M, const float* A, int64_t lda, const PackedWeight
         epilogue(0, W.N);
         return;
     }
-    // One chunk per 64-column group (after the side task's chunk, if any), claimed by whichever thread is
-    // free (core/thread_pool.hpp).
-    constexpr int64_t sides = std::is_same<std::decay_t<Side>, NoSide>::value ? 0 : 1;
-    parallel_chunks(groups + sides, threads, [&](int64_t chunk) {
-        if (chunk < sides) return side();
-        const int64_t g = chunk - sides;
+    // One chunk per 64-column group, claimed by whichever thread is free (core/thread_pool.hpp); the side
+    // task on the calling thread first.
+    parallel_chunks_beside(groups, threads, side, [&](int64_t g) {
         detail::packed_groups(path, g, g + 1, M, A, lda, W, bias, accumulate, C, ldc);
         group_epilogue(g);
     });
@@ -309,13 +301,13 @@ inline void gemm_packed_activation(int64_t M, const float* A, int64_t lda, const
     });
 }
 
-// gemm_packed_activation with a side task: side() (work that neither reads nor writes A or C) runs once, as
-// one more chunk of the product's job, the first one claimed. With 2 threads one thread runs it while the
-// other computes column groups, and then joins them: serial work overlapped with a product at no fork / join
-// of its own (the tracker runs its LSTM's history steps beside the encoder's feed-forward this way,
-// runtime/pipeline.hpp). Without threads (or below the parallel size) side() runs first. C is the same, bit
-// for bit, as gemm_packed_activation's. side must not throw nor run bf16 products; inside a chunk, its
-// products run on its thread alone.
+// gemm_packed_activation with a side task: side() (work that neither reads nor writes A or C) runs once, on
+// the calling thread, right after the product's job is published. With 2 threads the other thread computes
+// column groups meanwhile, and the caller then joins it: serial work overlapped with a product at no fork /
+// join of its own (the tracker runs its LSTM's history steps beside the encoder's feed-forward this way,
+// runtime/pipeline.hpp). A worker never holds the side task, so a descheduled worker cannot delay it.
+// Without threads (or below the parallel size) side() runs first. C is the same, bit for bit, as
+// gemm_packed_activation's. side must not throw nor run bf16 products; its products run on its thread alone.
 template <class Side>
 void gemm_packed_activation_beside(int64_t M, const float* A, int64_t lda, const PackedWeights& W, const float* bias,
                                    Activation act, float* C, int64_t ldc, Side&& side,
