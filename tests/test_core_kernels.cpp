@@ -21,6 +21,7 @@
 #include <sparsepose/runtime/reference_pipeline.hpp>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 namespace test_core_kernels {
@@ -42,6 +43,16 @@ inline std::vector<k::KernelPath> supported_paths() {
     for (k::KernelPath q : {k::KernelPath::avx512, k::KernelPath::avx2, k::KernelPath::portable})
         if (k::cpu_supports(q)) p.push_back(q);
     return p;
+}
+
+// Every (kernel path, precision) pair this CPU runs: fp32 on every path, bf16 on AVX-512 with AVX512_BF16.
+inline std::vector<std::pair<k::KernelPath, k::Precision>> paths_and_precisions() {
+    std::vector<std::pair<k::KernelPath, k::Precision>> out;
+    for (k::KernelPath path : supported_paths()) {
+        out.emplace_back(path, k::Precision::fp32);
+        if (path == k::KernelPath::avx512 && k::cpu_supports_bf16()) out.emplace_back(path, k::Precision::bf16);
+    }
+    return out;
 }
 
 inline std::vector<float> random_vector(size_t n, uint64_t seed, float lo = -1.0f, float hi = 1.0f) {
@@ -350,11 +361,9 @@ TEST_CASE("gemm_packed_activation equals gemm_packed then bias_activation, bit f
         int64_t M, N, K;
     };
     const std::vector<Dims> dims = {{1, 100, 64}, {7, 65, 33}, {61, 1024, 512}};
-    std::vector<k::Precision> precisions = {k::Precision::fp32};
-    if (k::cpu_supports_bf16()) precisions.push_back(k::Precision::bf16);
-    for (k::KernelPath path : supported_paths())
-        for (k::Precision prec : precisions) {
-            if (prec == k::Precision::bf16 && path != k::KernelPath::avx512) continue;
+    for (const auto& path_precision : paths_and_precisions()) {
+            const k::KernelPath path = path_precision.first;
+            const k::Precision prec = path_precision.second;
             for (const Dims& d : dims)
                 for (k::Activation act : {k::Activation::relu, k::Activation::gelu, k::Activation::gelu_tanh})
                     for (int nt : {1, 2}) {
@@ -421,11 +430,9 @@ TEST_CASE("gemm_packed_per_head: every head's q, k, v columns are done when its 
     };
     // The paper size's q | k | v (D 512, 4 heads of 128), and a small one below the parallel size.
     const std::vector<Dims> dims = {{61, 512, 4, 512}, {5, 128, 2, 40}};
-    std::vector<k::Precision> precisions = {k::Precision::fp32};
-    if (k::cpu_supports_bf16()) precisions.push_back(k::Precision::bf16);
-    for (k::KernelPath path : supported_paths())
-        for (k::Precision prec : precisions) {
-            if (prec == k::Precision::bf16 && path != k::KernelPath::avx512) continue;
+    for (const auto& path_precision : paths_and_precisions()) {
+            const k::KernelPath path = path_precision.first;
+            const k::Precision prec = path_precision.second;
             for (const Dims& d : dims)
                 for (int nt : {1, 2}) {
                     sparsepose::set_num_threads(nt);

@@ -183,6 +183,19 @@ inline std::vector<uint32_t>& bf16_pair_buffer() {
     return buffer;
 }
 
+// A [M, K] rounded to bf16 pairs [M, Kp] (Kp = W.pair_count()) in the calling thread's buffer.
+inline const uint32_t* bf16_pairs_of(int64_t M, const float* A, int64_t lda, const PackedWeights& W) {
+    std::vector<uint32_t>& buffer = bf16_pair_buffer();
+    const size_t need = size_t(M * W.pair_count());
+    if (buffer.size() < need) buffer.resize(need);
+#if SPARSEPOSE_X86_KERNELS
+    rows_to_bf16_pairs(M, W.K, A, lda, buffer.data());
+#else
+    (void)A, (void)lda;
+#endif
+    return buffer.data();
+}
+
 }  // namespace detail
 
 namespace detail {
@@ -216,13 +229,7 @@ void gemm_packed_then(int64_t M, const float* A, int64_t lda, const PackedWeight
                 for (int64_t j = 0; j < W.N; ++j) C[i * ldc + j] += bias[j];
             bias = nullptr;
         }
-        std::vector<uint32_t>& A2 = detail::bf16_pair_buffer();
-        const size_t need = size_t(M * W.pair_count());
-        if (A2.size() < need) A2.resize(need);
-#if SPARSEPOSE_X86_KERNELS
-        detail::rows_to_bf16_pairs(M, W.K, A, lda, A2.data());
-#endif
-        const uint32_t* a2 = A2.data();
+        const uint32_t* a2 = detail::bf16_pairs_of(M, A, lda, W);
         const int64_t groups = (W.panel_count() + kGroupPanels - 1) / kGroupPanels;
         const double work = double(M) * double(W.N) * double(W.K);
         const int threads = work >= 2 * kPackedParallelMinWork && groups > 1 && !in_parallel_region()
@@ -351,13 +358,7 @@ void gemm_packed_per_head(int64_t M, const float* A, int64_t lda, const PackedWe
     const uint32_t* a2 = nullptr;
     if (bf16) {
         if (!cpu_supports_bf16() || path != KernelPath::avx512) require_bf16(path, "gemm_packed_per_head");
-        std::vector<uint32_t>& buffer = detail::bf16_pair_buffer();
-        const size_t need = size_t(M * W.pair_count());
-        if (buffer.size() < need) buffer.resize(need);
-#if SPARSEPOSE_X86_KERNELS
-        detail::rows_to_bf16_pairs(M, W.K, A, lda, buffer.data());
-#endif
-        a2 = buffer.data();
+        a2 = detail::bf16_pairs_of(M, A, lda, W);
     }
     const int64_t head_groups = dh / group_columns, part_groups = D / group_columns;
     auto head_chunk = [&](int64_t h) {
