@@ -11,7 +11,10 @@
 // How a job runs: run(n, threads, fn) publishes n chunks; the calling thread and the workers CLAIM chunks
 // one at a time from a shared counter and run fn(chunk). The caller does not wait for workers to show up:
 // if a worker is asleep or descheduled, the caller simply claims every chunk itself. It only waits for
-// chunks a worker has already claimed (one chunk: tens of microseconds of work).
+// chunks a worker has already claimed (one chunk: tens of microseconds of work). A job may carry a CALLER
+// TASK (run's caller_task, parallel_chunks_beside): serial work of the caller's own (the tracker's LSTM
+// steps that do not need the new frame), run right after the job is published while the workers start on
+// the chunks; a worker never runs it, so it is never waited for.
 // A worker descheduled in the middle of a chunk still holds that chunk up: with a busy loop on the other
 // core the scheduler runs the worker in slices of milliseconds, and the caller's wait for its last chunk
 // made the 2-thread frame up to 14 % slower than the 1-thread one (bench/README.md, --contend). So the pool

@@ -506,8 +506,8 @@ private:
     // [N, 132]. Steps 0 .. S-2 of each layer (frames t-S+1 .. t-1: lstm_history) need nothing of this frame, so
     // past a stream's first frame they run early, beside the encoder's feed-forward products (layer l's beside
     // encoder layer l's linear1: encode_window; at 2 threads the other thread computes that product meanwhile);
-    // the rest run here. Then
-    // step S-1 of every layer (lstm_last_step). Each value is computed by the same code either way.
+    // the rest run here. Then step S-1 of every layer (lstm_last_step). Each value is computed by the same code
+    // either way.
     void run_lstm() {
         const int64_t early = history_early_ ? std::min<int64_t>(nls_, int64_t(enc_.size()) - 1) : 0;
         for (int64_t l = early; l < nls_; ++l) lstm_history(l);
