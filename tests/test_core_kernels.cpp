@@ -459,6 +459,11 @@ TEST_CASE("gemm_packed_per_head: every head's q, k, v columns are done when its 
                     CHECK(calls == std::vector<int>(static_cast<size_t>(d.heads), 1));
                     CHECK(complete == std::vector<int>(static_cast<size_t>(d.heads), 1));
                     CHECK(C == expect);  // bit for bit, padding columns (7.0) untouched
+                    if (prec == k::Precision::fp32) {  // and the plain reference (double sums)
+                        std::vector<float> ref(static_cast<size_t>(d.M * ldc), 7.0f);
+                        k::gemm_packed_ref(d.M, N, d.K, A.data(), d.K, W.data(), d.K, bias.data(), false, ref.data(), ldc);
+                        CHECK(max_abs_diff(C, ref) <= 2e-6 * double(d.K) + 1e-5);
+                    }
                 }
         }
     // Heads that are not whole 64-column groups: a clear error naming the sizes.
