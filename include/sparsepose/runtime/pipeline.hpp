@@ -521,28 +521,35 @@ private:
         if (steps < 1) return;
         const LstmLayer& w = lstm_[static_cast<size_t>(l)];
         float* gates = gates_.data();  // [N, S, G]
-        float* y = y_.data() + l * N * S * H;  // [N, S, H]
-        float* c = c_.data() + l * N * H;      // [N, H]
         for (int64_t n = 0; n < N; ++n) {
             if (l == 0) {
-                const int64_t t = frame(n);
-                for (int64_t k = 0; k < steps; ++k) {
-                    const float* src = gx0_ring_.data() + (n * S + std::max<int64_t>(t - S + 1 + k, 0) % S) * G;
-                    std::copy(src, src + G, gates + (n * S + k) * G);
-                }
+                for (int64_t k = 0; k < steps; ++k) std::copy(gx0_at(n, k), gx0_at(n, k) + G, gates + (n * S + k) * G);
             } else {
                 const float* y_prev = y_.data() + (l - 1) * N * S * H;
                 kernels::gemm_packed(steps, y_prev + n * S * H, H, w.w_ih, nullptr, false, gates + n * S * G, G);
             }
         }
-        const float* bias = bias_.data() + l * G;
-        for (int64_t k = 0; k < steps; ++k) {
-            // rec [N, G] = h_{k-1} W_hh^T of every stream (rows at stride S H)
-            if (k > 0) kernels::gemm_packed(N, y + (k - 1) * H, S * H, w.w_hh, nullptr, false, rec_.data(), G);
-            for (int64_t n = 0; n < N; ++n)
-                kernels::lstm_cell<float>(H, H, gates + (n * S + k) * G, bias, k > 0 ? rec_.data() + n * G : nullptr, H,
-                                          k > 0 ? c + n * H : nullptr, c + n * H, y + (n * S + k) * H);
-        }
+        for (int64_t k = 0; k < steps; ++k) lstm_step(l, k);
+    }
+
+    // gx0 of stream n's frame at window step k (frame t-S+1+k, frame 0 before the start) in the ring [G].
+    const float* gx0_at(int64_t n, int64_t k) const {
+        return gx0_ring_.data() + (n * S_ + std::max<int64_t>(frame(n) - S_ + 1 + k, 0) % S_) * G_;
+    }
+
+    // Step k of layer l, every stream, its gates' input part already in gates_ rows k: rec [N, G] = h_{k-1}
+    // W_hh^T (rows at stride S H), then the cell -> y_l row k, c_l.
+    void lstm_step(int64_t l, int64_t k) {
+        const int64_t S = S_, H = H_, G = G_, N = N_;
+        float* gates = gates_.data();
+        float* y = y_.data() + l * N * S * H;
+        float* c = c_.data() + l * N * H;
+        if (k > 0) kernels::gemm_packed(N, y + (k - 1) * H, S * H, lstm_[static_cast<size_t>(l)].w_hh, nullptr, false,
+                                        rec_.data(), G);
+        for (int64_t n = 0; n < N; ++n)
+            kernels::lstm_cell<float>(H, H, gates + (n * S + k) * G, bias_.data() + l * G,
+                                      k > 0 ? rec_.data() + n * G : nullptr, H, k > 0 ? c + n * H : nullptr, c + n * H,
+                                      y + (n * S + k) * H);
     }
 
     // Step S-1 (this frame) of every layer, after lstm_history of all layers; then the head on the last
@@ -551,23 +558,14 @@ private:
         const int64_t S = S_, H = H_, G = G_, N = N_, k = S_ - 1;
         float* gates = gates_.data();
         for (int64_t l = 0; l < nls_; ++l) {
-            const LstmLayer& w = lstm_[static_cast<size_t>(l)];
-            float* y = y_.data() + l * N * S * H;
-            float* c = c_.data() + l * N * H;
             if (l == 0) {
-                for (int64_t n = 0; n < N; ++n) {
-                    const float* src = gx0_ring_.data() + (n * S + frame(n) % S) * G;
-                    std::copy(src, src + G, gates + (n * S + k) * G);
-                }
+                for (int64_t n = 0; n < N; ++n) std::copy(gx0_at(n, k), gx0_at(n, k) + G, gates + (n * S + k) * G);
             } else {
                 const float* y_prev = y_.data() + (l - 1) * N * S * H;
-                kernels::gemm_packed(N, y_prev + k * H, S * H, w.w_ih, nullptr, false, gates + k * G, S * G);
+                kernels::gemm_packed(N, y_prev + k * H, S * H, lstm_[static_cast<size_t>(l)].w_ih, nullptr, false,
+                                     gates + k * G, S * G);
             }
-            if (k > 0) kernels::gemm_packed(N, y + (k - 1) * H, S * H, w.w_hh, nullptr, false, rec_.data(), G);
-            for (int64_t n = 0; n < N; ++n)
-                kernels::lstm_cell<float>(H, H, gates + (n * S + k) * G, bias_.data() + l * G,
-                                          k > 0 ? rec_.data() + n * G : nullptr, H, k > 0 ? c + n * H : nullptr,
-                                          c + n * H, y + (n * S + k) * H);
+            lstm_step(l, k);
         }
         const float* y_last = y_.data() + (nls_ - 1) * N * S * H;
         kernels::gemm_packed(N, y_last + k * H, S * H, head_.w, head_.b, false, out_.data(), model::kPoseDim);
