@@ -335,6 +335,21 @@ TEST_CASE("softmax_row / log_softmax_row: against the references, masked keys, a
     std::vector<float> masked(4, ninf);
     CHECK_FALSE(k::softmax_row(4, masked.data()));
     CHECK(masked == std::vector<float>(4, 0.0f));
+    // Masked keys in a full block of 16 and in the tail block are exactly 0 (not the 3e-39 that the SSE
+    // packet exp gives for -inf); equal scores give bit-identical weights wherever they sit in the row (every
+    // entry takes the same exp, full block or tail). Expected: 0 and 1 / 30 from the definition.
+    std::vector<float> row(37);
+    for (size_t j = 0; j < row.size(); ++j) row[j] = j % 5 == 3 ? ninf : 2.5f;
+    const int64_t kept = 37 - 7;  // j = 3, 8, ..., 33 are masked
+    CHECK(k::softmax_row(37, row.data()));
+    for (size_t j = 0; j < row.size(); ++j) {
+        INFO("j=", j);
+        if (j % 5 == 3)
+            CHECK(row[j] == 0.0f);
+        else
+            CHECK(row[j] == row[0]);
+    }
+    CHECK(std::abs(double(row[0]) - 1.0 / double(kept)) < 1e-7);
 }
 
 TEST_CASE("lane_sum / lane_max: the documented order (16 lanes, then a fixed tree), against the plain sum") {

@@ -17,6 +17,15 @@ namespace sparsepose::kernels {
 
 inline constexpr int64_t kSumLanes = 16;
 
+// The fixed tree that combines the kSumLanes partial sums (lane k with lane k + 8, then k + 4, k + 2, k + 1);
+// for callers that fill the lanes themselves in lane_sum's order (softmax.hpp's blocks of exps).
+template <class T>
+T lane_combine(T (&acc)[kSumLanes]) {
+    for (int64_t w = kSumLanes / 2; w >= 1; w /= 2)
+        for (int64_t k = 0; k < w; ++k) acc[k] += acc[k + w];
+    return acc[0];
+}
+
 template <class T, class Term>
 T lane_sum(int64_t n, Term&& term) {
     T acc[kSumLanes] = {};
@@ -24,9 +33,7 @@ T lane_sum(int64_t n, Term&& term) {
     for (; j + kSumLanes <= n; j += kSumLanes)
         for (int64_t k = 0; k < kSumLanes; ++k) acc[k] += term(j + k);
     for (int64_t k = 0; j + k < n; ++k) acc[k] += term(j + k);
-    for (int64_t w = kSumLanes / 2; w >= 1; w /= 2)
-        for (int64_t k = 0; k < w; ++k) acc[k] += acc[k + w];
-    return acc[0];
+    return lane_combine(acc);
 }
 
 template <class T, class Term>

@@ -7,10 +7,11 @@
 //                     key and gets exactly 0. A row that is entirely -inf gets all zeros and the call
 //                     returns false (Note [fully masked rows] in nn/attention_op.hpp); else true.
 //   log_softmax_row:  s_j = (s_j - max) - log(sum_k exp(s_k - max)) (no masking; the op validates rows).
-// The maximum is subtracted first so every exp() is in (0, 1]. softmax_row's exp is Eigen's vectorised one
-// (measured within 4 ulp of std::exp on [-87, 0] with AVX-512, 1 ulp with SSE; below -87 both are under
-// 2e-38); the max and the sum are lane reductions (lane_sum.hpp). NaN / +inf are the caller's to reject (the
+// The maximum is subtracted first so every exp() is in (0, 1]. Both rows take Eigen's vectorised exp, in
+// blocks of 16 (detail::exp_block; measured within 4 ulp of std::exp on [-87, 0] with AVX-512, 1 ulp with
+// SSE; below -87 both are under 2e-38); the max and the sum are lane reductions (lane_sum.hpp). NaN / +inf are the caller's to reject (the
 // ops do, naming the row). softmax_row_ref / log_softmax_row_ref: the same in double precision.
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -21,6 +22,18 @@
 
 namespace sparsepose::kernels {
 
+namespace detail {
+// exp(s[k] - m) for k < c (c <= kSumLanes) as one fixed-size block, so every entry takes Eigen's packet exp
+// (a dynamic-size select evaluates its exp one scalar libm call at a time, and a dynamic map's tail
+// elements take the scalar exp: 2-3 % of the paper-size frame, and values that depended on the position).
+template <class T>
+Eigen::Array<T, kSumLanes, 1> exp_block(const T* s, int64_t c, T m) {
+    Eigen::Array<T, kSumLanes, 1> x = Eigen::Array<T, kSumLanes, 1>::Zero();
+    for (int64_t k = 0; k < c; ++k) x[k] = s[k] - m;
+    return x.exp();
+}
+}  // namespace detail
+
 template <class T>
 bool softmax_row(int64_t n, T* s) {
     const T neg_inf = -std::numeric_limits<T>::infinity();
@@ -29,9 +42,12 @@ bool softmax_row(int64_t n, T* s) {
         for (int64_t j = 0; j < n; ++j) s[j] = T(0);
         return false;
     }
-    using Row = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>;
-    Row row(s, n);
-    row = (row == neg_inf).select(T(0), (row - m).exp());  // Eigen's vectorised exp; a masked key exactly 0
+    // A masked key is set to exactly 0 after its exp (the packet exp of -inf is 0 with AVX-512, 3e-39 with SSE).
+    for (int64_t j0 = 0; j0 < n; j0 += kSumLanes) {
+        const int64_t c = std::min<int64_t>(kSumLanes, n - j0);
+        const Eigen::Array<T, kSumLanes, 1> e = detail::exp_block(s + j0, c, m);
+        for (int64_t k = 0; k < c; ++k) s[j0 + k] = s[j0 + k] == neg_inf ? T(0) : e[k];
+    }
     const T inv = T(1) / lane_sum<T>(n, [s](int64_t j) { return s[j]; });
     for (int64_t j = 0; j < n; ++j) s[j] *= inv;
     return true;
@@ -40,9 +56,16 @@ bool softmax_row(int64_t n, T* s) {
 template <class T>
 void log_softmax_row(int64_t n, T* s) {
     const T m = lane_max<T>(n, -std::numeric_limits<T>::infinity(), [s](int64_t j) { return s[j]; });
+    // sum_j exp(s_j - m) in lane_sum's lanes (block b's entry k goes to lane k), the exps in packets
+    T acc[kSumLanes] = {};
+    for (int64_t j0 = 0; j0 < n; j0 += kSumLanes) {
+        const int64_t c = std::min<int64_t>(kSumLanes, n - j0);
+        const Eigen::Array<T, kSumLanes, 1> e = detail::exp_block(s + j0, c, m);
+        for (int64_t k = 0; k < c; ++k) acc[k] += e[k];
+    }
+    const T ls = std::log(lane_combine(acc));
     using Row = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>;
     Row row(s, n);
-    const T ls = std::log(lane_sum<T>(n, [s, m](int64_t j) { return std::exp(s[j] - m); }));
     row = (row - m) - ls;  // (x - m) - log s: no cancellation against a large m
 }
 
