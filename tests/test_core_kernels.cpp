@@ -523,6 +523,20 @@ TEST_CASE("attention_head: M queries over L keys against attention_head_ref (str
             double row = 0;
             for (int64_t j = 0; j < L; ++j) row += P[static_cast<size_t>(j)];
             CHECK(row == doctest::Approx(1.0).epsilon(1e-5));
+            // With the caller's workspace (the runtime's way): the same values, bit for bit, on every path.
+            for (k::KernelPath path : supported_paths()) {
+                PathGuard guard;
+                k::set_kernel_path(path);
+                std::vector<float> own(out.size()), shared(out.size()), P2(P.size());
+                std::vector<float> workspace(static_cast<size_t>(k::attention_workspace_floats(M, L, dh)), -7.0f);
+                k::attention_head(M, L, dh, scale, qkv.data(), ld, qkv.data() + dh, ld, qkv.data() + 2 * dh, ld,
+                                  own.data(), dh, P.data());
+                k::attention_head(M, L, dh, scale, qkv.data(), ld, qkv.data() + dh, ld, qkv.data() + 2 * dh, ld,
+                                  shared.data(), dh, P2.data(), workspace.data());
+                INFO("path=", std::string(k::kernel_path_name(path)));
+                CHECK(own == shared);
+                CHECK(P == P2);
+            }
         }
 }
 

@@ -10,9 +10,12 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <sparsepose/core/kernels/attention.hpp>
 #include <sparsepose/core/parallel.hpp>
+#include <sparsepose/core/thread_pool.hpp>
 #include <sparsepose/runtime/pipeline.hpp>
 #include <string>
+#include <thread>
 #include <vector>
 
 using namespace sparsepose;
@@ -85,6 +88,67 @@ TEST_CASE("no-alloc: the counters see allocations") {
     CHECK(g_eigen_violations.load() >= 1);
     big.setZero();
     CHECK(big.sum() == 0.0f);
+}
+
+TEST_CASE("no-alloc: attention_head with its workspace allocates nothing on a thread that never ran it") {
+    // A new thread has empty thread-local buffers: sparsepose::gemm's microkernel path would grow its own
+    // on the first product there. With the caller's workspace it must not. Expected: 0 allocations with the
+    // workspace; without it (AVX-512 path only, where gemm packs into that buffer) at least one, which shows
+    // this test can see the difference.
+    const int64_t L = 61, dh = 64, ld = 3 * dh;
+    std::vector<float> qkv(static_cast<size_t>(L * ld)), out(static_cast<size_t>(L * dh)), P(static_cast<size_t>(L * L));
+    for (size_t i = 0; i < qkv.size(); ++i) qkv[i] = float(std::sin(0.37 * double(i)));
+    std::vector<float> workspace(static_cast<size_t>(kernels::attention_workspace_floats(L, L, dh)));
+    long with = -1, without = -1;
+    std::thread([&] {
+        {
+            AllocationWindow w;
+            kernels::attention_head(L, L, dh, 0.125f, qkv.data(), ld, qkv.data() + dh, ld, qkv.data() + 2 * dh, ld,
+                                    out.data(), dh, P.data(), workspace.data());
+            w.stop();
+            with = g_news.load() + g_eigen_violations.load();
+        }
+        AllocationWindow w;
+        kernels::attention_head(L, L, dh, 0.125f, qkv.data(), ld, qkv.data() + dh, ld, qkv.data() + 2 * dh, ld,
+                                out.data(), dh, P.data());
+        w.stop();
+        without = g_news.load() + g_eigen_violations.load();
+    }).join();
+    CHECK(with == 0);
+    if (kernels::kernel_path() == kernels::KernelPath::avx512) CHECK(without > 0);
+}
+
+TEST_CASE("no-alloc: a second thread that joins in mid-stream allocates nothing (its first attention included)") {
+    // The pipeline is built and run at 1 thread, so no pool thread has run its attention; then 2 threads.
+    // The pool's worker is started first (a job without attention), so only the pipeline's own work counts.
+    // Both attention layouts: one scratch slot per (stream, head) (d_model 32, heads of 8) and one per head,
+    // each head's product and attention in one chunk (d_model 256, heads of 64). Expected: 0 allocations.
+    const int saved = num_threads();
+    for (const model::Config& cfg : {config(32, 64, 32, 60), config(256, 256, 32, 12)}) {
+        CAPTURE(cfg.model.sparse.d_model);
+        set_num_threads(1);
+        model::SequenceModel<float> seq(cfg);
+        model::SparseMotionEncoder<float> sparse(cfg);
+        runtime::StreamingPipeline p(runtime::borrow_model_bundle(seq, cfg, &sparse, &cfg), 1);
+        std::vector<float> x(54);
+        auto step = [&](int64_t t) {
+            for (int k = 0; k < 54; ++k) x[static_cast<size_t>(k)] = static_cast<float>(std::sin(0.02 * double(t * (k + 1))));
+            return p.step(x.data())[0];
+        };
+        int64_t t = 0;
+        for (; t < cfg.window + 5; ++t) step(t);
+        set_num_threads(2);
+        parallel_chunks(8, 2, [](int64_t) {});  // the worker thread exists (started here, or by an earlier test)
+        AllocationWindow window;
+        double checksum = 0;
+        for (int64_t end = t + 40; t < end; ++t) checksum += double(step(t));
+        window.stop();
+        CHECK(g_news.load() == 0);
+        CAPTURE(g_eigen_first);
+        CHECK(g_eigen_violations.load() == 0);
+        CHECK(std::isfinite(checksum));
+    }
+    set_num_threads(saved);
 }
 
 TEST_CASE("no-alloc: 200 steady-state steps allocate nothing (demo-size and gemm-panel-size models, 1 and 2 threads, "

@@ -260,22 +260,32 @@ inline std::vector<float>& microkernel_panel_buffer() {
     return buffer;
 }
 
+// Floats of the microkernel path's scratch: the packed op(B), op(A) in row blocks when transposed, and the
+// slack that aligns the panels to 64 bytes.
+inline int64_t microkernel_workspace_floats(bool trans_a, int64_t M, int64_t N, int64_t K) {
+    return kernels::packed_floats(K, N) + (trans_a ? M * K : 0) + kernels::kPanel;
+}
+
 // C = alpha op(A) op(B) + beta C (+ bias [N] in every row) on the AVX-512 panel microkernels. alpha is folded
 // into the packed op(B); beta is 0 (C overwritten), 1 (accumulate) or anything else (C scaled first, then
 // accumulated into). A bias is only taken with beta == 0 (the tiles then start from it).
+// workspace: null (the calling thread's buffer) or microkernel_workspace_floats(trans_a, M, N, K) floats.
 inline void gemm_microkernels(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha,
                               const float* A, int64_t lda, const float* B, int64_t ldb, float beta, float* C,
-                              int64_t ldc, const float* bias = nullptr) {
+                              int64_t ldc, const float* bias = nullptr, float* workspace = nullptr) {
     namespace k = kernels;
     const bool accumulate = beta != 0.0f;
     if (accumulate && beta != 1.0f) gemm_scale_c(M, N, beta, C, ldc);
     // One buffer: the packed op(B), then (a transposed op(A) only) op(A) packed in row blocks.
-    std::vector<float>& buffer = microkernel_panel_buffer();
     const int64_t b_floats = k::packed_floats(K, N);
-    const size_t need = size_t(b_floats + (trans_a ? M * K : 0) + k::kPanel);
-    if (buffer.size() < need) buffer.resize(need);
-    const uintptr_t addr = reinterpret_cast<uintptr_t>(buffer.data());
-    float* panels = buffer.data() + ((64 - addr % 64) % 64) / sizeof(float);
+    if (workspace == nullptr) {
+        std::vector<float>& buffer = microkernel_panel_buffer();
+        const size_t need = size_t(microkernel_workspace_floats(trans_a, M, N, K));
+        if (buffer.size() < need) buffer.resize(need);
+        workspace = buffer.data();
+    }
+    const uintptr_t addr = reinterpret_cast<uintptr_t>(workspace);
+    float* panels = workspace + ((64 - addr % 64) % 64) / sizeof(float);
     float* lhs = trans_a ? panels + b_floats : nullptr;
     const k::detail::LhsLayout layout = trans_a ? k::detail::LhsLayout::row_blocks : k::detail::LhsLayout::rows;
     const float* a = trans_a ? lhs : A;
@@ -325,9 +335,18 @@ inline void gemm_microkernels(bool trans_a, bool trans_b, int64_t M, int64_t N, 
 
 }  // namespace detail
 
+// Floats of scratch gemm(..., workspace) may use for a float product of these sizes, whichever kernel path
+// runs it (only the microkernel path uses it; the others need no buffer of their own).
+inline int64_t gemm_workspace_floats(bool trans_a, int64_t M, int64_t N, int64_t K) {
+    return detail::microkernel_workspace_floats(trans_a, M, N, K);
+}
+
+// workspace (float only): null, or gemm_workspace_floats(trans_a, M, N, K) floats the product may use as its
+// scratch instead of the calling thread's buffer, which grows on first use: a caller that must not allocate
+// on a thread it does not own (the tracker's attention on pool threads) passes its own.
 template <class T>
 void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, T alpha, const T* A, int64_t lda, const T* B,
-          int64_t ldb, T beta, T* C, int64_t ldc) {
+          int64_t ldb, T beta, T* C, int64_t ldc, float* workspace = nullptr) {
     detail::gemm_check(trans_a, trans_b, M, N, K, A, lda, B, ldb, C, ldc);
     if (M == 0 || N == 0) return;
     if (K == 0 || alpha == T(0)) {
@@ -336,10 +355,12 @@ void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, T alpha, 
     }
     if constexpr (std::is_same_v<T, float>) {
         if (detail::use_microkernels<T>(M, N)) {
-            detail::gemm_microkernels(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc);
+            detail::gemm_microkernels(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc, nullptr,
+                                      workspace);
             return;
         }
     }
+    (void)workspace;
     const detail::GemmPlan plan = detail::gemm_plan(M, N, K);
     const detail::GemmKernel kernel = detail::gemm_kernel(M, N, K);
     const int threads =

@@ -52,13 +52,10 @@
 // waits for a worker that has not started, and every value is computed by the same serial code whoever
 // runs it, so results do not depend on the thread count.
 #include <algorithm>
-#include <atomic>
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <limits>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "../core/error.hpp"
@@ -193,7 +190,14 @@ public:
             x_ = Tensor<float>(Shape{N_ * L_, D_});
             x1_ = Tensor<float>(Shape{N_ * L_, D_});
             qkv_ = Tensor<float>(Shape{N_ * L_, 3 * D_});
-            scores_ = Tensor<float>(Shape{N_ * nh_, L_, L_});
+            // The attention's scratch per task slot: its weights P [L, L], then the workspace of its two
+            // products (sparsepose::gemm would otherwise grow a buffer of the thread that runs it, on a pool
+            // thread's first attention, which may come in the middle of a stream). A slot per head when each
+            // head is one chunk (all streams in turn), else per (stream, head); the last layer's one query:
+            // P [L] per (stream, head).
+            attn_slot_floats_ = L_ * L_ + kernels::attention_workspace_floats(L_, L_, dh_);
+            attn_scratch_ = Tensor<float>(Shape{heads_fused_ ? nh_ : N_ * nh_, attn_slot_floats_});
+            last_p_ = Tensor<float>(Shape{N_ * nh_, L_});
             attn_ = Tensor<float>(Shape{N_ * L_, D_});
             ff_ = Tensor<float>(Shape{N_ * L_, Ff_});
             q0_ = Tensor<float>(Shape{N_, D_});
@@ -209,7 +213,6 @@ public:
         y_ = Tensor<float>(Shape{nls_ * N_ * S_, H_});
         c_ = Tensor<float>(Shape{nls_ * N_, H_});
         out_ = Tensor<float>(Shape{N_, model::kPoseDim});
-        warm_thread_buffers();
     }
 
     // Forget history (of every stream); the next step() is a cold start.
@@ -326,29 +329,6 @@ private:
         dst.b = w.bias;
     }
 
-    // sparsepose::gemm (the attention's products over the window) packs into a buffer of the calling thread,
-    // grown on its first use. A pool worker that happened to run no attention chunk in a stream's first
-    // frames (on a busy machine the caller may run them all) would grow its buffer in the middle of the
-    // stream, an allocation in step(). So every thread runs the window's attention once here: each of the nt
-    // chunks waits (up to 0.2 s) until all nt have started, so they run on nt different threads (best effort
-    // on a machine so busy that a worker does not start within that time).
-    void warm_thread_buffers() {
-        const int nt = num_threads();
-        if (!emb_ || nt < 2 || in_parallel_region()) return;
-        WorkerPool::instance().reset_stall_state();  // else a recent stall would run every chunk on this thread
-        std::atomic<int> started{0};
-        const int64_t L = L_, D3 = 3 * D_;
-        parallel_chunks(nt, nt, [&](int64_t) {
-            started.fetch_add(1);
-            std::vector<float> q(static_cast<size_t>(L * D3), 0.0f), o(static_cast<size_t>(L * D_)),
-                P(static_cast<size_t>(L * L));
-            kernels::attention_head(L, L, dh_, 1.0f, q.data(), D3, q.data() + D_, D3, q.data() + 2 * D_, D3, o.data(), D_,
-                                    P.data());
-            const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(200);
-            while (started.load() < nt && std::chrono::steady_clock::now() < until) std::this_thread::yield();
-        });
-    }
-
     // The frame index t this step computes for stream n (its frames so far).
     int64_t frame(int64_t n) const { return frames_[static_cast<size_t>(n)]; }
 
@@ -437,8 +417,9 @@ private:
             // Self attention of stream n's L tokens in head hd.
             auto attend = [&](int64_t n, int64_t hd) {
                 const float* qs = qkv + n * L * D3 + hd * dh_;
+                float* slot = attn_scratch_.data() + (heads_fused_ ? hd : n * nh_ + hd) * attn_slot_floats_;
                 kernels::attention_head(L, L, dh_, scale, qs, D3, qs + D, D3, qs + 2 * D, D3, attn + n * L * D + hd * dh_, D,
-                                        scores_.data() + (n * nh_ + hd) * L * L);
+                                        slot, slot + L * L);
             };
             if (heads_fused_) {
                 // One chunk per head: its q | k | v columns (layer 0: from the ring), then its attention, on one
@@ -490,7 +471,7 @@ private:
             const int64_t n = i / nh_, hd = i % nh_;
             const float* ks = kv + n * L * D2 + hd * dh_;
             kernels::attention_head(1, L, dh_, scale, q + n * D + hd * dh_, D, ks, D2, ks + D, D2, o + n * D + hd * dh_, D,
-                                    scores_.data() + i * L * L);
+                                    last_p_.data() + i * L);
         });
         float* m = latent_.data();
         kernels::gemm_packed(N, o, D, e.out.w, e.out.b, false, x1, D);
@@ -582,7 +563,8 @@ private:
     const float* token_ = nullptr;
     std::vector<EncLayer> enc_;
     std::vector<LstmLayer> lstm_;
-    Tensor<float> bias_, pe_, hin_ring_, x_, x1_, qkv_, scores_, attn_, ff_, q0_, latent_;
+    Tensor<float> bias_, pe_, hin_ring_, x_, x1_, qkv_, attn_scratch_, last_p_, attn_, ff_, q0_, latent_;
+    int64_t attn_slot_floats_ = 0;  // attn_scratch_'s row: P [L, L] + the attention's workspace
     Tensor<float> in0_, hin_new_, gx0_new_, gx0_ring_, gates_, rec_, y_, c_, out_;
     // This step runs the LSTM's history steps beside the encoder (run_lstm, encode_window).
     bool history_early_ = false;

@@ -4,6 +4,8 @@
 //
 // Shapes: q [M, dh] (row stride ldq), k [L, dh] (ldk), v [L, dh] (ldv)  ->  out [M, dh] (ldo)
 //         P [M, L] scratch (contiguous): the attention weights, left there on return
+//         workspace: null, or attention_workspace_floats(M, L, dh) floats of scratch for the two products
+//                    (their packed op(B)); null uses the calling thread's buffer, grown on first use
 //   P = softmax over each row of (scale * q k^T)      (scale = 1 / sqrt(dh) for the usual attention)
 //   out = P v
 // Heads packed along the features (PyTorch's layout) are one call per head with the pointers offset by
@@ -11,6 +13,7 @@
 // scores to -inf before the same softmax_row); the runtime's windows are never masked.
 // The products: core/gemm.hpp for M > 1, Eigen's GEMV on maps for M = 1 (allocation-free).
 // attention_head_ref: the plain loops in double (the test oracle).
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -22,8 +25,15 @@
 
 namespace sparsepose::kernels {
 
+// Floats of the workspace attention_head takes (the larger of its two products' gemm_workspace_floats).
+inline int64_t attention_workspace_floats(int64_t M, int64_t L, int64_t dh) {
+    if (M == 1) return 0;
+    return std::max(gemm_workspace_floats(false, M, L, dh), gemm_workspace_floats(false, M, dh, L));
+}
+
 inline void attention_head(int64_t M, int64_t L, int64_t dh, float scale, const float* q, int64_t ldq, const float* k,
-                           int64_t ldk, const float* v, int64_t ldv, float* out, int64_t ldo, float* P) {
+                           int64_t ldk, const float* v, int64_t ldv, float* out, int64_t ldo, float* P,
+                           float* workspace = nullptr) {
     if (M == 1) {
         using Vec = Eigen::Matrix<float, Eigen::Dynamic, 1>;
         using Rows = Eigen::Map<const RowMatrix<float>, Eigen::Unaligned, Eigen::OuterStride<>>;
@@ -33,9 +43,9 @@ inline void attention_head(int64_t M, int64_t L, int64_t dh, float scale, const 
         Eigen::Map<Vec>(out, dh).noalias() = V.transpose() * Eigen::Map<const Vec>(P, L);
         return;
     }
-    gemm<float>(false, true, M, L, dh, scale, q, ldq, k, ldk, 0.0f, P, L);
+    gemm<float>(false, true, M, L, dh, scale, q, ldq, k, ldk, 0.0f, P, L, workspace);
     for (int64_t i = 0; i < M; ++i) softmax_row(L, P + i * L);
-    gemm<float>(false, false, M, dh, L, 1.0f, P, L, v, ldv, 0.0f, out, ldo);
+    gemm<float>(false, false, M, dh, L, 1.0f, P, L, v, ldv, 0.0f, out, ldo, workspace);
 }
 
 inline void attention_head_ref(int64_t M, int64_t L, int64_t dh, float scale, const float* q, int64_t ldq,
