@@ -496,19 +496,22 @@ private:
     }
 
     // Layer l's steps 0 .. S-2 from zero state, every stream: y_l rows 0 .. S-2 and c_l after step S-2.
-    // Layer 0's gates come from the ring of gx0; layer l > 0's are y_{l-1} W_ih^T (rows 0 .. S-2 of each stream).
+    // Layer 0's gates come from the ring of gx0; layer l > 0's are y_{l-1} W_ih^T (rows 0 .. S-2 of each stream),
+    // one product over rows 0 .. N S - 2 of y_{l-1} [N S, H]: it also computes each stream's row S-1 but the
+    // last from the previous frame's y, which lstm_last_step overwrites, and it reads the weight once for
+    // all streams instead of once per stream. (Every row's values are the same either way: the microkernels
+    // do not depend on the row count.)
     void lstm_history(int64_t l) {
         const int64_t S = S_, H = H_, G = G_, N = N_, steps = S_ - 1;
         if (steps < 1) return;
         const LstmLayer& w = lstm_[static_cast<size_t>(l)];
         float* gates = gates_.data();  // [N, S, G]
-        for (int64_t n = 0; n < N; ++n) {
-            if (l == 0) {
+        if (l == 0) {
+            for (int64_t n = 0; n < N; ++n)
                 for (int64_t k = 0; k < steps; ++k) std::copy(gx0_at(n, k), gx0_at(n, k) + G, gates + (n * S + k) * G);
-            } else {
-                const float* y_prev = y_.data() + (l - 1) * N * S * H;
-                kernels::gemm_packed(steps, y_prev + n * S * H, H, w.w_ih, nullptr, false, gates + n * S * G, G);
-            }
+        } else {
+            const float* y_prev = y_.data() + (l - 1) * N * S * H;
+            kernels::gemm_packed(N * S - 1, y_prev, H, w.w_ih, nullptr, false, gates, G);
         }
         for (int64_t k = 0; k < steps; ++k) lstm_step(l, k);
     }
