@@ -27,6 +27,14 @@ option(SPARSEPOSE_USE_OPENMP "Use OpenMP threads (OFF: single-threaded, same res
 option(SPARSEPOSE_USE_MPI "Link MPI into the library target (defines SPARSEPOSE_USE_MPI for its users)" OFF)
 option(SPARSEPOSE_TOOL_MPI "Build the sparsepose tool with MPI when CMake finds it" ON)
 option(SPARSEPOSE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+# UBSan checks to leave out of a sanitizer build, e.g. "null,alignment" (scripts/test.sh's sanitizer leg:
+# those two instrument every access through a pointer, a third of that leg's compile time; ASan still
+# reports a null dereference as a SEGV with its stack, and x86 loads do not fault on misalignment).
+set(SPARSEPOSE_SANITIZE_SKIP "" CACHE STRING "UBSan checks left out of SPARSEPOSE_SANITIZE builds (-fno-sanitize=LIST)")
+set(_sp_sanitize_flags -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+if(SPARSEPOSE_SANITIZE_SKIP)
+  list(APPEND _sp_sanitize_flags -fno-sanitize=${SPARSEPOSE_SANITIZE_SKIP})
+endif()
 # Compile the test suites and the tool as a few large translation units (CMake unity builds): most of the
 # build time is instantiating and compiling the same templates in every unit (docs/design.md, "Tests and CI").
 option(SPARSEPOSE_UNITY_BUILD "Build the tests and the tool as a few large translation units" ON)
@@ -98,8 +106,7 @@ if(SPARSEPOSE_NATIVE)
   endif()
 endif()
 if(SPARSEPOSE_SANITIZE)
-  target_compile_options(sparsepose_dev INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
-                         -fno-sanitize-recover=all)
+  target_compile_options(sparsepose_dev INTERFACE ${_sp_sanitize_flags})
   target_link_options(sparsepose_dev INTERFACE -fsanitize=address,undefined)
 endif()
 
@@ -116,7 +123,7 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   target_compile_options(sparsepose_c PRIVATE -Wno-maybe-uninitialized -Wno-uninitialized)  # GCC bug 105593, as above
 endif()
 if(SPARSEPOSE_SANITIZE)
-  target_compile_options(sparsepose_c PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  target_compile_options(sparsepose_c PRIVATE ${_sp_sanitize_flags})
   target_link_options(sparsepose_c PRIVATE -fsanitize=address,undefined)
 endif()
 target_include_directories(sparsepose_c PUBLIC

@@ -104,10 +104,11 @@ csharp() {
 # The unit suites as one executable of two units (SPARSEPOSE_TEST_BATCHES=2, as in the sanitizer leg): the
 # least compiling for the same tests, and the two halves are also the two-unit check of the umbrella header.
 # -O2 instead of CMake's -O3: the same tests, 8 % less compile time (measured on tests_io); nothing here
-# is timed.
+# is timed. The tool as one unit (SPARSEPOSE_TOOL_UNITS=1): the other targets keep both cores busy, and
+# one unit fewer saves the library headers' per-unit cost.
 leg_gcc() {
   if build gcc all -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE="-O2 -DNDEBUG" \
-       -DSPARSEPOSE_TEST_BATCHES=2; then
+       -DSPARSEPOSE_TEST_BATCHES=2 -DSPARSEPOSE_TOOL_UNITS=1; then
     echo "=== test gcc (all)"
     # _NOT_BUILT: test_umbrella, which only the clang++ and no-OpenMP builds compile (the halves cover it here).
     # This is the one leg whose tool has MPI: its "mpi" tests (mpirun -np 2 and 3, tools/CMakeLists.txt) run here.
@@ -130,11 +131,17 @@ leg_gcc() {
 # Without ASan's use-after-scope check (a reference to a stack object whose block has ended, while the
 # function still runs): its instrumentation of every scoped temporary is 26 % of this leg's compile time
 # (measured on tests_io); heap use-after-free, buffer overflows, leaks and UBSan's checks all stay.
+# Without UBSan's null and alignment checks (SPARSEPOSE_SANITIZE_SKIP): together they instrument every
+# access through a pointer, 33 % of this leg's compile time (measured on test_model.cpp: 116 s, 78 s
+# without them). A null dereference still stops the test with ASan's SEGV report and stack; x86 does not
+# fault on a misaligned scalar load, and an aligned vector load at a misaligned address faults the same
+# way. The clang++ leg's fuzz replay keeps both checks on every reader of outside data.
 # The tool is not built: the g++ leg tests its commands end to end.
 leg_asan() {
   if build asan sparsepose_unit_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Debug \
        -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1 -fno-sanitize-address-use-after-scope" \
-       -DSPARSEPOSE_SANITIZE=ON -DSPARSEPOSE_TEST_BATCHES=2 -DSPARSEPOSE_BUILD_FUZZ_REPLAY=OFF \
+       -DSPARSEPOSE_SANITIZE=ON -DSPARSEPOSE_SANITIZE_SKIP=null,alignment \
+       -DSPARSEPOSE_TEST_BATCHES=2 -DSPARSEPOSE_BUILD_FUZZ_REPLAY=OFF \
        -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF \
        -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
     echo "=== test asan+ubsan (unit)"
@@ -167,9 +174,23 @@ leg_noomp() {
     echo "=== test without OpenMP (core)"
     run_ctest "$out/noomp" -E _NOT_BUILT
   fi
-  # The shortest leg also cross-compiles the C library and the C examples (scripts/cross.sh).
-  check cross-win64 bash scripts/cross.sh win64 "$out/cross-win64"
-  check cross-arm64 bash scripts/cross.sh arm64 "$out/cross-arm64"
+  # The shortest leg also cross-compiles the C library and the C examples (scripts/cross.sh), both at once:
+  # each build is one large unit (the C library), so one after the other would leave a core idle at the
+  # end of CI.
+  bash scripts/cross.sh win64 "$out/cross-win64" > "$out/cross-win64.log" 2>&1 &
+  local win64_pid=$!
+  bash scripts/cross.sh arm64 "$out/cross-arm64" > "$out/cross-arm64.log" 2>&1 &
+  local arm64_pid=$!
+  check cross-win64 wait_and_print "$win64_pid" "$out/cross-win64.log"
+  check cross-arm64 wait_and_print "$arm64_pid" "$out/cross-arm64.log"
+}
+
+# wait_and_print PID LOG: waits for the background command PID, prints its LOG, returns its status.
+wait_and_print() {
+  wait "$1"
+  local status=$?
+  cat "$2"
+  return "$status"
 }
 
 # run_leg NAME: runs leg_NAME in the background, its output to $out/NAME.log, its counts to $out/NAME.counts.

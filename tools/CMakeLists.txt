@@ -2,7 +2,13 @@
 # compiled as two translation units of related commands: the commands share most of the library's
 # templates, and every unit instantiates and compiles what it uses again, so two units build the tool in
 # far less CPU time than ten while still using both cores. OFF: one unit per subcommand (quicker
-# rebuilds while working on one command).
+# rebuilds while working on one command). SPARSEPOSE_TOOL_UNITS=1 compiles the whole tool as one unit: less
+# CPU time again (the library's headers cost about 50 CPU-seconds per unit before any command is compiled),
+# for builds whose other targets already keep both cores busy (scripts/test.sh's g++ leg).
+set(SPARSEPOSE_TOOL_UNITS 2 CACHE STRING "Translation units of the tool in unity builds: 2 (related commands) or 1")
+if(NOT SPARSEPOSE_TOOL_UNITS MATCHES "^[12]$")
+  message(FATAL_ERROR "SPARSEPOSE_TOOL_UNITS must be 1 or 2, got '${SPARSEPOSE_TOOL_UNITS}'")
+endif()
 set(_sp_tool_groups
   training  cmd_demo.cpp cmd_train.cpp cmd_eval.cpp cmd_gradcheck.cpp cmd_fixtures.cpp
   data      sparsepose.cpp cmd_prepare.cpp cmd_fk.cpp cmd_export.cpp cmd_track.cpp cmd_devices.cpp cmd_view.cpp)
@@ -10,7 +16,11 @@ set(_sp_tool_sources)
 foreach(_item ${_sp_tool_groups})
   if(_item MATCHES "\\.cpp$")
     list(APPEND _sp_tool_sources ${_item})
-    set_source_files_properties(${_item} PROPERTIES UNITY_GROUP ${_sp_group})
+    if(SPARSEPOSE_TOOL_UNITS EQUAL 1)
+      set_source_files_properties(${_item} PROPERTIES UNITY_GROUP tool)
+    else()
+      set_source_files_properties(${_item} PROPERTIES UNITY_GROUP ${_sp_group})
+    endif()
   else()
     set(_sp_group ${_item})
   endif()
