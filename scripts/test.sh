@@ -150,7 +150,9 @@ leg_asan() {
 }
 
 # The clang++ and no-OpenMP builds: the umbrella header and tests_core (the target sparsepose_core_tests;
-# ctest runs what was built, _NOT_BUILT being the placeholders of the suites these builds leave out).
+# ctest runs what was built, _NOT_BUILT being the placeholders of the suites these builds leave out), as
+# one unit (SPARSEPOSE_CORE_TESTS_ONE_UNIT: the other leg running beside keeps the second core busy, and
+# one unit instead of three pays the headers' cost once).
 # clang++ also builds the fuzz targets: the corpus-replay program of all of them (ASan + UBSan), and one
 # libFuzzer program (the others differ only in the reader they call).
 # -O2 and no OpenMP-specific LLVM passes (-openmp-opt-disable): the same code paths, 30 % less compile time
@@ -158,7 +160,7 @@ leg_asan() {
 leg_clang() {
   if build clang "sparsepose_core_tests sparsepose_fuzz_replay fuzz_npy" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Release \
        -DCMAKE_CXX_FLAGS_RELEASE="-O2 -DNDEBUG" -DCMAKE_CXX_FLAGS="-mllvm -openmp-opt-disable" \
-       -DSPARSEPOSE_BUILD_FUZZERS=ON -DSPARSEPOSE_BUILD_FUZZ_REPLAY=ON \
+       -DSPARSEPOSE_BUILD_FUZZERS=ON -DSPARSEPOSE_BUILD_FUZZ_REPLAY=ON -DSPARSEPOSE_CORE_TESTS_ONE_UNIT=ON \
        -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
     echo "=== test clang (core)"
     run_ctest "$out/clang" -E "_NOT_BUILT|^fuzz_"
@@ -169,7 +171,7 @@ leg_clang() {
 
 leg_noomp() {
   if build noomp sparsepose_core_tests -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE="-O2 -DNDEBUG" \
-       -DSPARSEPOSE_USE_OPENMP=OFF \
+       -DSPARSEPOSE_USE_OPENMP=OFF -DSPARSEPOSE_CORE_TESTS_ONE_UNIT=ON \
        -DSPARSEPOSE_BUILD_TOOLS=OFF -DSPARSEPOSE_BUILD_BENCHMARKS=OFF -DSPARSEPOSE_BUILD_EXAMPLES=OFF; then
     echo "=== test without OpenMP (core)"
     run_ctest "$out/noomp" -E _NOT_BUILT

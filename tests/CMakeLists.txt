@@ -72,10 +72,24 @@ endfunction()
 #
 # tests_core: the engine (tensor, tape, gemm, ops, layers, optimizers, the gradient-check table) in two
 # translation units, a and b, so that it builds on both cores.
-set_source_files_properties(test_core.cpp test_gemm.cpp test_ops.cpp test_core_kernels.cpp test_thread_pool.cpp PROPERTIES UNITY_GROUP a)
-set_source_files_properties(test_gradcheck_table.cpp test_nn.cpp test_optim.cpp PROPERTIES UNITY_GROUP b)
-sparsepose_add_test(tests_core AREA CORE SOURCES test_core.cpp test_gemm.cpp test_ops.cpp test_core_kernels.cpp test_thread_pool.cpp
-                    test_gradcheck_table.cpp test_nn.cpp test_optim.cpp)
+# SPARSEPOSE_CORE_TESTS_ONE_UNIT: tests_core and the umbrella-header check (test_two_tu_a.cpp) as ONE unit,
+# instead of tests_core's two and test_umbrella's one: for the clang++ and no-OpenMP legs of scripts/test.sh,
+# which build nothing else that needs both cores, and where every unit pays the headers' cost again.
+option(SPARSEPOSE_CORE_TESTS_ONE_UNIT "tests_core and the umbrella-header check in one translation unit" OFF)
+if(SPARSEPOSE_CORE_TESTS_ONE_UNIT AND SPARSEPOSE_TEST_BATCHES GREATER 0)
+  message(FATAL_ERROR "SPARSEPOSE_CORE_TESTS_ONE_UNIT needs SPARSEPOSE_TEST_BATCHES=0 (batches put tests_core into tests_unit)")
+endif()
+set(_sp_core_tests_a test_core.cpp test_gemm.cpp test_ops.cpp test_core_kernels.cpp test_thread_pool.cpp)
+set(_sp_core_tests_b test_gradcheck_table.cpp test_nn.cpp test_optim.cpp)
+if(SPARSEPOSE_CORE_TESTS_ONE_UNIT)
+  set(_sp_core_tests ${_sp_core_tests_a} ${_sp_core_tests_b} test_two_tu_a.cpp test_umbrella_stub.cpp)
+  set_source_files_properties(${_sp_core_tests} PROPERTIES UNITY_GROUP core)
+else()
+  set(_sp_core_tests ${_sp_core_tests_a} ${_sp_core_tests_b})
+  set_source_files_properties(${_sp_core_tests_a} PROPERTIES UNITY_GROUP a)
+  set_source_files_properties(${_sp_core_tests_b} PROPERTIES UNITY_GROUP b)
+endif()
+sparsepose_add_test(tests_core AREA CORE SOURCES ${_sp_core_tests})
 sparsepose_add_test(tests_body AREA HALF a SOURCES test_body_rotations.cpp test_body_forward_kinematics.cpp
                     test_body_rot6d_fixtures.cpp)
 sparsepose_add_test(tests_io AREA HALF a SOURCES test_io_npy.cpp test_io_npz.cpp test_io_weights.cpp test_io_bvh.cpp
@@ -116,8 +130,10 @@ if(SPARSEPOSE_TEST_BATCHES GREATER 0)
 else()
   sparsepose_add_test(test_two_tu SOURCES test_two_tu_a.cpp test_two_tu_b.cpp LABELS link)
 endif()
-sparsepose_add_test(test_umbrella CORE SOURCES test_two_tu_a.cpp test_umbrella_stub.cpp LABELS link)
-set_target_properties(test_umbrella PROPERTIES EXCLUDE_FROM_ALL ON)
+if(NOT SPARSEPOSE_CORE_TESTS_ONE_UNIT)  # else its two files are part of tests_core's unit
+  sparsepose_add_test(test_umbrella CORE SOURCES test_two_tu_a.cpp test_umbrella_stub.cpp LABELS link)
+  set_target_properties(test_umbrella PROPERTIES EXCLUDE_FROM_ALL ON)
+endif()
 # Both allocation-counting suites in one program of one unit (alloc_counter.hpp replaces operator new once).
 sparsepose_add_test(test_runtime_no_alloc SOURCES test_runtime_no_alloc.cpp test_runtime_tracker_no_alloc.cpp LABELS alloc)
 set_target_properties(test_runtime_no_alloc PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)  # even when unity is OFF

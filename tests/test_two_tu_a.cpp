@@ -1,6 +1,7 @@
 // The umbrella header (the whole library) in two translation units of one program: a missing `inline`
-// is a link error (test_two_tu, the g++ build). The clang++ and no-OpenMP builds compile this file alone
-// (test_umbrella), so every header is compiled by both compilers, with and without OpenMP.
+// is a link error (test_two_tu, the g++ build). The clang++ and no-OpenMP builds compile it with one unit
+// only (test_umbrella, or tests_core's unit under SPARSEPOSE_CORE_TESTS_ONE_UNIT), so every header is
+// compiled by both compilers, with and without OpenMP.
 #include <doctest/doctest.h>
 
 #include <filesystem>
