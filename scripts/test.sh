@@ -110,7 +110,8 @@ leg_gcc() {
   if build gcc all -DCMAKE_CXX_COMPILER=g++ -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE="-O2 -DNDEBUG" \
        -DSPARSEPOSE_TEST_BATCHES=2 -DSPARSEPOSE_TOOL_UNITS=1; then
     echo "=== test gcc (all)"
-    # _NOT_BUILT: test_umbrella, which only the clang++ and no-OpenMP builds compile (the halves cover it here).
+    # _NOT_BUILT: test_umbrella, not built here (the halves cover it; the clang++ and no-OpenMP builds compile
+    # it inside tests_core's unit).
     # This is the one leg whose tool has MPI: its "mpi" tests (mpirun -np 2 and 3, tools/CMakeLists.txt) run here.
     run_ctest "$out/gcc" -E _NOT_BUILT
     echo "=== installed package + consumer"
