@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <mutex>
 #include <thread>
 #include <vector>
 
@@ -44,6 +45,49 @@ TEST_CASE("WorkerPool: every chunk runs exactly once, on the caller and the work
         pool.run(n, 2, [&](int64_t i) { runs[static_cast<size_t>(i)].fetch_add(1); });
         for (int64_t i = 0; i < n; ++i) CHECK(runs[static_cast<size_t>(i)].load() == 1);
     }
+}
+
+TEST_CASE("WorkerPool: the caller claims chunks from the front, the worker from the back; likely_next_chunk") {
+    // The rule at the top of core/thread_pool.hpp: the caller runs 0, 1, 2, ... and the worker n - 1, n - 2,
+    // ... until they meet, and likely_next_chunk(i) is the next chunk in the running thread's direction.
+    WorkerPool& pool = WorkerPool::instance();
+    pool.reset_stall_state();
+    const std::thread::id caller = std::this_thread::get_id();
+    CHECK(likely_next_chunk(5) == 6);  // outside a job: the next one
+    bool worker_ran = false;
+    for (int attempt = 0; attempt < 100 && !worker_ran; ++attempt) {
+        const int64_t n = 40;
+        std::vector<int> on_caller(static_cast<size_t>(n), -1), hint_ok(static_cast<size_t>(n), 0);
+        std::vector<int64_t> caller_order, worker_order;
+        std::mutex m;
+        pool.run(n, 2, [&](int64_t i) {
+            const bool mine = std::this_thread::get_id() == caller;
+            on_caller[static_cast<size_t>(i)] = mine ? 1 : 0;
+            hint_ok[static_cast<size_t>(i)] = likely_next_chunk(i) == (mine ? i + 1 : i - 1);
+            {
+                std::lock_guard<std::mutex> lock(m);
+                (mine ? caller_order : worker_order).push_back(i);
+            }
+            std::this_thread::sleep_for(std::chrono::microseconds(200));  // time for the worker to wake
+        });
+        for (int64_t i = 0; i < n; ++i) CHECK(hint_ok[static_cast<size_t>(i)] == 1);
+        // The caller's chunks are 0 .. c-1 in order, the worker's n-1 down to c.
+        const int64_t c = static_cast<int64_t>(caller_order.size());
+        for (int64_t j = 0; j < c; ++j) CHECK(caller_order[static_cast<size_t>(j)] == j);
+        for (size_t j = 0; j < worker_order.size(); ++j) CHECK(worker_order[j] == n - 1 - static_cast<int64_t>(j));
+        CHECK(c + static_cast<int64_t>(worker_order.size()) == n);
+        worker_ran = !worker_order.empty();
+    }
+    CHECK(worker_ran);
+    // Past 65534 chunks a job is claimed from the front only: still every chunk exactly once.
+    const int64_t big = 70000;
+    std::vector<std::atomic<int>> runs(static_cast<size_t>(big));
+    for (auto& r : runs) r.store(0);
+    pool.run(big, 2, [&](int64_t i) { runs[static_cast<size_t>(i)].fetch_add(1); });
+    int64_t once = 0;
+    for (auto& r : runs) once += r.load() == 1;
+    CHECK(once == big);
+    pool.reset_stall_state();
 }
 
 TEST_CASE("WorkerPool: after a stall (a worker late inside its chunk) the next jobs run on the caller alone") {

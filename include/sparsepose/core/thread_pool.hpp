@@ -9,7 +9,11 @@
 // 1 thread to 119 ms at 2, p90 from 49 to 528 ms).
 //
 // How a job runs: run(n, threads, fn) publishes n chunks; the calling thread and the workers CLAIM chunks
-// one at a time from a shared counter and run fn(chunk). The caller does not wait for workers to show up:
+// one at a time from one shared word and run fn(chunk): the caller from the front (0, 1, 2, ...), the
+// workers from the back (n - 1, n - 2, ...), until the two ends meet. So each thread's next chunk is
+// known while it runs one (likely_next_chunk: the packed GEMM prefetches the weights of the column group
+// it will compute next, kernels/panel_kernels.hpp), and with 2 threads each walks its part of the data in
+// order. The caller does not wait for workers to show up:
 // if a worker is asleep or descheduled, the caller simply claims every chunk itself. It only waits for
 // chunks a worker has already claimed (one chunk: tens of microseconds of work). A job may carry a CALLER
 // TASK (run's caller_task, parallel_chunks_beside): serial work of the caller's own (the tracker's LSTM
@@ -67,6 +71,12 @@ inline std::atomic<int>& pool_spin_setting() {
 struct NoCallerTask {
     void operator()() const {}
 };
+// +1 on a thread running chunks claimed from the front of a job (the caller's; also every serial run and
+// OpenMP range), -1 while it runs chunks claimed from the back (a worker's).
+inline int& chunk_claim_direction() {
+    static thread_local int direction = 1;
+    return direction;
+}
 inline int parse_spin_us(const char* v) {
     char* end = nullptr;
     const long n = std::strtol(v, &end, 10);
@@ -161,11 +171,13 @@ public:
         using F = std::remove_reference_t<Fn>;
         ctx_ = const_cast<void*>(static_cast<const void*>(&fn));
         call_ = [](void* c, int64_t i) { (*static_cast<F*>(c))(i); };
-        n_.store(n, std::memory_order_relaxed);
+        // Release: a worker that reads this job's n (acquire) also sees the last job's word closed, so a claim
+        // it computes from this n on that job's word fails.
+        n_.store(n, std::memory_order_release);
         wanted_.store(threads - 1, std::memory_order_relaxed);
         done_.store(0, std::memory_order_relaxed);
         const uint32_t g = gen_.load(std::memory_order_relaxed) + 1;
-        word_.store(uint64_t(g) << 32, std::memory_order_release);  // open: chunk 0 is next
+        word_.store(uint64_t(g) << 32, std::memory_order_release);  // open: none claimed from either end
         gen_.store(g, std::memory_order_release);
         if (sleepers_.load(std::memory_order_acquire) > 0) {
             std::lock_guard<std::mutex> lock(mutex_);
@@ -178,7 +190,7 @@ public:
         }
         using Clock = std::chrono::steady_clock;
         const Clock::time_point start = Clock::now();  // after caller_task: the stall rule times chunks only
-        const int64_t mine = work(g);
+        const int64_t mine = work(g, false);
         // Wait for chunks claimed by workers (never for a worker that claimed none).
         bool stalled = false;
         if (done_.load(std::memory_order_acquire) < n) {
@@ -194,7 +206,7 @@ public:
             }
             stalled = std::chrono::duration<double, std::micro>(Clock::now() - waiting).count() > stall_us;
         }
-        word_.store((uint64_t(g) << 32) | kClosed, std::memory_order_release);
+        word_.store((uint64_t(g) << 32) | kClosed, std::memory_order_release);  // late workers claim nothing
         if (stalled) {
             stalls_.store(stalls_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
             solo_left_ = solo_next_;
@@ -220,7 +232,11 @@ public:
     }
 
 private:
+    // The claim word: job generation (32 bits) | chunks claimed from the front (16) | from the back (16);
+    // kClosed once the caller has seen every chunk done. A job of more chunks than kMaxTwoEndedChunks is
+    // claimed from the front only (the front count then uses the low 32 bits).
     static constexpr uint64_t kClosed = 0xffffffffu;
+    static constexpr int64_t kMaxTwoEndedChunks = 0xfffe;
 
     WorkerPool() = default;
 
@@ -231,20 +247,33 @@ private:
         }
     }
 
-    // Claims and runs chunks of job g until none is left (or the job is no longer g); returns how many
-    // chunks this thread ran.
-    int64_t work(uint32_t g) {
+    // Claims and runs chunks of job g until none is left (or the job is no longer g): from the back when
+    // from_back (a worker) and the job is two-ended, else from the front. Returns how many chunks this
+    // thread ran.
+    int64_t work(uint32_t g, bool from_back) {
         int64_t ran = 0;
         for (;;) {
             uint64_t w = word_.load(std::memory_order_acquire);
             if (uint32_t(w >> 32) != g) return ran;
-            const uint64_t idx = w & 0xffffffffu;
-            if (idx == kClosed || idx >= uint64_t(n_.load(std::memory_order_relaxed))) return ran;
-            if (!word_.compare_exchange_weak(w, w + 1, std::memory_order_acq_rel)) continue;
+            const uint64_t low = w & 0xffffffffu;
+            if (low == kClosed) return ran;
+            // Job g's n (stored before its word opened), or a later job's: then job g's word is closed or
+            // reopened, and the claim below fails.
+            const int64_t n = n_.load(std::memory_order_acquire);
+            const bool two_ended = n <= kMaxTwoEndedChunks;
+            const int64_t front = two_ended ? int64_t(low >> 16) : int64_t(low);
+            const int64_t back = two_ended ? int64_t(low & 0xffffu) : 0;
+            if (front + back >= n) return ran;
+            const bool take_back = from_back && two_ended;
+            if (!word_.compare_exchange_weak(w, w + (take_back || !two_ended ? 1 : uint64_t(1) << 16),
+                                             std::memory_order_acq_rel))
+                continue;
             // A successful claim of job g: the caller is still inside run() for g (it waits for this chunk),
             // so ctx_ / call_ are g's.
             detail::in_pool_task() = true;
-            call_(ctx_, int64_t(idx));
+            detail::chunk_claim_direction() = take_back ? -1 : 1;
+            call_(ctx_, take_back ? n - 1 - back : front);
+            detail::chunk_claim_direction() = 1;
             detail::in_pool_task() = false;
             done_.fetch_add(1, std::memory_order_release);
             ++ran;
@@ -271,7 +300,7 @@ private:
             }
             if (stop_.load()) return;
             seen = g;
-            if (index < wanted_.load(std::memory_order_relaxed)) work(g);
+            if (index < wanted_.load(std::memory_order_relaxed)) work(g, true);
         }
     }
 
@@ -339,6 +368,12 @@ void parallel_chunks(int64_t n, int threads, Fn&& fn, CallerTask&& caller_task =
 #endif
     WorkerPool::instance().run(n, threads, fn, caller_task);
 }
+
+// The chunk the calling thread will most likely run after `chunk` in the current parallel_chunks job: the
+// next one in its claim direction (the caller and serial / OpenMP runs: chunk + 1; a pool worker: chunk -
+// 1). A hint for prefetching that chunk's data, nothing more: the other thread may claim it first, and the
+// result may lie outside [0, n).
+inline int64_t likely_next_chunk(int64_t chunk) { return chunk + detail::chunk_claim_direction(); }
 
 // parallel_chunks with the calling thread's own work beside the chunks (see above).
 template <class CallerTask, class Fn>
