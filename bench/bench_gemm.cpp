@@ -13,7 +13,11 @@
 //  3. the pre-packed GEMM of the runtime (kernels::gemm_packed, y = x W^T with W packed once) on the
 //     per-frame and training shapes, on every kernel path the CPU has (avx512, avx2, portable), at 1 and
 //     2 threads with the share of the peak; validated against gemm_packed_ref first;
-//  4. the per-op overhead of a tiny op through the tape (add of two [4] tensors), recording and under
+//  4. the per-frame products again with the weights coming from MEMORY, as in a frame (a paper-size model's
+//     weights, 32 MB in bf16 and 64 MB in fp32, do not stay in the caches): each call takes the next of
+//     enough copies of the weight to fill 96 MB, beside the same product on one cache-resident copy
+//     (panel_kernels.hpp prefetches the next column group's weights for this case);
+//  5. the per-op overhead of a tiny op through the tape (add of two [4] tensors), recording and under
 //     NoGradGuard, in ns/op.
 // Every figure is the median over --reps repetitions (default 11), each repetition running for at least
 // --min-ms milliseconds (default 30). Wall-clock on a shared 2-vCPU VM is noisy: check `uptime` first.
@@ -359,7 +363,42 @@ PackedRow bench_packed(const Options& opt, int64_t M, int64_t K, int64_t N, sp::
     return row;
 }
 
-// ---- 4. per-op overhead through the tape ----
+// ---- 4. pre-packed GEMM, the weights from memory ----
+struct FromMemoryRow {
+    double cached_1 = 0, memory_1 = 0, cached_2 = 0, memory_2 = 0;  // GFLOP/s
+};
+
+// gemm_packed of [M, K] by W^T on one packed copy of W (cache-resident after the first calls) and cycling
+// over copies that fill 96 MB (each call's weight comes from memory), at 1 and opt.threads threads.
+FromMemoryRow bench_packed_from_memory(const Options& opt, int64_t M, int64_t K, int64_t N,
+                                       sp::kernels::Precision precision) {
+    namespace k = sp::kernels;
+    sp::Rng rng(10);
+    std::vector<float> A = random_vector(size_t(M * K), rng), W = random_vector(size_t(N * K), rng);
+    std::vector<float> bias = random_vector(size_t(N), rng), C(size_t(M * N));
+    const double bytes = double(N * K) * (precision == k::Precision::bf16 ? 2.0 : 4.0);
+    const size_t copies = size_t(std::max(2.0, std::ceil(96e6 / bytes)));
+    std::vector<k::PackedWeights> P(copies);
+    for (k::PackedWeights& p : P) k::pack_weights(W.data(), N, K, K, p, "weight", precision);
+    const double flops = 2.0 * double(M) * double(N) * double(K);
+    size_t next = 0;
+    auto cached = [&] { k::gemm_packed(M, A.data(), K, P[0], bias.data(), false, C.data(), N); };
+    auto memory = [&] {
+        k::gemm_packed(M, A.data(), K, P[next], bias.data(), false, C.data(), N);
+        next = next + 1 == copies ? 0 : next + 1;
+    };
+    FromMemoryRow row;
+    sp::set_num_threads(1);
+    row.cached_1 = flops / time_per_call(opt, cached) / 1e9;
+    row.memory_1 = flops / time_per_call(opt, memory) / 1e9;
+    sp::set_num_threads(opt.threads);
+    row.cached_2 = flops / time_per_call(opt, cached) / 1e9;
+    row.memory_2 = flops / time_per_call(opt, memory) / 1e9;
+    g_sink = g_sink + C[0];
+    return row;
+}
+
+// ---- 5. per-op overhead through the tape ----
 double tape_overhead_ns(const Options& opt, bool record) {
     auto x = sp::Var<float>::leaf(sp::Tensor<float>::full(sp::Shape{4}, 1.f), true);
     auto y = sp::Var<float>::leaf(sp::Tensor<float>::full(sp::Shape{4}, 2.f), true);
@@ -520,6 +559,26 @@ int main(int argc, char** argv) {
         }
     }
     std::printf("\n");
+
+    if (opt.shape.empty() && sp::kernels::cpu_supports(sp::kernels::KernelPath::avx512) && !opt.cpu_time) {
+        std::printf("the per-frame products with the weights from memory (each call the next of copies filling 96 MB) "
+                    "against one cache-resident copy, GFLOP/s\n");
+        std::printf("%-18s %-12s %-6s %9s %9s %6s %9s %9s %6s\n", "shape MxKxN", "use", "weight", "cached 1t", "memory 1t",
+                    "ratio", "cached 2t", "memory 2t", "ratio");
+        for (sp::kernels::Precision precision : {sp::kernels::Precision::fp32, sp::kernels::Precision::bf16}) {
+            if (precision == sp::kernels::Precision::bf16 && !sp::kernels::cpu_supports_bf16()) continue;
+            for (size_t i = 0; i < 4; ++i) {  // qkv, out_proj, linear1, linear2
+                const PackedShape& s = packed[i];
+                const FromMemoryRow r = bench_packed_from_memory(opt, s.M, s.K, s.N, precision);
+                char name[64];
+                std::snprintf(name, sizeof name, "%ldx%ldx%ld", long(s.M), long(s.K), long(s.N));
+                std::printf("%-18s %-12s %-6s %9.1f %9.1f %5.2fx %9.1f %9.1f %5.2fx\n", name, s.what,
+                            sp::kernels::precision_name(precision), r.cached_1, r.memory_1, r.memory_1 / r.cached_1,
+                            r.cached_2, r.memory_2, r.memory_2 / r.cached_2);
+            }
+        }
+        std::printf("\n");
+    }
 
     sp::set_num_threads(1);
     std::printf("tape overhead, add of two [4] tensors: %.0f ns/op recording, %.0f ns/op under NoGradGuard\n",

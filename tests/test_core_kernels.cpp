@@ -139,6 +139,70 @@ TEST_CASE("gemm_packed: results do not depend on the thread count (bit-identical
     }
 }
 
+TEST_CASE("weight prefetch: the next group's lines are prefetched and change no value (fp32 and bf16 panels)") {
+    // panel_kernels.hpp: a tile prefetches its share of the NEXT column group's panels. Expected values: the
+    // same product without the prefetch (GroupPrefetch off), bit for bit; the shares: the split written at
+    // the top of panel_kernels.hpp (row block b of B takes lines [b L / B, (b + 1) L / B) of the L lines).
+    PathGuard guard;
+    if (!k::cpu_supports(k::KernelPath::avx512)) return;
+    const int64_t K = 96;
+    for (int64_t M : {1, 5, 61}) {
+        for (int64_t N : {40, 200}) {  // one partial group; three whole groups and a partial fourth
+            const std::vector<float> A = random_vector(static_cast<size_t>(M * K), 31),
+                                     W = random_vector(static_cast<size_t>(N * K), 32),
+                                     bias = random_vector(static_cast<size_t>(N), 33);
+            const k::PackedWeights P = k::pack_weights(W.data(), N, K, K);
+            const int64_t groups = k::group_count(N), blocks = k::detail::row_blocks(M);
+            // The lines each (group, row block) tile is given, for every `after` hint: in range, out of range, unknown.
+            for (int64_t after : {int64_t(-1), int64_t(0), groups - 1, groups + 3}) {
+                std::vector<int64_t> first(static_cast<size_t>(groups * blocks), -1), count(first.size(), 0);
+                std::vector<float> c(static_cast<size_t>(M * N));  // the tiles compute nothing here
+                k::detail::for_each_microtile(
+                    0, groups, 0, blocks, M, N, nullptr, false, c.data(), N, P.panels(), K * k::kPanel * 4,
+                    k::detail::GroupPrefetch{true, after},
+                    [&](int64_t i0, int64_t, int64_t p0, int64_t, const float*, float*, int64_t, k::detail::PrefetchLines pf) {
+                        int64_t rb = 0;
+                        while (k::detail::row_block_start(M, rb) < i0) ++rb;
+                        const size_t at = static_cast<size_t>(p0 / k::kGroupPanels * blocks + rb);
+                        first[at] = pf.lines > 0 ? (pf.start - reinterpret_cast<const char*>(P.panels())) / 64 : -1;
+                        count[at] = pf.lines;
+                    });
+                for (int64_t g = 0; g < groups; ++g) {
+                    const int64_t next = g + 1 < groups ? g + 1 : after;
+                    const bool any = next >= 0 && next < groups && next != g;
+                    const int64_t panels = any ? std::min(k::kGroupPanels, k::panel_count(N) - next * k::kGroupPanels) : 0;
+                    const int64_t lines = panels * K * k::kPanel * 4 / 64, base = any ? next * k::kGroupPanels * K * k::kPanel * 4 / 64 : 0;
+                    int64_t covered = 0;
+                    for (int64_t rb = 0; rb < blocks; ++rb) {
+                        const size_t at = static_cast<size_t>(g * blocks + rb);
+                        INFO("M=", M, " N=", N, " after=", after, " group=", g, " row block=", rb);
+                        CHECK(count[at] == lines * (rb + 1) / blocks - lines * rb / blocks);
+                        if (count[at] > 0) CHECK(first[at] == base + lines * rb / blocks);
+                        covered += count[at];
+                    }
+                    CHECK(covered == lines);
+                }
+            }
+            // The products with and without the prefetch, fp32 and bf16 panels, bit for bit.
+            std::vector<float> with(static_cast<size_t>(M * N)), without(with.size());
+            k::detail::panel_product(k::KernelPath::avx512, k::detail::LhsLayout::rows, 0, groups, 0, blocks, M, N, K,
+                                     A.data(), K, P.panels(), bias.data(), false, with.data(), N, k::detail::prefetch_then(1));
+            k::detail::panel_product(k::KernelPath::avx512, k::detail::LhsLayout::rows, 0, groups, 0, blocks, M, N, K,
+                                     A.data(), K, P.panels(), bias.data(), false, without.data(), N);
+            CHECK(with == without);
+            if (k::cpu_supports_bf16()) {
+                const k::PackedWeights P16 = k::pack_weights(W.data(), N, K, K, "w", k::Precision::bf16);
+                const uint32_t* a2 = k::detail::bf16_pairs_of(M, A.data(), K, P16);
+                k::detail::packed_groups_bf16(0, groups, M, a2, P16, bias.data(), false, with.data(), N,
+                                              k::detail::prefetch_then(0));
+                k::detail::packed_groups_bf16(0, groups, M, a2, P16, bias.data(), false, without.data(), N,
+                                              k::detail::GroupPrefetch{});
+                CHECK(with == without);
+            }
+        }
+    }
+}
+
 TEST_CASE("gemm_packed: bad shapes and unpacked weights are clear errors naming the tensor") {
     const std::vector<float> W(12, 1.0f);
     CHECK_THROWS_WITH_AS(k::pack_weights(W.data(), 3, 4, 2, "encoder.layers.0.linear1.weight"),

@@ -31,7 +31,8 @@
 // Threads: each column group (64 columns) is one chunk of core/thread_pool.hpp's parallel_chunks, run by
 // whichever thread claims it; every C element is computed by the same microkernel over the same depth
 // blocks in the same order whoever runs it, so results are bit-identical for any thread count
-// (tests/test_core_kernels.cpp checks this).
+// (tests/test_core_kernels.cpp checks this). While a thread computes a group it prefetches the weights of
+// the group it will likely compute next (likely_next_chunk; panel_kernels.hpp, "Prefetch").
 // Products below kPackedParallelMinWork multiply-adds run on the calling thread.
 #include <algorithm>
 #include <cstdint>
@@ -149,30 +150,42 @@ inline PackedWeights pack_weights(const float* W, int64_t N, int64_t K, int64_t 
 
 namespace detail {
 
-// Columns groups [g0, g1) of the product, every row block, every depth block (fp32 weights).
+// The weight prefetch of a thread computing column groups [g0, g1) (panel_kernels.hpp, GroupPrefetch):
+// within the range, then `after`, the group this thread is expected to compute next (-1: unknown).
+inline GroupPrefetch prefetch_then(int64_t after) { return GroupPrefetch{true, after}; }
+
+// Columns groups [g0, g1) of the product, every row block, every depth block (fp32 weights), prefetching
+// as pf says.
 inline void packed_groups(KernelPath path, int64_t g0, int64_t g1, int64_t M, const float* A, int64_t lda,
-                          const PackedWeights& W, const float* bias, bool accumulate, float* C, int64_t ldc) {
-    panel_product(path, LhsLayout::rows, g0, g1, 0, row_blocks(M), M, W.N, W.K, A, lda, W.panels(), bias, accumulate, C, ldc);
+                          const PackedWeights& W, const float* bias, bool accumulate, float* C, int64_t ldc,
+                          GroupPrefetch pf = prefetch_then(-1)) {
+    panel_product(path, LhsLayout::rows, g0, g1, 0, row_blocks(M), M, W.N, W.K, A, lda, W.panels(), bias, accumulate, C,
+                  ldc, pf);
 }
 
 // packed_groups for bf16 weights: A2 = A as bf16 pairs [M, Kp] (rows_to_bf16_pairs); depth blocks of
 // kDepthBlock / 2 pairs.
 inline void packed_groups_bf16(int64_t g0, int64_t g1, int64_t M, const uint32_t* A2, const PackedWeights& W,
-                               const float* bias, bool accumulate, float* C, int64_t ldc) {
+                               const float* bias, bool accumulate, float* C, int64_t ldc,
+                               GroupPrefetch pf = prefetch_then(-1)) {
 #if SPARSEPOSE_X86_KERNELS
     const int64_t Kp = W.pair_count(), pair_block = kDepthBlock / 2;
     const uint16_t* panels = W.panels_bf16();
-    for_each_microtile(g0, g1, 0, row_blocks(M), M, W.N, bias, accumulate, C, ldc,
-                       [&](int64_t i0, int64_t mr, int64_t p0, int64_t np, const float* gb, float* c, int64_t cl) {
+    const int64_t panel_bytes = Kp * 2 * kPanel * int64_t(sizeof(uint16_t));
+    for_each_microtile(g0, g1, 0, row_blocks(M), M, W.N, bias, accumulate, C, ldc, panels, panel_bytes, pf,
+                       [&](int64_t i0, int64_t mr, int64_t p0, int64_t np, const float* gb, float* c, int64_t cl,
+                           PrefetchLines share) {
                            for (int64_t q0 = 0; q0 < Kp; q0 += pair_block) {
                                const int64_t qc = std::min(pair_block, Kp - q0);
                                const TileInit init = depth_block_init(q0 == 0, accumulate, gb);
                                bf16_kernel(mr, np)(qc, A2 + i0 * Kp + q0, Kp, panels + (p0 * Kp + q0) * 2 * kPanel,
-                                                   Kp * 2 * kPanel, init, gb, c, cl);
+                                                   Kp * 2 * kPanel, init, gb, c, cl, share);
+                               share.start += 64 * std::min(qc, share.lines);  // the rest in later depth blocks
+                               share.lines -= std::min(qc, share.lines);
                            }
                        });
 #else
-    (void)g0, (void)g1, (void)M, (void)A2, (void)W, (void)bias, (void)accumulate, (void)C, (void)ldc;
+    (void)g0, (void)g1, (void)M, (void)A2, (void)W, (void)bias, (void)accumulate, (void)C, (void)ldc, (void)pf;
 #endif
 }
 
@@ -241,7 +254,8 @@ void gemm_packed_then(int64_t M, const float* A, int64_t lda, const PackedWeight
             return;
         }
         parallel_chunks_beside(groups, threads, side, [&](int64_t g) {
-            detail::packed_groups_bf16(g, g + 1, M, a2, W, bias, accumulate, C, ldc);
+            detail::packed_groups_bf16(g, g + 1, M, a2, W, bias, accumulate, C, ldc,
+                                       detail::prefetch_then(likely_next_chunk(g)));
             group_epilogue(g);
         });
         return;
@@ -282,7 +296,8 @@ void gemm_packed_then(int64_t M, const float* A, int64_t lda, const PackedWeight
     // One chunk per 64-column group, claimed by whichever thread is free (core/thread_pool.hpp); the side
     // task on the calling thread first.
     parallel_chunks_beside(groups, threads, side, [&](int64_t g) {
-        detail::packed_groups(path, g, g + 1, M, A, lda, W, bias, accumulate, C, ldc);
+        detail::packed_groups(path, g, g + 1, M, A, lda, W, bias, accumulate, C, ldc,
+                              detail::prefetch_then(likely_next_chunk(g)));
         group_epilogue(g);
     });
 }
@@ -361,12 +376,20 @@ void gemm_packed_per_head(int64_t M, const float* A, int64_t lda, const PackedWe
     }
     const int64_t head_groups = dh / group_columns, part_groups = D / group_columns;
     auto head_chunk = [&](int64_t h) {
+        // After part p's groups: part p + 1's of the same head, then the first of the head this thread
+        // likely runs next (the weight prefetch, panel_kernels.hpp).
+        const int64_t next_head = likely_next_chunk(h);
         for (int64_t p = 0; p < parts; ++p) {
             const int64_t g0 = p * part_groups + h * head_groups;
+            const int64_t after = p + 1 < parts                     ? g0 + part_groups
+                                  : next_head >= 0 && next_head < heads ? next_head * head_groups
+                                                                        : -1;
             if (bf16)
-                detail::packed_groups_bf16(g0, g0 + head_groups, M, a2, W, bias, false, C, ldc);
+                detail::packed_groups_bf16(g0, g0 + head_groups, M, a2, W, bias, false, C, ldc,
+                                           detail::prefetch_then(after));
             else
-                detail::packed_groups(path, g0, g0 + head_groups, M, A, lda, W, bias, false, C, ldc);
+                detail::packed_groups(path, g0, g0 + head_groups, M, A, lda, W, bias, false, C, ldc,
+                                      detail::prefetch_then(after));
         }
         per_head(h);
     };

@@ -28,6 +28,14 @@
 // Determinism: the element C[i, j] is computed by the one microtile holding row block (i) and column
 // group (j), over the same depth blocks in the same order, whichever thread runs that tile; callers split
 // work by column groups and row blocks only, so results never depend on the thread count.
+// Prefetch (pre-packed weights only): the row blocks of a column group read its panels from L2 after the
+// first one brought them in; but a model's weights (32 MB in bf16, 64 MB in fp32 at paper size) do not
+// stay in the caches between frames, so that first row block waited on memory for the whole group
+// (bench/README.md: a 61-row product cycling over 32 MB of weights ran 15-20 % below the same product on
+// one cache-resident weight). So while it computes group g, each microtile also prefetches (into L2) its
+// share of the group the thread computes NEXT: row block b of B prefetches lines [b L / B, (b + 1) L / B)
+// of that group's L lines, one line per depth step, spread over the whole group's work. Prefetches change
+// no value.
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
@@ -89,6 +97,13 @@ inline TileInit depth_block_init(bool first_block, bool accumulate, const float*
     return bias ? TileInit::bias : TileInit::zero;
 }
 
+// What a microtile prefetches (see the top of this file): `lines` consecutive 64-byte lines from `start`,
+// one per depth step (as many as the tile has steps). Empty: none.
+struct PrefetchLines {
+    const char* start = nullptr;
+    int64_t lines = 0;
+};
+
 #if SPARSEPOSE_X86_KERNELS
 // The MR x NV zmm accumulators of an AVX-512 microtile (fp32 and bf16): started from C, the bias or zero,
 // and stored back to C [MR, 16 NV] (row stride ldc).
@@ -118,14 +133,17 @@ inline const float* lhs_at(const float* A, int64_t lda, int64_t i, int64_t k) {
     return TA ? A + k * lda + i : A + i * lda + k;
 }
 
-// AVX-512 microtile: C[0:MR, 0:16 NV] (init) += op(A)[0:MR, 0:kc] * panels (NV panels at stride pstride floats).
+// AVX-512 microtile: C[0:MR, 0:16 NV] (init) += op(A)[0:MR, 0:kc] * panels (NV panels at stride pstride floats),
+// prefetching the first pf.lines lines of pf.start into L2 on the way (one per depth step, at most kc).
 template <int MR, int NV, bool TA>
 __attribute__((target("avx512f,avx512bw,avx512vl,fma"))) void micro_avx512(int64_t kc, const float* A, int64_t lda,
                                                                         const float* B, int64_t pstride, TileInit init,
-                                                                        const float* bias, float* C, int64_t ldc) {
+                                                                        const float* bias, float* C, int64_t ldc,
+                                                                        PrefetchLines pf) {
     __m512 acc[MR][NV];
     start_tile<MR, NV>(acc, init, bias, C, ldc);
     for (int64_t k = 0; k < kc; ++k) {
+        if (k < pf.lines) _mm_prefetch(pf.start + 64 * k, _MM_HINT_T1);
         __m512 b[NV];
         for (int v = 0; v < NV; ++v) b[v] = _mm512_loadu_ps(B + v * pstride + k * 16);
         for (int i = 0; i < MR; ++i) {
@@ -165,7 +183,7 @@ __attribute__((target("avx2,fma"))) void micro_avx2(int64_t kc, const float* A, 
 }
 
 using MicroAvx512 = void (*)(int64_t, const float*, int64_t, const float*, int64_t, TileInit, const float*, float*,
-                             int64_t);
+                             int64_t, PrefetchLines);
 using MicroAvx2 = void (*)(int64_t, const float*, int64_t, const float*, TileInit, const float*, float*, int64_t);
 
 // The microkernel tables: pick_microkernel<F>(mr, nv) returns F<MR, NV>::fn for 1 <= mr <= 6 rows,
@@ -219,13 +237,15 @@ inline MicroAvx2 avx2_kernel(int64_t mr, bool trans_a) {
 
 // AVX512_BF16 microtile: C[0:MR, 0:16 NV] (init) += A2[0:MR, 0:kpc] * bf16 panels, A2 holding bf16 PAIRS
 // (row stride lda pairs), each panel pstride bf16 values apart. One vdpbf16ps adds two depths per lane.
+// Prefetches the first pf.lines lines of pf.start into L2 on the way (one per pair step, at most kpc).
 template <int MR, int NV>
 __attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16,fma"))) void micro_bf16(
     int64_t kpc, const uint32_t* A2, int64_t lda, const uint16_t* B, int64_t pstride, TileInit init, const float* bias,
-    float* C, int64_t ldc) {
+    float* C, int64_t ldc, PrefetchLines pf) {
     __m512 acc[MR][NV];
     start_tile<MR, NV>(acc, init, bias, C, ldc);
     for (int64_t kp = 0; kp < kpc; ++kp) {
+        if (kp < pf.lines) _mm_prefetch(pf.start + 64 * kp, _MM_HINT_T1);
         __m512i b[NV];
         for (int v = 0; v < NV; ++v) b[v] = _mm512_loadu_si512(B + v * pstride + kp * 32);
         for (int i = 0; i < MR; ++i) {
@@ -237,7 +257,7 @@ __attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16,fma"))) void micro_b
 }
 
 using MicroBf16 = void (*)(int64_t, const uint32_t*, int64_t, const uint16_t*, int64_t, TileInit, const float*, float*,
-                           int64_t);
+                           int64_t, PrefetchLines);
 template <int MR, int NV>
 struct Bf16Micro {
     using Fn = MicroBf16;
@@ -269,18 +289,36 @@ __attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16"))) inline void rows
 inline int64_t row_blocks(int64_t M) { return (M + kMaxRows - 1) / kMaxRows; }
 inline int64_t row_block_start(int64_t M, int64_t b) { return M * b / row_blocks(M); }
 
+// Which column group the tiles of a product prefetch (see the top of this file). Off by default:
+// sparsepose::gemm's panels were packed by the same call and are in cache. On: while computing group g of
+// a range [g0, g1), group g + 1, and after the range's last group `after` (the group the thread is
+// expected to compute next, or -1 when unknown; ignored outside the product's groups).
+struct GroupPrefetch {
+    bool enabled = false;
+    int64_t after = -1;
+};
+
 // The microtiles of column groups [g0, g1) (group g = panels 4g .. 4g+3) and row blocks [r0, r1): calls
-// tile(i0, mr, p0, np, bias_of_group, c, ldc_of_c) once per (group, row block), which runs the depth blocks
-// into c. The last group's partial panel is computed into a local tile (so the kernels always write whole
-// panels) and copied out; the bias is padded the same way. Shared by the fp32 and the bf16 products.
+// tile(i0, mr, p0, np, bias_of_group, c, ldc_of_c, prefetch) once per (group, row block), which runs the
+// depth blocks into c and prefetches `prefetch` on the way: its share of the next group's panels (each
+// panel_bytes long from `panels`; nothing unless pf.enabled). The last group's partial panel is computed
+// into a local tile (so the kernels always write whole panels) and copied out; the bias is padded the same
+// way. Shared by the fp32 and the bf16 products.
 template <class Tile>
 inline void for_each_microtile(int64_t g0, int64_t g1, int64_t r0, int64_t r1, int64_t M, int64_t N,
-                               const float* bias, bool accumulate, float* C, int64_t ldc, Tile&& tile) {
-    const int64_t P = panel_count(N);
+                               const float* bias, bool accumulate, float* C, int64_t ldc, const void* panels,
+                               int64_t panel_bytes, GroupPrefetch pf, Tile&& tile) {
+    const int64_t P = panel_count(N), groups = group_count(N);
     alignas(64) float local[kMaxRows * kGroupPanels * kPanel];
     alignas(64) float local_bias[kGroupPanels * kPanel];
     for (int64_t g = g0; g < g1; ++g) {
         const int64_t p0 = g * kGroupPanels, np = std::min(kGroupPanels, P - p0);
+        // The next group's panels, as 64-byte lines (each panel is whole lines: 16 floats or 32 bf16 per step).
+        const int64_t next = !pf.enabled ? -1 : g + 1 < g1 ? g + 1 : pf.after;
+        const bool prefetch = next >= 0 && next < groups && next != g;
+        const int64_t next_p0 = next * kGroupPanels;
+        const int64_t next_lines = prefetch ? std::min(kGroupPanels, P - next_p0) * panel_bytes / 64 : 0;
+        const char* next_start = prefetch ? static_cast<const char*>(panels) + next_p0 * panel_bytes : nullptr;
         const int64_t j0 = p0 * kPanel, nj = std::min(np * kPanel, N - j0);
         const bool edge = nj < np * kPanel;  // the last group's last panel is partial: compute into `local`
         const float* gb = bias ? bias + j0 : nullptr;
@@ -301,7 +339,12 @@ inline void for_each_microtile(int64_t g0, int64_t g1, int64_t r0, int64_t r1, i
                 c = local;
                 cl = np * kPanel;
             }
-            tile(i0, mr, p0, np, gb, c, cl);
+            PrefetchLines share;  // row block rb's share of the next group's lines
+            if (prefetch) {
+                const int64_t lo = next_lines * (rb - r0) / (r1 - r0), hi = next_lines * (rb - r0 + 1) / (r1 - r0);
+                share = {next_start + 64 * lo, hi - lo};
+            }
+            tile(i0, mr, p0, np, gb, c, cl, share);
             if (edge)
                 for (int64_t i = 0; i < mr; ++i)
                     std::memcpy(C + (i0 + i) * ldc + j0, local + i * np * kPanel, size_t(nj) * sizeof(float));
@@ -344,13 +387,15 @@ inline void pack_row_blocks(int64_t M, int64_t K, const float* A, int64_t lda, i
 
 // Column groups [g0, g1) x row blocks [r0, r1) of C [M, N] (init) += op(A) [M, K] * panels (fp32, pack_panels
 // layout), every depth block, on the AVX-512 or the AVX2 microkernels. `bias` (or null) starts C unless
-// `accumulate`; with both, the caller has added the bias to C already.
+// `accumulate`; with both, the caller has added the bias to C already. pf: the weight prefetch (AVX-512
+// path; see GroupPrefetch).
 inline void panel_product(KernelPath path, LhsLayout layout, int64_t g0, int64_t g1, int64_t r0, int64_t r1, int64_t M,
                           int64_t N, int64_t K, const float* A, int64_t lda, const float* panels, const float* bias,
-                          bool accumulate, float* C, int64_t ldc) {
+                          bool accumulate, float* C, int64_t ldc, GroupPrefetch pf = {}) {
 #if SPARSEPOSE_X86_KERNELS
-    for_each_microtile(g0, g1, r0, r1, M, N, bias, accumulate, C, ldc,
-                       [&](int64_t i0, int64_t mr, int64_t p0, int64_t np, const float* gb, float* c, int64_t cl) {
+    for_each_microtile(g0, g1, r0, r1, M, N, bias, accumulate, C, ldc, panels, K * kPanel * int64_t(sizeof(float)), pf,
+                       [&](int64_t i0, int64_t mr, int64_t p0, int64_t np, const float* gb, float* c, int64_t cl,
+                           PrefetchLines share) {
                            const bool ta = layout != LhsLayout::rows;
                            const int64_t la = layout == LhsLayout::row_blocks ? mr : lda;
                            const MicroAvx512 f512 = path == KernelPath::avx512 ? avx512_kernel(mr, np, ta) : nullptr;
@@ -363,7 +408,9 @@ inline void panel_product(KernelPath path, LhsLayout layout, int64_t g0, int64_t
                                                                                   : A + i0 * K + k0 * mr;
                                const float* b = panels + p0 * K * kPanel + k0 * kPanel;
                                if (f512) {
-                                   f512(kc, a, la, b, K * kPanel, init, gb, c, cl);
+                                   f512(kc, a, la, b, K * kPanel, init, gb, c, cl, share);
+                                   share.start += 64 * std::min(kc, share.lines);  // the rest in later depth blocks
+                                   share.lines -= std::min(kc, share.lines);
                                } else {
                                    for (int64_t q = 0; q < np; ++q)
                                        f2(kc, a, la, b + q * K * kPanel, init, gb ? gb + q * kPanel : nullptr,
@@ -373,7 +420,7 @@ inline void panel_product(KernelPath path, LhsLayout layout, int64_t g0, int64_t
                        });
 #else
     (void)path, (void)layout, (void)g0, (void)g1, (void)r0, (void)r1, (void)M, (void)N, (void)K, (void)A, (void)lda,
-        (void)panels, (void)bias, (void)accumulate, (void)C, (void)ldc;
+        (void)panels, (void)bias, (void)accumulate, (void)C, (void)ldc, (void)pf;
 #endif
 }
 
