@@ -604,6 +604,46 @@ TEST_CASE("attention_head: M queries over L keys against attention_head_ref (str
         }
 }
 
+TEST_CASE("projected_attention: one query over projected keys and values, against forming them (ref and attention_head)") {
+    // Oracle: projected_attention_ref forms k_j = Wk x_j + bk and v_j = Wv x_j + bv in double, then attends.
+    // Also the form the runtime used before: k and v by a float product, then attention_head.
+    for (int64_t L : {1, 7, 61})
+        for (int64_t dh : {8, 128})
+            for (bool with_bias : {false, true}) {
+                const int64_t D = dh == 8 ? 40 : 512, ldx = D + 3, ldw = D + 5;
+                const std::vector<float> X = random_vector(static_cast<size_t>(L * ldx), 70 + L, -2, 2);
+                const std::vector<float> Wk = random_vector(static_cast<size_t>(dh * ldw), 71, -0.1f, 0.1f),
+                                         Wv = random_vector(static_cast<size_t>(dh * ldw), 72, -0.1f, 0.1f),
+                                         bk = random_vector(static_cast<size_t>(dh), 73),
+                                         bv = random_vector(static_cast<size_t>(dh), 74),
+                                         q = random_vector(static_cast<size_t>(dh), 75, -2, 2);
+                const float scale = 1.0f / std::sqrt(float(dh));
+                const float* bkp = with_bias ? bk.data() : nullptr;
+                const float* bvp = with_bias ? bv.data() : nullptr;
+                std::vector<float> out(static_cast<size_t>(dh)), ref(out.size()), formed(out.size());
+                std::vector<float> u(static_cast<size_t>(D)), z(static_cast<size_t>(D)), P(static_cast<size_t>(L));
+                k::projected_attention(L, D, dh, scale, q.data(), X.data(), ldx, Wk.data(), bkp, Wv.data(), bvp, ldw,
+                                       out.data(), u.data(), z.data(), P.data());
+                k::projected_attention_ref(L, D, dh, scale, q.data(), X.data(), ldx, Wk.data(), bkp, Wv.data(), bvp, ldw,
+                                           ref.data());
+                std::vector<float> kv(static_cast<size_t>(L * 2 * dh)), P2(static_cast<size_t>(L));
+                k::gemm_packed_ref(L, dh, D, X.data(), ldx, Wk.data(), ldw, bkp, false, kv.data(), 2 * dh);
+                k::gemm_packed_ref(L, dh, D, X.data(), ldx, Wv.data(), ldw, bvp, false, kv.data() + dh, 2 * dh);
+                k::attention_head(1, L, dh, scale, q.data(), dh, kv.data(), 2 * dh, kv.data() + dh, 2 * dh, formed.data(),
+                                  dh, P2.data());
+                INFO("L=", L, " dh=", dh, " D=", D, " bias=", with_bias);
+                double big = 0;
+                for (float r : ref) big = std::max(big, double(std::fabs(r)));
+                CHECK(big > 0.05);  // not a degenerate case
+                CHECK(max_abs_diff(out, ref) < 1e-5);
+                CHECK(max_abs_diff(out, formed) < 1e-5);
+                CHECK(max_abs_diff(P, P2) < 1e-6);
+                double row = 0;
+                for (float p : P) row += p;
+                CHECK(row == doctest::Approx(1.0).epsilon(1e-5));
+            }
+}
+
 TEST_CASE("gemv: against gemv_ref (strided rows, bias, accumulate)") {
     const int64_t n = 37, kk = 129, ldw = 131;
     const std::vector<float> W = random_vector(static_cast<size_t>(n * ldw), 60), x = random_vector(static_cast<size_t>(kk), 61),

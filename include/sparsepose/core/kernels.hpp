@@ -11,5 +11,6 @@
 #include "kernels/layer_norm.hpp"
 #include "kernels/lstm_cell.hpp"
 #include "kernels/packed_gemm.hpp"
+#include "kernels/projected_attention.hpp"
 #include "kernels/panel_kernels.hpp"
 #include "kernels/softmax.hpp"

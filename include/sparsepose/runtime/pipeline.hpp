@@ -24,8 +24,10 @@
 //     tokens   = [latent_token ; h_in[t-W+1 .. t]] + PE[0 .. W]     [L, D]
 //     layers 0 .. nl-2 in full (post-norm): qkv [L, 3D] = tokens W_qkv^T + b (layer 0: u[f] + offset, no product); per head P = softmax(Q K^T / sqrt(dh))
 //       [L, L], O = P V; out_proj; norm1; FF [L, Ff]; norm2
-//     last layer: only the latent token's row: k, v [L, 2D] of all tokens, q [D] of token 0, attention of one
-//       query, out_proj, norm1, FF and norm2 of one row -> M*_t
+//     last layer: only the latent token's row: q [D] of token 0, its attention over the L tokens with the
+//       keys and values never formed (per head u = W_k^T q, s_j = x_j . u + q . b_k, z = sum_j P_j x_j,
+//       o = W_v z + b_v: kernels::projected_attention, float32 at both precisions), out_proj, norm1, FF and
+//       norm2 of one row -> M*_t
 //     LSTM layer 0: S steps from zero state over gx0 of frames t-S+1 .. t (+ b_ih + b_hh + W_hh h_{k-1});
 //     layers l > 0: G_l [S, G] = Y_{l-1} W_ih_l^T, then the recurrence; only the last step's h reaches the head:
 //     out [132] = W_head h_{S-1} + b_head (raw 6D). Steps 0 .. S-2 (the "history") read only frames before t,
@@ -166,12 +168,11 @@ public:
                          ", ", Ff_, ")");
                 EncLayer e;
                 const bool last = l + 1 == nl;
-                // Full layers: one product into q | k | v. The last layer: q of the latent token alone, k | v of all.
+                // Full layers: one product into q | k | v. The last layer: q of the latent token alone; its keys
+                // and values are never formed (kernels::projected_attention reads W_k and W_v unpacked).
                 kernels::pack_weights(w.self_attn.in_proj_weight, last ? D_ : 3 * D_, D_, D_, e.qkv, w.self_attn.name,
                                       precision_);
-                if (last)
-                    kernels::pack_weights(w.self_attn.in_proj_weight + D_ * D_, 2 * D_, D_, D_, e.kv, w.self_attn.name,
-                                          precision_);
+                e.w_kv = w.self_attn.in_proj_weight + D_ * D_;
                 e.b_qkv = w.self_attn.in_proj_bias;
                 pack(w.self_attn.out_proj, D_, D_, e.out, precision_);
                 pack(w.linear1, D_, Ff_, e.ff1, precision_);
@@ -197,7 +198,7 @@ public:
             // P [L] per (stream, head).
             attn_slot_floats_ = L_ * L_ + kernels::attention_workspace_floats(L_, L_, dh_);
             attn_scratch_ = Tensor<float>(Shape{heads_fused_ ? nh_ : N_ * nh_, attn_slot_floats_});
-            last_p_ = Tensor<float>(Shape{N_ * nh_, L_});
+            last_scratch_ = Tensor<float>(Shape{N_ * nh_, L_ + 2 * D_});
             attn_ = Tensor<float>(Shape{N_ * L_, D_});
             ff_ = Tensor<float>(Shape{N_ * L_, Ff_});
             q0_ = Tensor<float>(Shape{N_, D_});
@@ -294,7 +295,7 @@ private:
     };
     struct EncLayer {
         kernels::PackedWeights qkv;  // [3D, D] (full layers) or the q rows [D, D] (the last layer)
-        kernels::PackedWeights kv;   // the last layer's k | v rows [2D, D]
+        const float* w_kv = nullptr;  // the k | v rows [2D, D] of in_proj_weight, unpacked (read by the last layer)
         const float* b_qkv = nullptr;
         PackedLinear out, ff1, ff2;
         nn::LayerNormWeights<float> norm1, norm2;
@@ -459,19 +460,22 @@ private:
                 kernels::layer_norm_row(D, x + r * D, x1 + r * D, e.norm2.weight, e.norm2.bias, e.norm2.eps, x + r * D);
             });
         }
-        // Last layer: only each stream's latent token (row 0 of its L rows) is used: one query over L keys.
+        // Last layer: only each stream's latent token (row 0 of its L rows) is used: one query over L keys,
+        // whose keys and values are never formed (kernels::projected_attention).
         const EncLayer& e = enc_.back();
-        float* kv = qkv_.data();  // [R, 2D] (k | v), row stride 2D
-        const int64_t D2 = 2 * D;
-        kernels::gemm_packed(R, x, D, e.kv, e.b_qkv + D, false, kv, D2);
         float* q = q0_.data();                                   // [N, D]
         kernels::gemm_packed(N, x, L * D, e.qkv, e.b_qkv, false, q, D);  // the token rows: stride L D
         float* o = attn;                                         // rows 0 .. N-1: the attention outputs [N, D]
-        detail::for_rows(N * nh_, 2 * L * dh_, [&](int64_t i) {
-            const int64_t n = i / nh_, hd = i % nh_;
-            const float* ks = kv + n * L * D2 + hd * dh_;
-            kernels::attention_head(1, L, dh_, scale, q + n * D + hd * dh_, D, ks, D2, ks + D, D2, o + n * D + hd * dh_, D,
-                                    last_p_.data() + i * L);
+        const float* wk = e.w_kv;                                // [D, D]: head hd's rows hd dh .. (hd + 1) dh - 1
+        const float* wv = e.w_kv + D * D;
+        const float* bk = e.b_qkv ? e.b_qkv + D : nullptr;
+        const float* bv = e.b_qkv ? e.b_qkv + 2 * D : nullptr;
+        detail::for_rows(N * nh_, 2 * (L + dh_) * D, [&](int64_t i) {
+            const int64_t n = i / nh_, hd = i % nh_, h0 = hd * dh_;
+            float* p = last_scratch_.data() + i * (L + 2 * D);  // P [L], u [D], z [D]
+            kernels::projected_attention(L, D, dh_, scale, q + n * D + h0, x + n * L * D, D, wk + h0 * D,
+                                         bk ? bk + h0 : nullptr, wv + h0 * D, bv ? bv + h0 : nullptr, D, o + n * D + h0,
+                                         p + L, p + L + D, p);
         });
         float* m = latent_.data();
         kernels::gemm_packed(N, o, D, e.out.w, e.out.b, false, x1, D);
@@ -566,7 +570,7 @@ private:
     const float* token_ = nullptr;
     std::vector<EncLayer> enc_;
     std::vector<LstmLayer> lstm_;
-    Tensor<float> bias_, pe_, hin_ring_, x_, x1_, qkv_, attn_scratch_, last_p_, attn_, ff_, q0_, latent_;
+    Tensor<float> bias_, pe_, hin_ring_, x_, x1_, qkv_, attn_scratch_, last_scratch_, attn_, ff_, q0_, latent_;
     int64_t attn_slot_floats_ = 0;  // attn_scratch_'s row: P [L, L] + the attention's workspace
     Tensor<float> in0_, hin_new_, gx0_new_, gx0_ring_, gates_, rec_, y_, c_, out_;
     // This step runs the LSTM's history steps beside the encoder (run_lstm, encode_window).
