@@ -184,6 +184,7 @@
 #include "core/kernels/lstm_cell.hpp"
 #include "core/kernels/packed_gemm.hpp"
 #include "core/kernels/panel_kernels.hpp"
+#include "core/kernels/projected_attention.hpp"
 #include "core/kernels/softmax.hpp"
 #include "core/thread_pool.hpp"
 #include "eval/geometric_features.hpp"
