@@ -195,7 +195,7 @@ public:
             // products (sparsepose::gemm would otherwise grow a buffer of the thread that runs it, on a pool
             // thread's first attention, which may come in the middle of a stream). A slot per head when each
             // head is one chunk (all streams in turn), else per (stream, head); the last layer's one query:
-            // P [L] per (stream, head).
+            // P [L], u [D] and z [D] (kernels::projected_attention) per (stream, head).
             attn_slot_floats_ = L_ * L_ + kernels::attention_workspace_floats(L_, L_, dh_);
             attn_scratch_ = Tensor<float>(Shape{heads_fused_ ? nh_ : N_ * nh_, attn_slot_floats_});
             last_scratch_ = Tensor<float>(Shape{N_ * nh_, L_ + 2 * D_});
