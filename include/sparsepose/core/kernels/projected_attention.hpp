@@ -14,9 +14,9 @@
 //   P = softmax(s)                                                         (softmax.hpp)
 //   out = sum_j P_j v_j = Wv z + bv,                    z = X^T P        [D]  (sum_j P_j = 1)
 // The same attention as attention_head (attention.hpp) on the formed k and v, up to float rounding (the
-// sums are taken in another order). The products are Eigen's GEMV on maps (allocation-free, as in
-// attention_head's one-query case). projected_attention_ref: k and v formed, then the attention, in double
-// (the test oracle).
+// sums are taken in another order). The products are Eigen's GEMV on maps (allocation-free): gemv.hpp for
+// X u and Wv z, the transposed two (Wk^T q, X^T P) written here as in attention_head's one-query case.
+// projected_attention_ref: k and v formed, then the attention, in double (the test oracle).
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -24,6 +24,7 @@
 
 #include <Eigen/Core>
 
+#include "gemv.hpp"
 #include "softmax.hpp"
 
 namespace sparsepose::kernels {
@@ -34,18 +35,16 @@ inline void projected_attention(int64_t L, int64_t D, int64_t dh, float scale, c
     using Vec = Eigen::Matrix<float, Eigen::Dynamic, 1>;
     using Rows = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>,
                             Eigen::Unaligned, Eigen::OuterStride<>>;
-    const Rows x(X, L, D, Eigen::OuterStride<>(ldx));
-    const Rows wk(Wk, dh, D, Eigen::OuterStride<>(ldw)), wv(Wv, dh, D, Eigen::OuterStride<>(ldw));
+    const Rows x(X, L, D, Eigen::OuterStride<>(ldx)), wk(Wk, dh, D, Eigen::OuterStride<>(ldw));
     const Eigen::Map<const Vec> qv(q, dh);
-    Eigen::Map<Vec> uv(u, D), zv(z, D), pv(P, L), ov(out, dh);
-    uv.noalias() = wk.transpose() * qv;                       // u = Wk^T q
+    Eigen::Map<Vec> pv(P, L);
+    Eigen::Map<Vec>(u, D).noalias() = wk.transpose() * qv;    // u = Wk^T q
     const float qbk = bk ? qv.dot(Eigen::Map<const Vec>(bk, dh)) : 0.0f;
-    pv.noalias() = x * uv;                                    // x_j . u
+    gemv(L, D, X, ldx, u, nullptr, false, P);                 // x_j . u
     pv = ((pv.array() + qbk) * scale).matrix();               // s_j
     softmax_row(L, P);
-    zv.noalias() = x.transpose() * pv;                        // z = sum_j P_j x_j
-    ov.noalias() = wv * zv;                                   // Wv z
-    if (bv) ov += Eigen::Map<const Vec>(bv, dh);
+    Eigen::Map<Vec>(z, D).noalias() = x.transpose() * pv;     // z = sum_j P_j x_j
+    gemv(dh, D, Wv, ldw, z, bv, false, out);                  // Wv z + bv
 }
 
 inline void projected_attention_ref(int64_t L, int64_t D, int64_t dh, float scale, const float* q, const float* X,
