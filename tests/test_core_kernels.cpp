@@ -821,4 +821,59 @@ TEST_CASE("StreamingPipeline with N streams per step equals N single-stream pipe
                          sparsepose::Error);
 }
 
+// The LSTM's windows in flight (runtime/pipeline.hpp, run_lstm) carry state from frame to frame, unlike the
+// plain order they replace: a paused stream must keep its windows as they were, a reset one must start them
+// again. Each stream against its own ReferencePipeline (the training ops, one window at a time from zero
+// state) over more than three windows, every kernel path, 1 and 2 threads.
+TEST_CASE("StreamingPipeline's LSTM windows in flight: pauses, resets and cold starts beside warm streams") {
+    PathGuard guard;
+    for (const sparsepose::model::Config& cfg : pipeline_configs()) {
+    sparsepose::model::SequenceModel<float> seq(cfg);
+    sparsepose::model::SparseMotionEncoder<float> sparse(cfg);
+    const sparsepose::runtime::ModelBundle bundle = sparsepose::runtime::borrow_model_bundle(seq, cfg, &sparse, &cfg);
+    const int64_t N = 3, S = bundle.sequence_window(), T = 3 * S + 7;
+    REQUIRE(S >= 2);
+    for (k::KernelPath path : supported_paths())
+        for (int threads : {1, 2}) {
+            k::set_kernel_path(path);
+            sparsepose::set_num_threads(threads);
+            sparsepose::runtime::StreamingPipeline many(bundle, N);
+            std::vector<sparsepose::runtime::ReferencePipeline> ref;
+            for (int64_t n = 0; n < N; ++n) ref.emplace_back(bundle);
+            std::vector<float> x(static_cast<size_t>(N * 54));
+            std::vector<uint8_t> active(static_cast<size_t>(N), 1);
+            double worst = 0;
+            int64_t compared = 0;
+            for (int64_t t = 0; t < T; ++t) {
+                for (int64_t n = 0; n < N; ++n)
+                    for (int64_t c = 0; c < 54; ++c)
+                        x[static_cast<size_t>(n * 54 + c)] = float(0.4 * std::sin(0.09 * double(t * (c + 1)) + 1.3 * double(n)) + 0.02 * c);
+                // stream 1 pauses for S + 2 steps (longer than a window) from step S; stream 2 starts again at
+                // step 2 S + 1 (a cold start while the others are warm) and stream 0 at step 5 (early in its
+                // first window)
+                active[1] = uint8_t(t < S || t >= 2 * S + 2);
+                if (t == 5) {
+                    many.reset_stream(0);
+                    ref[0].reset();
+                }
+                if (t == 2 * S + 1) {
+                    many.reset_stream(2);
+                    ref[2].reset();
+                }
+                const float* y = many.step(x.data(), active.data());
+                for (int64_t n = 0; n < N; ++n) {
+                    if (!active[static_cast<size_t>(n)]) continue;
+                    const float* want = ref[static_cast<size_t>(n)].step(x.data() + n * 54);
+                    for (int64_t j = 0; j < 132; ++j) worst = std::max(worst, std::abs(double(y[n * 132 + j]) - double(want[j])));
+                    ++compared;
+                }
+            }
+            INFO("path=", std::string(k::kernel_path_name(path)), " threads=", threads, " d_model=", cfg.model.sparse.d_model);
+            CHECK(compared == N * T - (S + 2));
+            CHECK(many.frames_seen(1) == T - (S + 2));
+            CHECK(worst < 1e-5);
+        }
+    }
+}
+
 }  // namespace test_core_kernels

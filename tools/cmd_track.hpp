@@ -46,8 +46,8 @@ inline Command track_command() {
         "                    (docs/bvh.md); .jsonl: a JSON pose stream in the input's frame (docs/pose_stream.md)\n"
         "  --threads N       threads of the model (default: all)\n"
         "  --precision P     fp32 (default) or bf16: the sparse encoder's weight products in bfloat16 with\n"
-        "                    float32 sums, on a CPU with AVX512_BF16 (an error without it); paper size: 13-14 ms\n"
-        "                    a frame against 23 at 1 thread (bench/README.md); accuracy: docs/tracker.md\n"
+        "                    float32 sums, on a CPU with AVX512_BF16 (an error without it); a paper-size frame\n"
+        "                    in about 0.6 x the fp32 time (bench/README.md); accuracy: docs/tracker.md\n"
         "  --quiet           no summary line\n"
         "\n"
         "exit: 0 written, 2 bad usage or input (the message names the file, line and column of a bad CSV)\n";

@@ -29,11 +29,13 @@
 //       o = W_v z + b_v: kernels::projected_attention, float32 at both precisions), out_proj, norm1, FF and
 //       norm2 of one row -> M*_t
 //     LSTM layer 0: S steps from zero state over gx0 of frames t-S+1 .. t (+ b_ih + b_hh + W_hh h_{k-1});
-//     layers l > 0: G_l [S, G] = Y_{l-1} W_ih_l^T, then the recurrence; only the last step's h reaches the head:
-//     out [132] = W_head h_{S-1} + b_head (raw 6D). Steps 0 .. S-2 (the "history") read only frames before t,
-//     so they run beside the encoder's feed-forward products (layer l's history as the side task of encoder
-//     layer l's linear1: the calling thread runs it while the other thread starts on the product's column
-//     groups, no fork / join of its own); step S-1 of each layer runs after gx0[t].
+//     layers l > 0: the input W_ih_l y_{l-1}, then the recurrence; only the last step's h reaches the head:
+//     out [132] = W_head h_{S-1} + b_head (raw 6D). The windows ending at t .. t+S-2 all take frame t-1, so
+//     they are kept in flight (run_lstm): per frame and layer one [S, H] x [H, 4H] product advances them all
+//     by frame t-1, instead of S - 1 one-row products per window; it needs nothing of frame t, so it runs
+//     beside the encoder's feed-forward products (layer l's as the side task of encoder layer l's linear1:
+//     the calling thread runs it while the other thread starts on the product's column groups, no fork /
+//     join of its own); then the window ending at t takes frame t, after gx0[t].
 // Everything runs on buffers allocated in the constructor, through the kernel library (core/kernels/: the
 // same layer norm, softmax, activation, attention and LSTM cell as the training ops), no tape, no Var, no
 // Tensor allocation in step(). Weights: read through the layers' typed weights views (nn::LinearWeights,
@@ -210,9 +212,16 @@ public:
         gx0_new_ = Tensor<float>(Shape{N_, G_});
         gx0_ring_ = Tensor<float>(Shape{N_, S_, G_});
         gates_ = Tensor<float>(Shape{N_ * S_, G_});
-        rec_ = Tensor<float>(Shape{N_, G_});
+        rec_ = Tensor<float>(Shape{N_ * S_, G_});
         y_ = Tensor<float>(Shape{nls_ * N_ * S_, H_});
         c_ = Tensor<float>(Shape{nls_ * N_, H_});
+        win_h_ = Tensor<float>(Shape{nls_ * N_ * S_, H_});
+        win_c_ = Tensor<float>(Shape{nls_ * N_ * S_, H_});
+        fin_in_ = Tensor<float>(Shape{N_, H_});
+        fin_y_ = Tensor<float>(Shape{nls_ * N_, H_});
+        fin_c_ = Tensor<float>(Shape{N_, H_});
+        warm_.assign(static_cast<size_t>(N_), 0);
+        cold_.assign(static_cast<size_t>(N_), 0);
         out_ = Tensor<float>(Shape{N_, model::kPoseDim});
     }
 
@@ -237,11 +246,17 @@ public:
         auto stepping = [active](int64_t n) { return active == nullptr || active[n] != 0; };
         float* in0 = in0_.data();
         for (int64_t n = 0; n < N; ++n) std::copy(sparse_raw + n * F, sparse_raw + (n + 1) * F, in0 + n * I0_);
-        // The LSTM's history steps (frames t-S+1 .. t-1) read only the rings, filled by earlier steps, unless a
-        // stream is at its first frame (its window is frame 0, this one, repeated): then they run after it.
-        history_early_ = emb_ && S_ >= 2 && enc_.size() >= 2;
-        for (int64_t n = 0; n < N; ++n)
-            if (stepping(n) && frame(n) == 0) history_early_ = false;
+        // The LSTM's windows in flight take frame t-1 (run_lstm): that needs nothing of this frame, so it runs
+        // beside the encoder. A stream at its first frame (its window is frame 0, this one, repeated) starts
+        // its windows after the encoder.
+        any_warm_ = any_cold_ = false;
+        for (int64_t n = 0; n < N; ++n) {
+            warm_[static_cast<size_t>(n)] = stepping(n) && frame(n) > 0;
+            cold_[static_cast<size_t>(n)] = stepping(n) && frame(n) == 0;
+            any_warm_ = any_warm_ || warm_[static_cast<size_t>(n)];
+            any_cold_ = any_cold_ || cold_[static_cast<size_t>(n)];
+        }
+        history_early_ = emb_ && S_ >= 2 && enc_.size() >= 2 && any_warm_;
         if (emb_) {
             // h_in[t] = W_in X_t + b_in (raw signals), into each stepping stream's ring at its own frame t
             kernels::gemm_packed(N, sparse_raw, F, in_.w, in_.b, false, hin_new_.data(), D_);
@@ -449,10 +464,11 @@ private:
                 kernels::layer_norm_row(D, x1 + r * D, x + r * D, e.norm1.weight, e.norm1.bias, e.norm1.eps, x1 + r * D);
             });
             // x = norm2(x1 + linear2(act(linear1(x1))))
-            // (beside it, on this thread while the other starts on the product: LSTM layer l's history, run_lstm)
+            // (beside it, on this thread while the other starts on the product: LSTM layer l's windows take
+            // frame t-1, run_lstm)
             if (history_early_ && l < nls_)
                 kernels::gemm_packed_activation_beside(R, x1, D, e.ff1.w, e.ff1.b, e.act, ff, Ff_,
-                                                       [this, l] { lstm_history(l); });
+                                                       [this, l] { advance_windows(l); });
             else
                 kernels::gemm_packed_activation(R, x1, D, e.ff1.w, e.ff1.b, e.act, ff, Ff_);
             kernels::gemm_packed(R, ff, Ff_, e.ff2.w, e.ff2.b, false, x, D);
@@ -488,18 +504,103 @@ private:
     }
 
     // The LSTM stack over the S frames ending at t = frame(n) (zero state) of every stream, then the head -> out_
-    // [N, 132]. Steps 0 .. S-2 of each layer (frames t-S+1 .. t-1: lstm_history) need nothing of this frame, so
-    // past a stream's first frame they run early, beside the encoder's feed-forward products (layer l's beside
-    // encoder layer l's linear1: encode_window; at 2 threads the other thread computes that product meanwhile);
-    // the rest run here. Then step S-1 of every layer (lstm_last_step). Each value is computed by the same code
-    // either way.
+    // [N, 132].
+    // Each window starts from a zero state, so the windows share no state; but the S - 1 windows ending at
+    // t .. t+S-2 all take frame t-1 (each at its own step). So every stream keeps those windows IN FLIGHT,
+    // window W_e (frames e-S+1 .. e) in slot e % S of win_h_ / win_c_ [layer, stream, slot, H]. Per frame:
+    //   advance_windows(l): the windows ending at t .. t+S-2 take frame t-1 (the one ending at t+S-2 from
+    //     zero): one product over the slots' h per layer, S rows per stream, where the plain order runs S - 1
+    //     one-row products that each read W_hh again (a 1 x H x 4H product is bound by the cache, not the
+    //     multiply-adds). It needs nothing of this frame, so past a stream's first frame it runs beside the
+    //     encoder's feed-forward products (layer l's beside encoder layer l's linear1: encode_window; at 2
+    //     threads the other thread computes that product meanwhile);
+    //   finish_windows: the window ending at t takes frame t, every layer, then the head.
+    // A stream's first frame runs the plain order (lstm_history, lstm_last_step: window frame 0 repeated) and
+    // fills its slots on the way: the window ending at e (1 <= e <= S-2) has taken S-1-e copies of frame 0
+    // by then, which is step S-2-e of that run. Every step takes the same inputs in the same order as in the
+    // plain order, and every row of a product is computed by the same microkernel whatever the row count, so
+    // on the AVX paths the outputs are the same bits (tests/test_core_kernels.cpp).
     void run_lstm() {
-        const int64_t early = history_early_ ? std::min<int64_t>(nls_, int64_t(enc_.size()) - 1) : 0;
-        for (int64_t l = early; l < nls_; ++l) lstm_history(l);
-        lstm_last_step();
+        if (S_ >= 2 && any_warm_) {
+            const int64_t early = history_early_ ? std::min<int64_t>(nls_, int64_t(enc_.size()) - 1) : 0;
+            for (int64_t l = early; l < nls_; ++l) advance_windows(l);
+        }
+        if (S_ < 2 || any_cold_) {  // every stream in the plain order (the warm ones: the same values)
+            filling_ = S_ >= 2;
+            for (int64_t l = 0; l < nls_; ++l) lstm_history(l);
+            lstm_last_step();
+            filling_ = false;
+        } else {
+            finish_windows();
+        }
     }
 
-    // Layer l's steps 0 .. S-2 from zero state, every stream: y_l rows 0 .. S-2 and c_l after step S-2.
+    // Layer l of the warm streams' windows in flight takes frame t-1 (run_lstm): gates [N S, G] (layer 0: the
+    // ring's gx0 of frame t-1 in every slot; layer l > 0: the slots' new h of layer l-1 times W_ih), rec [N S,
+    // G] = the slots' h times W_hh (the products run over every slot; the free one's and other streams' rows
+    // are not used), then the cell of each window in flight (the one ending at t+S-2 from zero state).
+    void advance_windows(int64_t l) {
+        const int64_t S = S_, H = H_, G = G_, N = N_;
+        const LstmLayer& w = lstm_[static_cast<size_t>(l)];
+        float* gates = gates_.data();
+        float* rec = rec_.data();
+        float* h = win_h_.data() + l * N * S * H;
+        float* c = win_c_.data() + l * N * S * H;
+        if (l == 0) {
+            for (int64_t n = 0; n < N; ++n) {
+                if (!warm_[static_cast<size_t>(n)]) continue;
+                const float* g0 = gx0_ring_.data() + (n * S + (frame(n) - 1) % S) * G;
+                for (int64_t s = 0; s < S; ++s) std::copy(g0, g0 + G, gates + (n * S + s) * G);
+            }
+        } else {
+            kernels::gemm_packed(N * S, win_h_.data() + (l - 1) * N * S * H, H, w.w_ih, nullptr, false, gates, G);
+        }
+        kernels::gemm_packed(N * S, h, H, w.w_hh, nullptr, false, rec, G);
+        for (int64_t n = 0; n < N; ++n) {
+            if (!warm_[static_cast<size_t>(n)]) continue;
+            const int64_t t = frame(n), fresh = (t + S - 2) % S, done = (t - 1) % S;  // done: the window ending at t-1
+            for (int64_t s = 0; s < S; ++s) {
+                if (s == done) continue;
+                const int64_t r = n * S + s;
+                const bool zero = s == fresh;
+                kernels::lstm_cell<float>(H, H, gates + r * G, bias_.data() + l * G, zero ? nullptr : rec + r * G, H,
+                                          zero ? nullptr : c + r * H, c + r * H, h + r * H);
+            }
+        }
+    }
+
+    // The window ending at t = frame(n) takes frame t (every layer, every stream; after advance_windows), then
+    // the head -> out_. Its slot's h and c are read, not written (it is done after this frame; a stream that
+    // does not step keeps its slots as they were).
+    void finish_windows() {
+        const int64_t S = S_, H = H_, G = G_, N = N_;
+        float* gates = gates_.data();  // rows 0 .. N-1
+        float* rec = rec_.data();
+        float* hin = fin_in_.data();
+        float* y = fin_y_.data();
+        for (int64_t l = 0; l < nls_; ++l) {
+            const LstmLayer& w = lstm_[static_cast<size_t>(l)];
+            const float* h = win_h_.data() + l * N * S * H;
+            const float* c = win_c_.data() + l * N * S * H;
+            for (int64_t n = 0; n < N; ++n) {
+                const int64_t r = n * S + frame(n) % S;
+                std::copy(h + r * H, h + (r + 1) * H, hin + n * H);
+            }
+            if (l == 0) {
+                for (int64_t n = 0; n < N; ++n) std::copy(gx0_at(n, S - 1), gx0_at(n, S - 1) + G, gates + n * G);
+            } else {
+                kernels::gemm_packed(N, y + (l - 1) * N * H, H, w.w_ih, nullptr, false, gates, G);
+            }
+            kernels::gemm_packed(N, hin, H, w.w_hh, nullptr, false, rec, G);
+            for (int64_t n = 0; n < N; ++n)
+                kernels::lstm_cell<float>(H, H, gates + n * G, bias_.data() + l * G, rec + n * G, H,
+                                          c + (n * S + frame(n) % S) * H, fin_c_.data() + n * H, y + (l * N + n) * H);
+        }
+        kernels::gemm_packed(N, y + (nls_ - 1) * N * H, H, head_.w, head_.b, false, out_.data(), model::kPoseDim);
+    }
+
+    // The plain order (a stream's first frame, run_lstm): layer l's steps 0 .. S-2 from zero state, every
+    // stream: y_l rows 0 .. S-2 and c_l after step S-2.
     // Layer 0's gates come from the ring of gx0; layer l > 0's are y_{l-1} W_ih^T (rows 0 .. S-2 of each stream),
     // one product over rows 0 .. N S - 2 of y_{l-1} [N S, H]: it also computes each stream's row S-1 but the
     // last from the previous frame's y, which lstm_last_step overwrites, and it reads the weight once for
@@ -538,6 +639,17 @@ private:
             kernels::lstm_cell<float>(H, H, gates + (n * S + k) * G, bias_.data() + l * G,
                                       k > 0 ? rec_.data() + n * G : nullptr, H, k > 0 ? c + n * H : nullptr, c + n * H,
                                       y + (n * S + k) * H);
+        // A stream's first frame: after step k its windows' prefix of frame 0 copies is k + 1 long, the one the
+        // window ending at S-2-k has taken before frame 1 (run_lstm).
+        if (filling_ && k + 2 < S) {
+            const int64_t slot = S - 2 - k;
+            for (int64_t n = 0; n < N; ++n) {
+                if (!cold_[static_cast<size_t>(n)]) continue;
+                const int64_t r = (l * N + n) * S + slot;
+                std::copy(y + (n * S + k) * H, y + (n * S + k + 1) * H, win_h_.data() + r * H);
+                std::copy(c + n * H, c + (n + 1) * H, win_c_.data() + r * H);
+            }
+        }
     }
 
     // Step S-1 (this frame) of every layer, after lstm_history of all layers; then the head on the last
@@ -573,7 +685,14 @@ private:
     Tensor<float> bias_, pe_, hin_ring_, x_, x1_, qkv_, attn_scratch_, last_scratch_, attn_, ff_, q0_, latent_;
     int64_t attn_slot_floats_ = 0;  // attn_scratch_'s row: P [L, L] + the attention's workspace
     Tensor<float> in0_, hin_new_, gx0_new_, gx0_ring_, gates_, rec_, y_, c_, out_;
-    // This step runs the LSTM's history steps beside the encoder (run_lstm, encode_window).
+    // The LSTM's windows in flight (run_lstm): h and c [layer, stream, slot e % S, H]; the finishing window's
+    // gathered h [N, H], its h per layer [layer, N, H] and its c [N, H].
+    Tensor<float> win_h_, win_c_, fin_in_, fin_y_, fin_c_;
+    // This step: per stream, steps and is past its first frame (warm) / at its first frame (cold).
+    std::vector<uint8_t> warm_, cold_;
+    bool any_warm_ = false, any_cold_ = false;
+    bool filling_ = false;  // the plain order fills the cold streams' slots (lstm_step)
+    // This step advances the LSTM's windows beside the encoder (run_lstm, encode_window).
     bool history_early_ = false;
     bool heads_fused_ = false;  // full layers: q | k | v and attention per head (encode_window)
     // Layer 0's composed q | k | v (compose_first_qkv): Wc [3D, 54] packed, the offsets [L, 3D], the ring of u.
