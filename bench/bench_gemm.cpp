@@ -45,6 +45,7 @@
 #include <sparsepose/core/kernels/packed_gemm.hpp>
 #include <sparsepose/core/ops/binary.hpp>
 #include <sparsepose/core/rng.hpp>
+#include <sparsepose/core/thread_pool.hpp>
 #include <sparsepose/version.hpp>
 
 #include "bench_registry.hpp"
@@ -321,7 +322,21 @@ GemmRow bench_shape(const Options& opt, const Shape3& s) {
 // ---- 3. pre-packed GEMM ----
 struct PackedRow {
     double gflops_1 = 0, gflops_2 = 0, max_err = 0;
+    int64_t stalls_2 = 0;  // stalls the worker pool saw during the multi-threaded timing
 };
+
+// A multi-threaded timing through the worker pool. After a stall (a worker that held a job up) the pool runs
+// its next jobs on the caller alone (core/thread_pool.hpp), so one hiccup of a shared VM would silently turn
+// the figure into a 1-thread one: each timing starts from a clean stall state and counts what it saw.
+double time_per_call_pooled(const Options& opt, const std::function<void()>& fn, int64_t& stalls) {
+    sp::WorkerPool& pool = sp::WorkerPool::instance();
+    pool.reset_stall_state();
+    const int64_t before = pool.stats().stalls;
+    const double t = time_per_call(opt, fn);
+    stalls += pool.stats().stalls - before;
+    return t;
+}
+const char* stall_mark(int64_t stalls) { return stalls > 0 ? "*" : " "; }
 
 // precision bf16: the weights packed in bfloat16 (validated against gemm_packed_bf16_ref).
 PackedRow bench_packed(const Options& opt, int64_t M, int64_t K, int64_t N, sp::kernels::KernelPath path,
@@ -345,7 +360,7 @@ PackedRow bench_packed(const Options& opt, int64_t M, int64_t K, int64_t N, sp::
     row.gflops_1 = flops / time_per_call(opt, run) / 1e9;
     sp::set_num_threads(opt.threads);
     if (!opt.cpu_time || path == k::KernelPath::portable || precision == k::Precision::bf16) {
-        row.gflops_2 = flops / time_per_call(opt, run) / 1e9;
+        row.gflops_2 = flops / time_per_call_pooled(opt, run, row.stalls_2) / 1e9;
     } else {
         // gemm_packed's own split: contiguous ranges of 64-column groups, a clock around each thread's range.
         const int64_t groups = (P.panel_count() + k::kGroupPanels - 1) / k::kGroupPanels;
@@ -534,6 +549,7 @@ int main(int argc, char** argv) {
     std::printf("pre-packed GEMM, C = A W^T + b (kernels::gemm_packed; W [N, K] packed once)\n");
     std::printf("%-18s %-12s %-9s %9s %7s %9s %7s  %s\n", "shape MxKxN", "use", "path", "1 thread", "%peak", "2 threads",
                 "%peak", "max rel err");
+    int stalled_rows = 0;
     for (const auto& s : packed)
         for (sp::kernels::KernelPath path :
              {sp::kernels::KernelPath::avx512, sp::kernels::KernelPath::avx2, sp::kernels::KernelPath::portable}) {
@@ -541,9 +557,10 @@ int main(int argc, char** argv) {
             const PackedRow r = bench_packed(opt, s.M, s.K, s.N, path);
             char name[64];
             std::snprintf(name, sizeof name, "%ldx%ldx%ld", long(s.M), long(s.K), long(s.N));
-            std::printf("%-18s %-12s %-9s %9.1f %6.1f%% %9.1f %6.1f%%  %.1e\n", name, s.what,
+            std::printf("%-18s %-12s %-9s %9.1f %6.1f%% %9.1f %6.1f%%%s %.1e\n", name, s.what,
                         sp::kernels::kernel_path_name(path), r.gflops_1, 100 * r.gflops_1 / peak1, r.gflops_2,
-                        100 * r.gflops_2 / peak2, r.max_err);
+                        100 * r.gflops_2 / peak2, stall_mark(r.stalls_2), r.max_err);
+            stalled_rows += r.stalls_2 > 0;
             if (!(r.max_err < 1e-4)) ok = false;
         }
     if (sp::kernels::cpu_supports_bf16() && bf16_peak1 > 0) {
@@ -553,11 +570,16 @@ int main(int argc, char** argv) {
             const PackedRow r = bench_packed(opt, s.M, s.K, s.N, sp::kernels::KernelPath::avx512, sp::kernels::Precision::bf16);
             char name[64];
             std::snprintf(name, sizeof name, "%ldx%ldx%ld", long(s.M), long(s.K), long(s.N));
-            std::printf("%-18s %-12s %-9s %9.1f %6.1f%% %9.1f %6.1f%%  %.1e\n", name, s.what, "bf16", r.gflops_1,
-                        100 * r.gflops_1 / bf16_peak1, r.gflops_2, 100 * r.gflops_2 / bf16_peak2, r.max_err);
+            std::printf("%-18s %-12s %-9s %9.1f %6.1f%% %9.1f %6.1f%%%s %.1e\n", name, s.what, "bf16", r.gflops_1,
+                        100 * r.gflops_1 / bf16_peak1, r.gflops_2, 100 * r.gflops_2 / bf16_peak2, stall_mark(r.stalls_2),
+                        r.max_err);
+            stalled_rows += r.stalls_2 > 0;
             if (!(r.max_err < 1e-4)) ok = false;
         }
     }
+    if (stalled_rows > 0)
+        std::printf("* the worker pool saw stalls during this 2-thread timing (a worker descheduled while it held a job), "
+                    "so part of it ran on one thread: not the product's speed; run again on a quieter machine\n");
     std::printf("\n");
 
     if (opt.shape.empty() && sp::kernels::cpu_supports(sp::kernels::KernelPath::avx512) && !opt.cpu_time) {
