@@ -821,7 +821,7 @@ TEST_CASE("StreamingPipeline with N streams per step equals N single-stream pipe
                          sparsepose::Error);
 }
 
-// The LSTM's windows in flight (runtime/pipeline.hpp, run_lstm) carry state from frame to frame, unlike the
+// The LSTM's windows in flight (runtime/streaming_lstm.hpp) carry state from frame to frame, unlike the
 // plain order they replace: a paused stream must keep its windows as they were, a reset one must start them
 // again. Each stream against its own ReferencePipeline (the training ops, one window at a time from zero
 // state) over more than three windows, every kernel path, 1 and 2 threads.

@@ -134,6 +134,8 @@
 #include "nn/transformer_decoder.hpp"
 #include "nn/transformer_encoder.hpp"
 #include "runtime/model_bundle.hpp"
+#include "runtime/packed_linear.hpp"
+#include "runtime/streaming_lstm.hpp"
 #include "runtime/pipeline.hpp"
 #include "runtime/reference_pipeline.hpp"
 #include "runtime/sparsepose_c.h"

@@ -30,12 +30,12 @@
 //       norm2 of one row -> M*_t
 //     LSTM layer 0: S steps from zero state over gx0 of frames t-S+1 .. t (+ b_ih + b_hh + W_hh h_{k-1});
 //     layers l > 0: the input W_ih_l y_{l-1}, then the recurrence; only the last step's h reaches the head:
-//     out [132] = W_head h_{S-1} + b_head (raw 6D). The windows ending at t .. t+S-2 all take frame t-1, so
-//     they are kept in flight (run_lstm): per frame and layer one [S, H] x [H, 4H] product advances them all
-//     by frame t-1, instead of S - 1 one-row products per window; it needs nothing of frame t, so it runs
-//     beside the encoder's feed-forward products (layer l's as the side task of encoder layer l's linear1:
-//     the calling thread runs it while the other thread starts on the product's column groups, no fork /
-//     join of its own); then the window ending at t takes frame t, after gx0[t].
+//     out [132] = W_head h_{S-1} + b_head (raw 6D): StreamingLstm (streaming_lstm.hpp). The windows ending at
+//     t .. t+S-2 all take frame t-1, so it keeps them in flight: per frame and layer one [S, H] x [H, 4H]
+//     product advances them all by frame t-1, instead of S - 1 one-row products per window; it needs nothing
+//     of frame t, so it runs beside the encoder's feed-forward products (layer l's as the side task of
+//     encoder layer l's linear1: the calling thread runs it while the other thread starts on the product's
+//     column groups, no fork / join of its own); then the window ending at t takes frame t, after gx0[t].
 // Everything runs on buffers allocated in the constructor, through the kernel library (core/kernels/: the
 // same layer norm, softmax, activation, attention and LSTM cell as the training ops), no tape, no Var, no
 // Tensor allocation in step(). Weights: read through the layers' typed weights views (nn::LinearWeights,
@@ -73,6 +73,8 @@
 #include "../nn/transformer_encoder.hpp"
 #include "../nn/positional_encoding.hpp"
 #include "model_bundle.hpp"
+#include "packed_linear.hpp"
+#include "streaming_lstm.hpp"
 
 namespace sparsepose::runtime {
 
@@ -122,30 +124,10 @@ public:
         if (emb_ && !bundle_.sparse) fail("StreamingPipeline: the sequence model uses motion embeddings but the bundle has no sparse encoder");
         S_ = bundle_.sequence_window();
         if (S_ < 1) fail("StreamingPipeline: sequence window must be >= 1, got ", S_);
-        const model::SequenceConfig& sc = seq.config();
-        H_ = sc.hidden;
-        G_ = 4 * H_;
-        nls_ = sc.layers;
         E_ = emb_ ? seq.embedding_dim() : 0;
         I0_ = F + E_;
         if (emb_) pack(*seq.embedding(), seq.latent_dim(), E_, emb_w_, kernels::Precision::fp32);
-        const std::vector<nn::LstmWeights<float>> lw = seq.lstm().weights();
-        lstm_.resize(static_cast<size_t>(nls_));
-        bias_ = Tensor<float>(Shape{nls_, G_});
-        for (int64_t l = 0; l < nls_; ++l) {
-            const nn::LstmWeights<float>& w = lw[static_cast<size_t>(l)];
-            const std::string s = "lstm.weight_ih_l" + std::to_string(l), sh = "lstm.weight_hh_l" + std::to_string(l);
-            check_shape(w.w_ih.value(), G_, l == 0 ? I0_ : H_, s);
-            check_shape(w.w_hh.value(), G_, H_, sh);
-            kernels::pack_weights(w.w_ih.value().data(), G_, l == 0 ? I0_ : H_, l == 0 ? I0_ : H_,
-                                  lstm_[static_cast<size_t>(l)].w_ih, s);
-            kernels::pack_weights(w.w_hh.value().data(), G_, H_, H_, lstm_[static_cast<size_t>(l)].w_hh, sh);
-            float* bl = bias_.data() + l * G_;
-            const bool has_bias = w.b_ih.defined();
-            for (int64_t j = 0; j < G_; ++j)
-                bl[j] = has_bias ? w.b_ih.value().data()[j] + w.b_hh.value().data()[j] : 0.0f;
-        }
-        pack(seq.head(), H_, model::kPoseDim, head_, kernels::Precision::fp32);
+        lstm_ = StreamingLstm(seq, N_, S_, I0_);
 
         if (emb_) {
             const model::SparseMotionEncoder<float>& sp = *bundle_.sparse;
@@ -209,19 +191,6 @@ public:
         in0_ = Tensor<float>(Shape{N_, I0_});
         frames_.assign(static_cast<size_t>(N_), 0);
         if (emb_) hin_new_ = Tensor<float>(Shape{N_, D_});
-        gx0_new_ = Tensor<float>(Shape{N_, G_});
-        gx0_ring_ = Tensor<float>(Shape{N_, S_, G_});
-        gates_ = Tensor<float>(Shape{N_ * S_, G_});
-        rec_ = Tensor<float>(Shape{N_ * S_, G_});
-        y_ = Tensor<float>(Shape{nls_ * N_ * S_, H_});
-        c_ = Tensor<float>(Shape{nls_ * N_, H_});
-        win_h_ = Tensor<float>(Shape{nls_ * N_ * S_, H_});
-        win_c_ = Tensor<float>(Shape{nls_ * N_ * S_, H_});
-        fin_in_ = Tensor<float>(Shape{N_, H_});
-        fin_y_ = Tensor<float>(Shape{nls_ * N_, H_});
-        fin_c_ = Tensor<float>(Shape{N_, H_});
-        warm_.assign(static_cast<size_t>(N_), 0);
-        cold_.assign(static_cast<size_t>(N_), 0);
         out_ = Tensor<float>(Shape{N_, model::kPoseDim});
     }
 
@@ -246,17 +215,10 @@ public:
         auto stepping = [active](int64_t n) { return active == nullptr || active[n] != 0; };
         float* in0 = in0_.data();
         for (int64_t n = 0; n < N; ++n) std::copy(sparse_raw + n * F, sparse_raw + (n + 1) * F, in0 + n * I0_);
-        // The LSTM's windows in flight take frame t-1 (run_lstm): that needs nothing of this frame, so it runs
-        // beside the encoder. A stream at its first frame (its window is frame 0, this one, repeated) starts
-        // its windows after the encoder.
-        any_warm_ = any_cold_ = false;
-        for (int64_t n = 0; n < N; ++n) {
-            warm_[static_cast<size_t>(n)] = stepping(n) && frame(n) > 0;
-            cold_[static_cast<size_t>(n)] = stepping(n) && frame(n) == 0;
-            any_warm_ = any_warm_ || warm_[static_cast<size_t>(n)];
-            any_cold_ = any_cold_ || cold_[static_cast<size_t>(n)];
-        }
-        history_early_ = emb_ && S_ >= 2 && enc_.size() >= 2 && any_warm_;
+        // The LSTM's windows in flight take frame t-1 (streaming_lstm.hpp): that needs nothing of this frame,
+        // so its layers run beside the encoder's full layers (encode_window), the rest after it.
+        const bool windows_advance = lstm_.begin_step(frames_.data(), active);
+        lstm_early_ = emb_ && windows_advance ? std::min<int64_t>(lstm_.layers(), int64_t(enc_.size()) - 1) : 0;
         if (emb_) {
             // h_in[t] = W_in X_t + b_in (raw signals), into each stepping stream's ring at its own frame t
             kernels::gemm_packed(N, sparse_raw, F, in_.w, in_.b, false, hin_new_.data(), D_);
@@ -278,12 +240,7 @@ public:
         }
         for (int64_t n = 0; n < N; ++n)
             data::normalize_global_positions(in0 + n * I0_, 1, data::SignalLayout::paper);  // Eq. 4-7 (54 values)
-        kernels::gemm_packed(N, in0, I0_, lstm_[0].w_ih, nullptr, false, gx0_new_.data(), G_);
-        for (int64_t n = 0; n < N; ++n)
-            if (stepping(n))
-                std::copy(gx0_new_.data() + n * G_, gx0_new_.data() + (n + 1) * G_,
-                          gx0_ring_.data() + (n * S_ + frame(n) % S_) * G_);
-        run_lstm();
+        lstm_.finish_step(in0, lstm_early_, out_.data());  // the LSTM stack over the window ending at t, the head
         for (int64_t n = 0; n < N; ++n)
             if (stepping(n)) ++frames_[static_cast<size_t>(n)];
         return out_.data();
@@ -303,11 +260,6 @@ public:
 private:
     static constexpr int64_t F = data::kSparseSignalSize;
 
-    // A linear layer's weight packed for gemm_packed, and its bias (or null).
-    struct PackedLinear {
-        kernels::PackedWeights w;
-        const float* b = nullptr;
-    };
     struct EncLayer {
         kernels::PackedWeights qkv;  // [3D, D] (full layers) or the q rows [D, D] (the last layer)
         const float* w_kv = nullptr;  // the k | v rows [2D, D] of in_proj_weight, unpacked (read by the last layer)
@@ -315,9 +267,6 @@ private:
         PackedLinear out, ff1, ff2;
         nn::LayerNormWeights<float> norm1, norm2;
         kernels::Activation act = kernels::Activation::gelu;
-    };
-    struct LstmLayer {
-        kernels::PackedWeights w_ih, w_hh;
     };
 
     static kernels::Activation kernels_activation(nn::Activation a) {
@@ -328,21 +277,13 @@ private:
         }
         return kernels::Activation::gelu;
     }
-    static void check_shape(const Tensor<float>& w, int64_t rows, int64_t cols, const std::string& name) {
-        if (w.rank() != 2 || w.dim(0) != rows || w.dim(1) != cols)
-            fail("StreamingPipeline: model tensor '", name, "' must be [", rows, ", ", cols, "], got ", w.shape().str());
-    }
     static void pack(const nn::Linear<float>& layer, int64_t in, int64_t out, PackedLinear& dst,
                      kernels::Precision precision) {
-        pack(layer.weights(), in, out, dst, precision);
+        pack_linear(layer.weights(), in, out, dst, precision);
     }
     static void pack(const nn::LinearWeights<float>& w, int64_t in, int64_t out, PackedLinear& dst,
                      kernels::Precision precision) {
-        if (w.in != in || w.out != out)
-            fail("StreamingPipeline: model tensor '", w.name, "' must be [", out, ", ", in, "], got [", w.out, ", ", w.in,
-                 "]");
-        kernels::pack_weights(w.weight, out, in, in, dst.w, w.name, precision);
-        dst.b = w.bias;
+        pack_linear(w, in, out, dst, precision);
     }
 
     // The frame index t this step computes for stream n (its frames so far).
@@ -465,10 +406,10 @@ private:
             });
             // x = norm2(x1 + linear2(act(linear1(x1))))
             // (beside it, on this thread while the other starts on the product: LSTM layer l's windows take
-            // frame t-1, run_lstm)
-            if (history_early_ && l < nls_)
+            // frame t-1, StreamingLstm::advance)
+            if (l < lstm_early_)
                 kernels::gemm_packed_activation_beside(R, x1, D, e.ff1.w, e.ff1.b, e.act, ff, Ff_,
-                                                       [this, l] { advance_windows(l); });
+                                                       [this, l] { lstm_.advance(l); });
             else
                 kernels::gemm_packed_activation(R, x1, D, e.ff1.w, e.ff1.b, e.act, ff, Ff_);
             kernels::gemm_packed(R, ff, Ff_, e.ff2.w, e.ff2.b, false, x, D);
@@ -503,197 +444,21 @@ private:
             kernels::layer_norm_row(D, m + n * D, x1 + n * D, e.norm2.weight, e.norm2.bias, e.norm2.eps, m + n * D);
     }
 
-    // The LSTM stack over the S frames ending at t = frame(n) (zero state) of every stream, then the head -> out_
-    // [N, 132].
-    // Each window starts from a zero state, so the windows share no state; but the S - 1 windows ending at
-    // t .. t+S-2 all take frame t-1 (each at its own step). So every stream keeps those windows IN FLIGHT,
-    // window W_e (frames e-S+1 .. e) in slot e % S of win_h_ / win_c_ [layer, stream, slot, H]. Per frame:
-    //   advance_windows(l): the windows ending at t .. t+S-2 take frame t-1 (the one ending at t+S-2 from
-    //     zero): one product over the slots' h per layer, S rows per stream, where the plain order runs S - 1
-    //     one-row products that each read W_hh again (a 1 x H x 4H product is bound by the cache, not the
-    //     multiply-adds). It needs nothing of this frame, so past a stream's first frame it runs beside the
-    //     encoder's feed-forward products (layer l's beside encoder layer l's linear1: encode_window; at 2
-    //     threads the other thread computes that product meanwhile);
-    //   finish_windows: the window ending at t takes frame t, every layer, then the head.
-    // A stream's first frame runs the plain order (lstm_history, lstm_last_step: window frame 0 repeated) and
-    // fills its slots on the way: the window ending at e (1 <= e <= S-2) has taken S-1-e copies of frame 0
-    // by then, which is step S-2-e of that run. Every step takes the same inputs in the same order as in the
-    // plain order, and every row of a product is computed by the same microkernel whatever the row count, so
-    // on the AVX paths the outputs are the same bits (tests/test_core_kernels.cpp).
-    void run_lstm() {
-        if (S_ >= 2 && any_warm_) {
-            const int64_t early = history_early_ ? std::min<int64_t>(nls_, int64_t(enc_.size()) - 1) : 0;
-            for (int64_t l = early; l < nls_; ++l) advance_windows(l);
-        }
-        if (S_ < 2 || any_cold_) {  // every stream in the plain order (the warm ones: the same values)
-            filling_ = S_ >= 2;
-            for (int64_t l = 0; l < nls_; ++l) lstm_history(l);
-            lstm_last_step();
-            filling_ = false;
-        } else {
-            finish_windows();
-        }
-    }
-
-    // Layer l of the warm streams' windows in flight takes frame t-1 (run_lstm): gates [N S, G] (layer 0: the
-    // ring's gx0 of frame t-1 in every slot; layer l > 0: the slots' new h of layer l-1 times W_ih), rec [N S,
-    // G] = the slots' h times W_hh (the products run over every slot; the free one's and other streams' rows
-    // are not used), then the cell of each window in flight (the one ending at t+S-2 from zero state).
-    void advance_windows(int64_t l) {
-        const int64_t S = S_, H = H_, G = G_, N = N_;
-        const LstmLayer& w = lstm_[static_cast<size_t>(l)];
-        float* gates = gates_.data();
-        float* rec = rec_.data();
-        float* h = win_h_.data() + l * N * S * H;
-        float* c = win_c_.data() + l * N * S * H;
-        if (l == 0) {
-            for (int64_t n = 0; n < N; ++n) {
-                if (!warm_[static_cast<size_t>(n)]) continue;
-                const float* g0 = gx0_ring_.data() + (n * S + (frame(n) - 1) % S) * G;
-                for (int64_t s = 0; s < S; ++s) std::copy(g0, g0 + G, gates + (n * S + s) * G);
-            }
-        } else {
-            kernels::gemm_packed(N * S, win_h_.data() + (l - 1) * N * S * H, H, w.w_ih, nullptr, false, gates, G);
-        }
-        kernels::gemm_packed(N * S, h, H, w.w_hh, nullptr, false, rec, G);
-        for (int64_t n = 0; n < N; ++n) {
-            if (!warm_[static_cast<size_t>(n)]) continue;
-            const int64_t t = frame(n), fresh = (t + S - 2) % S, done = (t - 1) % S;  // done: the window ending at t-1
-            for (int64_t s = 0; s < S; ++s) {
-                if (s == done) continue;
-                const int64_t r = n * S + s;
-                const bool zero = s == fresh;
-                kernels::lstm_cell<float>(H, H, gates + r * G, bias_.data() + l * G, zero ? nullptr : rec + r * G, H,
-                                          zero ? nullptr : c + r * H, c + r * H, h + r * H);
-            }
-        }
-    }
-
-    // The window ending at t = frame(n) takes frame t (every layer, every stream; after advance_windows), then
-    // the head -> out_. Its slot's h and c are read, not written (it is done after this frame; a stream that
-    // does not step keeps its slots as they were).
-    void finish_windows() {
-        const int64_t S = S_, H = H_, G = G_, N = N_;
-        float* gates = gates_.data();  // rows 0 .. N-1
-        float* rec = rec_.data();
-        float* hin = fin_in_.data();
-        float* y = fin_y_.data();
-        for (int64_t l = 0; l < nls_; ++l) {
-            const LstmLayer& w = lstm_[static_cast<size_t>(l)];
-            const float* h = win_h_.data() + l * N * S * H;
-            const float* c = win_c_.data() + l * N * S * H;
-            for (int64_t n = 0; n < N; ++n) {
-                const int64_t r = n * S + frame(n) % S;
-                std::copy(h + r * H, h + (r + 1) * H, hin + n * H);
-            }
-            if (l == 0) {
-                for (int64_t n = 0; n < N; ++n) std::copy(gx0_at(n, S - 1), gx0_at(n, S - 1) + G, gates + n * G);
-            } else {
-                kernels::gemm_packed(N, y + (l - 1) * N * H, H, w.w_ih, nullptr, false, gates, G);
-            }
-            kernels::gemm_packed(N, hin, H, w.w_hh, nullptr, false, rec, G);
-            for (int64_t n = 0; n < N; ++n)
-                kernels::lstm_cell<float>(H, H, gates + n * G, bias_.data() + l * G, rec + n * G, H,
-                                          c + (n * S + frame(n) % S) * H, fin_c_.data() + n * H, y + (l * N + n) * H);
-        }
-        kernels::gemm_packed(N, y + (nls_ - 1) * N * H, H, head_.w, head_.b, false, out_.data(), model::kPoseDim);
-    }
-
-    // The plain order (a stream's first frame, run_lstm): layer l's steps 0 .. S-2 from zero state, every
-    // stream: y_l rows 0 .. S-2 and c_l after step S-2.
-    // Layer 0's gates come from the ring of gx0; layer l > 0's are y_{l-1} W_ih^T (rows 0 .. S-2 of each stream),
-    // one product over rows 0 .. N S - 2 of y_{l-1} [N S, H]: it also computes each stream's row S-1 but the
-    // last from the previous frame's y, which lstm_last_step overwrites, and it reads the weight once for
-    // all streams instead of once per stream. (Every row's values are the same either way: the microkernels
-    // do not depend on the row count.)
-    void lstm_history(int64_t l) {
-        const int64_t S = S_, H = H_, G = G_, N = N_, steps = S_ - 1;
-        if (steps < 1) return;
-        const LstmLayer& w = lstm_[static_cast<size_t>(l)];
-        float* gates = gates_.data();  // [N, S, G]
-        if (l == 0) {
-            for (int64_t n = 0; n < N; ++n)
-                for (int64_t k = 0; k < steps; ++k) std::copy(gx0_at(n, k), gx0_at(n, k) + G, gates + (n * S + k) * G);
-        } else {
-            const float* y_prev = y_.data() + (l - 1) * N * S * H;
-            kernels::gemm_packed(N * S - 1, y_prev, H, w.w_ih, nullptr, false, gates, G);
-        }
-        for (int64_t k = 0; k < steps; ++k) lstm_step(l, k);
-    }
-
-    // gx0 of stream n's frame at window step k (frame t-S+1+k, frame 0 before the start) in the ring [G].
-    const float* gx0_at(int64_t n, int64_t k) const {
-        return gx0_ring_.data() + (n * S_ + std::max<int64_t>(frame(n) - S_ + 1 + k, 0) % S_) * G_;
-    }
-
-    // Step k of layer l, every stream, its gates' input part already in gates_ rows k: rec [N, G] = h_{k-1}
-    // W_hh^T (rows at stride S H), then the cell -> y_l row k, c_l.
-    void lstm_step(int64_t l, int64_t k) {
-        const int64_t S = S_, H = H_, G = G_, N = N_;
-        float* gates = gates_.data();
-        float* y = y_.data() + l * N * S * H;
-        float* c = c_.data() + l * N * H;
-        if (k > 0) kernels::gemm_packed(N, y + (k - 1) * H, S * H, lstm_[static_cast<size_t>(l)].w_hh, nullptr, false,
-                                        rec_.data(), G);
-        for (int64_t n = 0; n < N; ++n)
-            kernels::lstm_cell<float>(H, H, gates + (n * S + k) * G, bias_.data() + l * G,
-                                      k > 0 ? rec_.data() + n * G : nullptr, H, k > 0 ? c + n * H : nullptr, c + n * H,
-                                      y + (n * S + k) * H);
-        // A stream's first frame: after step k its windows' prefix of frame 0 copies is k + 1 long, the one the
-        // window ending at S-2-k has taken before frame 1 (run_lstm).
-        if (filling_ && k + 2 < S) {
-            const int64_t slot = S - 2 - k;
-            for (int64_t n = 0; n < N; ++n) {
-                if (!cold_[static_cast<size_t>(n)]) continue;
-                const int64_t r = (l * N + n) * S + slot;
-                std::copy(y + (n * S + k) * H, y + (n * S + k + 1) * H, win_h_.data() + r * H);
-                std::copy(c + n * H, c + (n + 1) * H, win_c_.data() + r * H);
-            }
-        }
-    }
-
-    // Step S-1 (this frame) of every layer, after lstm_history of all layers; then the head on the last
-    // layer's output.
-    void lstm_last_step() {
-        const int64_t S = S_, H = H_, G = G_, N = N_, k = S_ - 1;
-        float* gates = gates_.data();
-        for (int64_t l = 0; l < nls_; ++l) {
-            if (l == 0) {
-                for (int64_t n = 0; n < N; ++n) std::copy(gx0_at(n, k), gx0_at(n, k) + G, gates + (n * S + k) * G);
-            } else {
-                const float* y_prev = y_.data() + (l - 1) * N * S * H;
-                kernels::gemm_packed(N, y_prev + k * H, S * H, lstm_[static_cast<size_t>(l)].w_ih, nullptr, false,
-                                     gates + k * G, S * G);
-            }
-            lstm_step(l, k);
-        }
-        const float* y_last = y_.data() + (nls_ - 1) * N * S * H;
-        kernels::gemm_packed(N, y_last + k * H, S * H, head_.w, head_.b, false, out_.data(), model::kPoseDim);
-    }
-
     ModelBundle bundle_;
     int64_t N_ = 1;  // streams
     kernels::Precision precision_ = kernels::Precision::fp32;
     bool emb_ = false;
-    int64_t S_ = 0, H_ = 0, G_ = 0, nls_ = 0, E_ = 0, I0_ = 0;
+    int64_t S_ = 0, E_ = 0, I0_ = 0;
     int64_t D_ = 0, W_ = 0, L_ = 0, nh_ = 1, dh_ = 1, Ff_ = 0;
     std::vector<int64_t> frames_;  // per stream: frames stepped since its start / reset
-    PackedLinear emb_w_, head_, in_;
+    PackedLinear emb_w_, in_;
     const float* token_ = nullptr;
     std::vector<EncLayer> enc_;
-    std::vector<LstmLayer> lstm_;
-    Tensor<float> bias_, pe_, hin_ring_, x_, x1_, qkv_, attn_scratch_, last_scratch_, attn_, ff_, q0_, latent_;
+    Tensor<float> pe_, hin_ring_, x_, x1_, qkv_, attn_scratch_, last_scratch_, attn_, ff_, q0_, latent_;
     int64_t attn_slot_floats_ = 0;  // attn_scratch_'s row: P [L, L] + the attention's workspace
-    Tensor<float> in0_, hin_new_, gx0_new_, gx0_ring_, gates_, rec_, y_, c_, out_;
-    // The LSTM's windows in flight (run_lstm): h and c [layer, stream, slot e % S, H]; the finishing window's
-    // gathered h [N, H], its h per layer [layer, N, H] and its c [N, H].
-    Tensor<float> win_h_, win_c_, fin_in_, fin_y_, fin_c_;
-    // This step: per stream, steps and is past its first frame (warm) / at its first frame (cold).
-    std::vector<uint8_t> warm_, cold_;
-    bool any_warm_ = false, any_cold_ = false;
-    bool filling_ = false;  // the plain order fills the cold streams' slots (lstm_step)
-    // This step advances the LSTM's windows beside the encoder (run_lstm, encode_window).
-    bool history_early_ = false;
+    Tensor<float> in0_, hin_new_, out_;
+    StreamingLstm lstm_;  // the LSTM stack and the head over the window ending at t
+    int64_t lstm_early_ = 0;  // this step: LSTM layers advanced beside the encoder (step, encode_window)
     bool heads_fused_ = false;  // full layers: q | k | v and attention per head (encode_window)
     // Layer 0's composed q | k | v (compose_first_qkv): Wc [3D, 54] packed, the offsets [L, 3D], the ring of u.
     bool composed_ = false;
