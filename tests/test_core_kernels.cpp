@@ -680,7 +680,7 @@ TEST_CASE("lstm_cell: against lstm_cell_ref (bias, recurrent product, previous c
 // the feed-forward's job. 3 sequence layers with 2 full encoder layers: LSTM layers 0 and 1 run their
 // history steps beside the encoder, layer 2 after it.
 inline sparsepose::model::Config pipeline_config(int64_t d_model = 40, int64_t heads = 4, int64_t window = 9,
-                                                 int64_t feedforward = 72) {
+                                                 int64_t feedforward = 72, int64_t loss_warmup = 8) {
     nlohmann::json j = nlohmann::json::parse(R"({
       "format": "sparsepose-config", "version": 1, "name": "kernels", "seed": 5, "window": 9,
       "model": {"prior": {"d_model": 40, "layers": 2, "heads": 4, "feedforward": 72, "activation": "gelu"},
@@ -692,6 +692,7 @@ inline sparsepose::model::Config pipeline_config(int64_t d_model = 40, int64_t h
         j["model"][part]["feedforward"] = feedforward;
     }
     j["window"] = window;
+    j["loss"]["warmup"] = loss_warmup;  // the default 8; a config checks it is below the window
     return sparsepose::model::parse_config(j, "test_core_kernels");
 }
 inline std::vector<sparsepose::model::Config> pipeline_configs() { return {pipeline_config(), pipeline_config(128, 2, 24, 1024)}; }
@@ -873,6 +874,51 @@ TEST_CASE("StreamingPipeline's LSTM windows in flight: pauses, resets and cold s
             CHECK(many.frames_seen(1) == T - (S + 2));
             CHECK(worst < 1e-5);
         }
+    }
+}
+
+// The windows in flight at the smallest sequence windows a config allows: S = 2 keeps only the fresh window
+// (no slot filled on a first frame), S = 3 fills one slot on a stream's first frame, S = 4 two. The
+// sparse encoder keeps its own window (9). Two streams, the second restarted while the first runs, against
+// ReferencePipeline (the training ops, one window at a time).
+TEST_CASE("StreamingPipeline's LSTM at sequence windows 2, 3 and 4 equals ReferencePipeline") {
+    PathGuard guard;
+    const sparsepose::model::Config sparse_cfg = pipeline_config();
+    sparsepose::model::SparseMotionEncoder<float> sparse(sparse_cfg);
+    for (int64_t S : {2, 3, 4}) {
+        sparsepose::model::Config cfg = pipeline_config(40, 4, S, 72, 0);
+        sparsepose::model::SequenceModel<float> seq(cfg);
+        const sparsepose::runtime::ModelBundle bundle =
+            sparsepose::runtime::borrow_model_bundle(seq, cfg, &sparse, &sparse_cfg);
+        REQUIRE(bundle.sequence_window() == S);
+        for (k::KernelPath path : supported_paths())
+            for (int threads : {1, 2}) {
+                k::set_kernel_path(path);
+                sparsepose::set_num_threads(threads);
+                sparsepose::runtime::StreamingPipeline many(bundle, 2);
+                std::vector<sparsepose::runtime::ReferencePipeline> ref{sparsepose::runtime::ReferencePipeline(bundle),
+                                                                        sparsepose::runtime::ReferencePipeline(bundle)};
+                std::vector<float> x(2 * 54);
+                double worst = 0;
+                for (int64_t t = 0; t < 14; ++t) {
+                    for (int64_t j = 0; j < 2 * 54; ++j)
+                        x[static_cast<size_t>(j)] = float(0.35 * std::cos(0.11 * double(t * (j % 54 + 1)) + double(j / 54)) + 0.01 * (j % 54));
+                    if (t == 6) {  // stream 1 starts again beside the running stream 0
+                        many.reset_stream(1);
+                        ref[1].reset();
+                    }
+                    const float* y = many.step(x.data());
+                    for (int64_t n = 0; n < 2; ++n) {
+                        const float* want = ref[static_cast<size_t>(n)].step(x.data() + n * 54);
+                        for (int64_t j = 0; j < 132; ++j)
+                            worst = std::max(worst, std::abs(double(y[n * 132 + j]) - double(want[j])));
+                    }
+                }
+                INFO("S=", S, " path=", std::string(k::kernel_path_name(path)), " threads=", threads);
+                CHECK(many.frames_seen(0) == 14);
+                CHECK(many.frames_seen(1) == 8);
+                CHECK(worst < 1e-5);
+            }
     }
 }
 
