@@ -191,6 +191,8 @@ private:
 
     // The window ending at t = frame(n) takes frame t (every layer; after advance), then the head -> out rows
     // of the warm streams. Its slot's h and c are read, not written (the window is done after this frame).
+    // Only the warm streams' rows are filled and run through the cell; the products run over all N rows
+    // (the others are left from earlier steps, finite, and not used).
     void finish_windows(float* out) {
         const int64_t S = S_, H = H_, G = G_, N = N_;
         float* gates = gates_.data();  // rows 0 .. N-1
@@ -202,12 +204,12 @@ private:
             const float* h = win_h_.data() + l * N * S * H;
             const float* c = win_c_.data() + l * N * S * H;
             for (int64_t n = 0; n < N; ++n) {
+                if (!warm_[static_cast<size_t>(n)]) continue;
                 const int64_t r = n * S + frame(n) % S;
                 std::copy(h + r * H, h + (r + 1) * H, hin + n * H);
+                if (l == 0) std::copy(gx0_at(n, S - 1), gx0_at(n, S - 1) + G, gates + n * G);
             }
-            if (l == 0) {
-                for (int64_t n = 0; n < N; ++n) std::copy(gx0_at(n, S - 1), gx0_at(n, S - 1) + G, gates + n * G);
-            } else {
+            if (l > 0) {
                 kernels::gemm_packed(N, y + (l - 1) * N * H, H, w.w_ih, nullptr, false, gates, G);
             }
             kernels::gemm_packed(N, hin, H, w.w_hh, nullptr, false, rec, G);
@@ -245,7 +247,8 @@ private:
         // step S-1 (this frame) of every layer, after the steps before it of all layers
         for (int64_t l = 0; l < nls_; ++l) {
             if (l == 0) {
-                for (int64_t n = 0; n < N; ++n) std::copy(gx0_at(n, k), gx0_at(n, k) + G, gates + (n * S + k) * G);
+                for (int64_t n = 0; n < N; ++n)
+                    if (plain_[static_cast<size_t>(n)]) std::copy(gx0_at(n, k), gx0_at(n, k) + G, gates + (n * S + k) * G);
             } else {
                 const float* y_prev = y_.data() + (l - 1) * N * S * H;
                 kernels::gemm_packed(N, y_prev + k * H, S * H, layers_[static_cast<size_t>(l)].w_ih, nullptr, false,
